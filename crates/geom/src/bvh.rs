@@ -1,0 +1,189 @@
+//! The scene BVH: `obvhs` builds a PLOC BVH2 (kept for shaft culling, traversed here against
+//! planes) and converts it to a compressed wide BVH8 for ray queries (primary rays, shadow rays
+//! of the stochastic baseline). Rays are single precision (`obvhs` works in `f32`); the exact
+//! engine only uses the BVH for conservative selection, with its own `f64` geometry.
+
+use crate::plane::Plane;
+use glam::{DVec3, Vec3A};
+use obvhs::bvh2::builder::build_bvh2_from_tris;
+use obvhs::bvh2::Bvh2;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use std::time::Duration;
+
+/// A triangle soup with both BVHs. Triangle ids are the caller's indices.
+pub struct SceneBvh {
+    bvh2: Bvh2,
+    cw: CwBvh,
+    /// Triangles in `cw.primitive_indices` order, single precision, for ray tests.
+    cw_tris: Vec<Triangle>,
+    /// The caller's id of each `cw_tris` entry.
+    cw_ids: Vec<u32>,
+    /// The caller's triangles in double precision (for exact tests on BVH2 leaves).
+    tris: Vec<[DVec3; 3]>,
+}
+
+/// A closest hit: the caller's triangle id and the distance along the (unit or not) direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub triangle: u32,
+    pub t: f32,
+}
+
+impl SceneBvh {
+    pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
+        let f32_tris: Vec<Triangle> = tris
+            .iter()
+            .map(|t| Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() })
+            .collect();
+        if f32_tris.is_empty() {
+            return SceneBvh {
+                bvh2: Bvh2::default(),
+                cw: CwBvh::default(),
+                cw_tris: Vec::new(),
+                cw_ids: Vec::new(),
+                tris: Vec::new(),
+            };
+        }
+        let mut params = BvhBuildParams::medium_build();
+        params.pre_split = false;
+        let bvh2 = build_bvh2_from_tris(&f32_tris, params, &mut Duration::default());
+        let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
+        let cw_ids = cw.primitive_indices.clone();
+        let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
+        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.tris.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.tris.is_empty()
+    }
+
+    /// Every triangle not entirely strictly below one of `planes` (a convex region given by
+    /// half-spaces `n · x + d ≥ 0`), found through the BVH2: a node is skipped when its box is
+    /// below a plane by more than `tol`. Conservative: it may return triangles that miss the
+    /// region, never drops one that meets it.
+    pub fn query_convex(&self, planes: &[Plane], tol: f64, out: &mut Vec<u32>) {
+        if self.tris.is_empty() {
+            return;
+        }
+        let box_outside = |min: DVec3, max: DVec3| {
+            planes.iter().any(|p| {
+                let corner = DVec3::new(
+                    if p.n.x > 0.0 { max.x } else { min.x },
+                    if p.n.y > 0.0 { max.y } else { min.y },
+                    if p.n.z > 0.0 { max.z } else { min.z },
+                );
+                p.eval(corner) < -tol
+            })
+        };
+        let mut stack: Vec<u32> = Vec::with_capacity(64);
+        stack.push(0);
+        while let Some(i) = stack.pop() {
+            let node = &self.bvh2.nodes[i as usize];
+            let a = node.aabb();
+            if box_outside(a.min.as_dvec3(), a.max.as_dvec3()) {
+                continue;
+            }
+            if node.is_leaf() {
+                for k in node.first_index..node.first_index + node.prim_count {
+                    let id = self.bvh2.primitive_indices[k as usize];
+                    let t = &self.tris[id as usize];
+                    let outside = planes.iter().any(|p| t.iter().all(|v| p.eval(*v) < -tol));
+                    if !outside {
+                        out.push(id);
+                    }
+                }
+            } else {
+                stack.push(node.first_index);
+                stack.push(node.first_index + 1);
+            }
+        }
+    }
+
+    /// Whether any triangle other than `skip` meets the open segment `origin + t·dir`,
+    /// `t ∈ (tmin, tmax)`.
+    #[inline]
+    pub fn occluded(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32, skip: u32) -> bool {
+        if self.cw_tris.is_empty() {
+            return false;
+        }
+        let ray = Ray::new(origin, dir, tmin, tmax);
+        !self.cw.ray_traverse_miss(ray, |r, k| {
+            if self.cw_ids[k] == skip {
+                f32::INFINITY
+            } else {
+                self.cw_tris[k].intersect(r)
+            }
+        })
+    }
+
+    /// The closest triangle hit by the ray in `(tmin, tmax)`.
+    #[inline]
+    pub fn closest_hit(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32) -> Option<Hit> {
+        if self.cw_tris.is_empty() {
+            return None;
+        }
+        let ray = Ray::new(origin, dir, tmin, tmax);
+        let mut hit = RayHit::none();
+        if self.cw.ray_traverse(ray, &mut hit, |r, k| self.cw_tris[k].intersect(r)) {
+            Some(Hit { triangle: self.cw_ids[hit.primitive_id as usize], t: hit.t })
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(n: usize) -> Vec<[DVec3; 3]> {
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let (x, z) = (i as f64, j as f64);
+                v.push([DVec3::new(x, 0.0, z), DVec3::new(x + 1.0, 0.0, z), DVec3::new(x, 0.0, z + 1.0)]);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn convex_query_matches_brute_force() {
+        let tris = grid(20);
+        let bvh = SceneBvh::build(&tris);
+        let planes = [
+            Plane::from_point_normal(DVec3::new(3.0, 0.0, 0.0), DVec3::X),
+            Plane::from_point_normal(DVec3::new(7.5, 0.0, 0.0), -DVec3::X),
+            Plane::from_point_normal(DVec3::new(0.0, 0.0, 5.0), DVec3::new(0.3, 0.0, 1.0)),
+        ];
+        let mut got = Vec::new();
+        bvh.query_convex(&planes, 0.0, &mut got);
+        got.sort();
+        let want: Vec<u32> = (0..tris.len() as u32)
+            .filter(|&i| !planes.iter().any(|p| tris[i as usize].iter().all(|v| p.eval(*v) < 0.0)))
+            .collect();
+        assert_eq!(got, want);
+    }
+
+    #[test]
+    fn rays_hit_and_skip() {
+        let tris = grid(4);
+        let bvh = SceneBvh::build(&tris);
+        let o = Vec3A::new(0.2, 1.0, 0.2);
+        let d = Vec3A::new(0.0, -1.0, 0.0);
+        let h = bvh.closest_hit(o, d, 0.0, 10.0).unwrap();
+        assert_eq!(h.triangle, 0);
+        assert!((h.t - 1.0).abs() < 1e-6);
+        assert!(bvh.occluded(o, d, 0.0, 10.0, u32::MAX));
+        assert!(!bvh.occluded(o, d, 0.0, 10.0, 0));
+        assert!(!bvh.occluded(o, d, 0.0, 0.5, u32::MAX));
+    }
+}

@@ -1,0 +1,199 @@
+//! Small convex polygons in 3D, stored inline (no allocation up to 8 vertices), and their
+//! clipping by planes and by the affine functions that the BSP query produces.
+//!
+//! Vertices are in order; a polygon produced by clipping keeps the order (and so the normal
+//! orientation) of its parent. Clipping treats a vertex within a tolerance of the plane as
+//! lying on it, so that coplanar and touching configurations give clean results instead of
+//! slivers of rounding noise.
+
+use crate::plane::Plane;
+use crate::tolerance::PLANE_REL_EPS;
+use glam::DVec3;
+use smallvec::SmallVec;
+
+pub type Vertices = SmallVec<[DVec3; 8]>;
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Polygon {
+    pub v: Vertices,
+}
+
+/// Where a polygon lies with respect to a plane or an affine function.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Positive,
+    Negative,
+    Straddling,
+}
+
+impl Polygon {
+    pub fn from_slice(v: &[DVec3]) -> Self {
+        Polygon { v: SmallVec::from_slice(v) }
+    }
+
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.v.len()
+    }
+
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.v.is_empty()
+    }
+
+    /// `(v1 − v0) × (v2 − v0)`-style area vector (twice the area, Newell-free fan sum).
+    pub fn area_vector(&self) -> DVec3 {
+        let mut s = DVec3::ZERO;
+        if self.v.len() < 3 {
+            return s;
+        }
+        let o = self.v[0];
+        for i in 1..self.v.len() - 1 {
+            s += (self.v[i] - o).cross(self.v[i + 1] - o);
+        }
+        s * 0.5
+    }
+
+    pub fn area(&self) -> f64 {
+        self.area_vector().length()
+    }
+
+    pub fn centroid(&self) -> DVec3 {
+        let n = self.v.len().max(1) as f64;
+        self.v.iter().copied().sum::<DVec3>() / n
+    }
+
+    /// Largest absolute coordinate of any vertex (the scale for relative tolerances).
+    pub fn max_abs_coord(&self) -> f64 {
+        self.v.iter().map(|p| p.abs().max_element()).fold(0.0, f64::max)
+    }
+
+    pub fn translated(&self, t: DVec3) -> Polygon {
+        Polygon { v: self.v.iter().map(|p| *p + t).collect() }
+    }
+
+    /// The part of the polygon on the positive side of `plane` (`n · x + d ≥ 0`). Returns
+    /// `None` when no vertex is strictly above the plane (the part has no extent above it).
+    /// `scale` sets the tolerance (`PLANE_REL_EPS × scale × |n|`).
+    pub fn clip_above(&self, plane: &Plane, scale: f64) -> Option<Polygon> {
+        let tol = PLANE_REL_EPS * scale * plane.n.length();
+        let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(plane.eval(*p), tol)).collect();
+        if f.iter().all(|&x| x <= 0.0) {
+            return None;
+        }
+        if f.iter().all(|&x| x >= 0.0) {
+            return Some(self.clone());
+        }
+        let (pos, _) = split_by_values(&self.v, &f, true, false);
+        (pos.len() >= 3).then_some(Polygon { v: pos })
+    }
+
+    /// Classify and, if needed, split the polygon by the affine function `g(y) = c − y · w`.
+    /// Returns the side, and for `Straddling` the positive and negative parts.
+    pub fn split_affine(&self, w: DVec3, c: f64, tol: f64) -> (Side, Option<(Polygon, Polygon)>) {
+        let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(c - p.dot(w), tol)).collect();
+        let any_pos = f.iter().any(|&x| x > 0.0);
+        let any_neg = f.iter().any(|&x| x < 0.0);
+        match (any_pos, any_neg) {
+            (_, false) => (Side::Positive, None),
+            (false, true) => (Side::Negative, None),
+            (true, true) => {
+                let (pos, neg) = split_by_values(&self.v, &f, true, true);
+                (Side::Straddling, Some((Polygon { v: pos }, Polygon { v: neg })))
+            }
+        }
+    }
+
+    /// Split by a plane into (above, below) parts, either of which may be empty (fewer than 3
+    /// vertices). Used to split the light by an occluder's support plane (Fig. 2.13).
+    pub fn split_plane(&self, plane: &Plane, scale: f64) -> (Option<Polygon>, Option<Polygon>) {
+        let tol = PLANE_REL_EPS * scale * plane.n.length();
+        let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(plane.eval(*p), tol)).collect();
+        let any_pos = f.iter().any(|&x| x > 0.0);
+        let any_neg = f.iter().any(|&x| x < 0.0);
+        match (any_pos, any_neg) {
+            (true, false) => (Some(self.clone()), None),
+            (false, true) => (None, Some(self.clone())),
+            (false, false) => (None, None),
+            (true, true) => {
+                let (pos, neg) = split_by_values(&self.v, &f, true, true);
+                let keep = |v: Vertices| (v.len() >= 3).then_some(Polygon { v });
+                (keep(pos), keep(neg))
+            }
+        }
+    }
+}
+
+#[inline]
+fn snap(x: f64, tol: f64) -> f64 {
+    if x.abs() <= tol {
+        0.0
+    } else {
+        x
+    }
+}
+
+/// Sutherland–Hodgman on precomputed signed values (zero = on the plane, kept on both sides).
+fn split_by_values(v: &[DVec3], f: &[f64], want_pos: bool, want_neg: bool) -> (Vertices, Vertices) {
+    let mut pos = Vertices::new();
+    let mut neg = Vertices::new();
+    let n = v.len();
+    for i in 0..n {
+        let j = if i + 1 == n { 0 } else { i + 1 };
+        let (a, fa, b, fb) = (v[i], f[i], v[j], f[j]);
+        if fa >= 0.0 && want_pos {
+            pos.push(a);
+        }
+        if fa <= 0.0 && want_neg {
+            neg.push(a);
+        }
+        if (fa > 0.0 && fb < 0.0) || (fa < 0.0 && fb > 0.0) {
+            let t = fa / (fa - fb);
+            let p = a + (b - a) * t;
+            if want_pos {
+                pos.push(p);
+            }
+            if want_neg {
+                neg.push(p);
+            }
+        }
+    }
+    (pos, neg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square() -> Polygon {
+        Polygon::from_slice(&[
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+        ])
+    }
+
+    #[test]
+    fn split_preserves_area() {
+        let s = square();
+        // g(y) = 0.3 - y.x
+        let (side, parts) = s.split_affine(DVec3::X, 0.3, 1e-12);
+        assert_eq!(side, Side::Straddling);
+        let (p, n) = parts.unwrap();
+        assert!((p.area() - 0.3).abs() < 1e-12);
+        assert!((n.area() - 0.7).abs() < 1e-12);
+        assert!((p.area() + n.area() - s.area()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn clip_above_drops_coplanar_and_keeps_touching() {
+        let s = square();
+        assert!(s.clip_above(&Plane::from_point_normal(DVec3::ZERO, DVec3::Z), 1.0).is_none());
+        let up = Plane::from_point_normal(DVec3::new(0.0, 0.5, 0.0), DVec3::Y);
+        let c = s.clip_above(&up, 1.0).unwrap();
+        assert!((c.area() - 0.5).abs() < 1e-12);
+        let edge = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+        assert_eq!(s.clip_above(&edge, 1.0).unwrap().area(), 1.0);
+    }
+}

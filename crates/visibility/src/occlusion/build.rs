@@ -1,0 +1,155 @@
+//! Root creation (Algorithm 3) and the growth step: a leaf replaced by BSP(RO), the leaf's other
+//! occluders located in it (Algorithm 4).
+
+use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
+use crate::polytope::{polytopes_for, Orientation, Polytope};
+use linespace_geom::plane::Plane;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::DVec3;
+
+impl OcclusionTree {
+    /// Algorithm 3 (`createRoot`). `light` is the emitting polygon in world coordinates (it emits
+    /// towards `(v1 − v0) × (v2 − v0)`), `receiver` the plane of the receiving triangle with its
+    /// upper side positive, `scale` the size of the configuration (light to receiver), and
+    /// `occluders` the candidate triangles (with their scene indices). `seed` fixes the random
+    /// choices of the tree.
+    pub fn new(
+        light: &Polygon,
+        receiver: Plane,
+        scale: f64,
+        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        seed: u64,
+    ) -> OcclusionTree {
+        // Local frame centred on the light.
+        let origin = light.centroid();
+        let local = light.translated(-origin);
+        let receiver = Plane { n: receiver.n, d: receiver.d + receiver.n.dot(origin) }.normalized();
+        let scale = scale.max(local.max_abs_coord()).max(f64::MIN_POSITIVE);
+        let av = local.area_vector();
+        let light_plane = Plane::from_point_normal(DVec3::ZERO, av.normalize_or_zero());
+        // The light first clipped to the receiver's upper hemisphere.
+        let light_c = local.clip_above(&receiver, scale).unwrap_or_default();
+
+        let mut polytopes = Vec::new();
+        let mut count = 0;
+        if light_c.len() >= 3 {
+            for (id, t) in occluders {
+                count += 1;
+                let o = Polygon::from_slice(&[t[0] - origin, t[1] - origin, t[2] - origin]);
+                polytopes_for(&light_c, &light_plane, &receiver, &o, id, scale, &mut polytopes);
+            }
+        }
+        let mut leaves = Vec::new();
+        let root = if polytopes.is_empty() {
+            NodeRef::FREE
+        } else {
+            leaves.push((0..polytopes.len() as u32).collect::<Vec<u32>>());
+            NodeRef::leaf(0)
+        };
+        let static_bytes = polytopes
+            .iter()
+            .map(|p: &Polytope| {
+                std::mem::size_of::<Polytope>() + (p.vrep.capacity() + p.hrep.capacity()) * 48
+            })
+            .sum();
+        let leaf_bytes = leaves.iter().map(|l: &Vec<u32>| l.capacity() * 4).sum();
+        let mut tree = OcclusionTree {
+            origin,
+            light: light_c,
+            light_plane,
+            scale,
+            stats: TreeStats { occluders: count, polytopes: polytopes.len(), ..Default::default() },
+            polytopes,
+            nodes: Vec::new(),
+            leaves,
+            root,
+            rng: SplitMix64::new(seed),
+            leaf_bytes,
+            static_bytes,
+            stack: Vec::new(),
+            reuse: true,
+        };
+        tree.note_memory();
+        tree
+    }
+
+    /// Back to the root (all occluders in one undefined leaf), keeping the polytopes.
+    pub(super) fn reset(&mut self) {
+        self.nodes.clear();
+        self.leaves.clear();
+        self.leaf_bytes = 0;
+        if self.polytopes.is_empty() {
+            self.root = NodeRef::FREE;
+        } else {
+            let all: Vec<u32> = (0..self.polytopes.len() as u32).collect();
+            self.leaf_bytes = all.capacity() * 4;
+            self.leaves.push(all);
+            self.root = NodeRef::leaf(0);
+        }
+    }
+
+    pub(super) fn get_slot(&self, slot: Slot) -> NodeRef {
+        match slot {
+            Slot::Root => self.root,
+            Slot::Child { node, side } => self.nodes[node as usize].child[side as usize],
+        }
+    }
+
+    pub(super) fn set_slot(&mut self, slot: Slot, r: NodeRef) {
+        match slot {
+            Slot::Root => self.root = r,
+            Slot::Child { node, side } => self.nodes[node as usize].child[side as usize] = r,
+        }
+    }
+
+    /// Replace undefined leaf `leaf` (stored at `slot`) by BSP(RO) for a random occluder RO of
+    /// the leaf, and locate the leaf's other occluders in it. Returns the new subtree's root.
+    ///
+    /// BSP(RO) is a chain over RO's edge hyperplanes h_1..h_k: the negative child of each is a
+    /// leaf of lines missing RO, the positive child of h_k the occluded class.
+    pub(super) fn expand(&mut self, leaf: usize, slot: Slot) -> NodeRef {
+        let list = std::mem::take(&mut self.leaves[leaf]);
+        self.leaf_bytes -= list.capacity() * 4;
+        let pick = list[self.rng.below(list.len())];
+        let first = self.nodes.len();
+        let k = self.polytopes[pick as usize].hrep.len();
+        // The chain, all left children unoccluded until an occluder is located there.
+        for i in 0..k {
+            let line = self.polytopes[pick as usize].hrep[i];
+            let next = if i + 1 == k { NodeRef::OCCLUDED } else { NodeRef((first + i + 1) as u32) };
+            self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
+        }
+        // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
+        // mixed orientation, on down the chain on a positive or mixed one.
+        let mut left_lists: Vec<Vec<u32>> = vec![Vec::new(); k];
+        for &o in &list {
+            if o == pick {
+                continue;
+            }
+            let poly = &self.polytopes[o as usize];
+            for (i, left) in left_lists.iter_mut().enumerate() {
+                self.stats.locate_tests += 1;
+                let orient = poly.orientation(&self.nodes[first + i].line);
+                if orient != Orientation::Positive {
+                    left.push(o);
+                }
+                if orient == Orientation::Negative {
+                    break;
+                }
+            }
+        }
+        for (i, l) in left_lists.into_iter().enumerate() {
+            if !l.is_empty() {
+                self.leaf_bytes += l.capacity() * 4;
+                self.nodes[first + i].child[0] = NodeRef::leaf(self.leaves.len());
+                self.leaves.push(l);
+            }
+        }
+        let r = NodeRef(first as u32);
+        self.set_slot(slot, r);
+        self.stats.expansions += 1;
+        self.note_memory();
+        r
+    }
+}

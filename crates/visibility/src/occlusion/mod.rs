@@ -1,0 +1,162 @@
+//! The lazy occlusion BSP tree in Plücker space (thesis 2.2–2.3, Algorithms 2–5).
+//!
+//! One tree serves one light S and one receiving plane (a triangle T, upper side chosen by the
+//! query normal). Its leaves are occlusion classes of the lines from S towards T:
+//! *unoccluded* ([`NodeRef::FREE`]), *occluded* ([`NodeRef::OCCLUDED`]) or *undefined* (a leaf
+//! holding the occluders that may still block its lines). Queries grow the tree: a fragment of
+//! S reaching an undefined leaf replaces it by BSP(RO) for a random occluder RO of the leaf, the
+//! leaf's other occluders are located in BSP(RO) from their V-rep, and the fragment goes on.
+//!
+//! Phases, one file each: [`build`] (root creation, Algorithm 3, and leaf expansion with
+//! occluder location, Algorithm 4), [`query`] (Algorithm 5 with an explicit stack), and
+//! [`validate`] (structural and semantic self-checks used by the tests).
+//!
+//! All geometry is held in a local frame centred on the light (better-conditioned Plücker
+//! moments for scenes far from the origin); the public methods take world coordinates.
+
+mod build;
+mod query;
+mod validate;
+
+use crate::polytope::Polytope;
+use linespace_geom::plane::Plane;
+use linespace_geom::plucker::PluckerLine;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::DVec3;
+
+pub use validate::ValidationError;
+
+/// A reference to a node: an inner node index, an undefined leaf (high bit set), or one of the
+/// two terminal classes shared by the whole tree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct NodeRef(pub u32);
+
+impl NodeRef {
+    pub const OCCLUDED: NodeRef = NodeRef(u32::MAX);
+    pub const FREE: NodeRef = NodeRef(u32::MAX - 1);
+    const LEAF_BIT: u32 = 1 << 31;
+
+    #[inline]
+    fn leaf(i: usize) -> NodeRef {
+        NodeRef(i as u32 | Self::LEAF_BIT)
+    }
+    #[inline]
+    fn is_terminal(self) -> bool {
+        self == Self::OCCLUDED || self == Self::FREE
+    }
+    #[inline]
+    fn leaf_index(self) -> Option<usize> {
+        (!self.is_terminal() && self.0 & Self::LEAF_BIT != 0).then_some((self.0 & !Self::LEAF_BIT) as usize)
+    }
+    #[inline]
+    fn inner_index(self) -> Option<usize> {
+        (self.0 & Self::LEAF_BIT == 0).then_some(self.0 as usize)
+    }
+}
+
+/// An inner node: a Plücker hyperplane (an occluder's edge line) and its two subtrees,
+/// `child[0]` the negative side (left), `child[1]` the positive side (right).
+#[derive(Clone, Copy, Debug)]
+pub struct Inner {
+    pub line: PluckerLine,
+    pub child: [NodeRef; 2],
+}
+
+/// Counters of what a tree did (thesis Table 2.1, Fig. 2.22; STYLE habit 10).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TreeStats {
+    pub occluders: usize,
+    pub polytopes: usize,
+    pub queries: u64,
+    pub expansions: u64,
+    pub plane_tests: u64,
+    pub splits: u64,
+    pub fragments: u64,
+    pub locate_tests: u64,
+    pub peak_bytes: usize,
+}
+
+/// The lazy occlusion BSP of one light and one receiving plane.
+pub struct OcclusionTree {
+    /// World position of the local frame's origin.
+    origin: DVec3,
+    /// The light clipped to the receiver's upper side, local frame (empty: nothing reaches T).
+    light: Polygon,
+    light_plane: Plane,
+    /// Scale of the configuration (for relative tolerances), local frame.
+    scale: f64,
+    polytopes: Vec<Polytope>,
+    nodes: Vec<Inner>,
+    leaves: Vec<Vec<u32>>,
+    root: NodeRef,
+    rng: SplitMix64,
+    leaf_bytes: usize,
+    static_bytes: usize,
+    stats: TreeStats,
+    /// Reused query stack.
+    stack: Vec<(Slot, Polygon)>,
+    reuse: bool,
+}
+
+/// Where a node reference is stored: the root, or child `side` of inner node `node`.
+#[derive(Clone, Copy, Debug)]
+enum Slot {
+    Root,
+    Child { node: u32, side: u8 },
+}
+
+impl OcclusionTree {
+    pub fn stats(&self) -> TreeStats {
+        self.stats
+    }
+
+    /// Number of inner nodes.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The light after clipping by the receiver's plane, in world coordinates.
+    pub fn clipped_light(&self) -> Polygon {
+        self.light.translated(self.origin)
+    }
+
+    /// Current memory held by the tree (nodes, leaf lists, polytopes), in bytes.
+    pub fn bytes(&self) -> usize {
+        self.static_bytes
+            + self.nodes.capacity() * std::mem::size_of::<Inner>()
+            + self.leaves.capacity() * std::mem::size_of::<Vec<u32>>()
+            + self.leaf_bytes
+    }
+
+    fn note_memory(&mut self) {
+        let b = self.bytes();
+        if b > self.stats.peak_bytes {
+            self.stats.peak_bytes = b;
+        }
+    }
+
+    /// Lines from the light to the point: the exact visible fragments of the light seen from
+    /// `x` (world coordinates), as convex polygons in world coordinates.
+    pub fn visible_fragments(&mut self, x: DVec3) -> Vec<Polygon> {
+        let mut out = Vec::new();
+        let origin = self.origin;
+        self.query_local(x - origin, |p| out.push(p.translated(origin)));
+        out
+    }
+
+    /// `∫ cos θ dω` over the visible part of the light from `x` with unit upper normal `n`
+    /// (world coordinates). Radiance times this is the irradiance.
+    pub fn irradiance_factor(&mut self, x: DVec3, n: DVec3) -> f64 {
+        let xl = x - self.origin;
+        let mut e = 0.0;
+        self.query_local(xl, |p| e += linespace_geom::lambert::irradiance_factor(p, xl, n));
+        e
+    }
+
+    /// When `reuse` is false, the tree is reset to its root before every query (the "modified
+    /// version" of thesis Table 2.1), to measure what coherence between queries buys.
+    pub fn set_reuse(&mut self, reuse: bool) {
+        self.reuse = reuse;
+    }
+}

@@ -1,0 +1,74 @@
+//! The occlusion query (Algorithm 5): which parts of the light are visible from a point.
+//!
+//! The light is pushed down the tree; at each inner node, the plane through the point and the
+//! node's line (Fig. 2.11) splits the fragment when it crosses it. Fragments reaching an
+//! undefined leaf grow the tree there first. An explicit stack replaces the recursion.
+
+use super::{NodeRef, OcclusionTree, Slot};
+use linespace_geom::polygon::{Polygon, Side};
+use linespace_geom::tolerance::SIDE_REL_EPS;
+use linespace_geom::DVec3;
+
+impl OcclusionTree {
+    /// Visit each visible fragment of the light from `x` (local frame).
+    pub(super) fn query_local(&mut self, x: DVec3, mut visit: impl FnMut(&Polygon)) {
+        self.stats.queries += 1;
+        if !self.reuse {
+            self.reset();
+        }
+        // Nothing of the light reaches a point on or behind the light's plane.
+        if self.light.len() < 3 || !(self.light_plane.eval(x) > 0.0) {
+            return;
+        }
+        let reach = self.scale + x.abs().max_element();
+        let mut stack = std::mem::take(&mut self.stack);
+        stack.push((Slot::Root, self.light.clone()));
+        while let Some((mut slot, mut frag)) = stack.pop() {
+            // Resolve the reference now: the subtree may have grown since the push.
+            let mut r = self.get_slot(slot);
+            loop {
+                if r == NodeRef::FREE {
+                    self.stats.fragments += 1;
+                    visit(&frag);
+                    break;
+                }
+                if r == NodeRef::OCCLUDED {
+                    break;
+                }
+                if let Some(leaf) = r.leaf_index() {
+                    r = self.expand(leaf, slot);
+                    continue;
+                }
+                let i = r.inner_index().expect("inner node");
+                let node = self.nodes[i];
+                self.stats.plane_tests += 1;
+                let (w, c) = node.line.side_plane_through(x);
+                let tol = SIDE_REL_EPS * (c.abs() + w.length() * reach);
+                match frag.split_affine(w, c, tol) {
+                    (Side::Positive, _) => {
+                        slot = Slot::Child { node: i as u32, side: 1 };
+                        r = node.child[1];
+                    }
+                    (Side::Negative, _) => {
+                        slot = Slot::Child { node: i as u32, side: 0 };
+                        r = node.child[0];
+                    }
+                    (Side::Straddling, parts) => {
+                        self.stats.splits += 1;
+                        let (pos, neg) = parts.expect("split parts");
+                        if pos.len() >= 3 {
+                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos));
+                        }
+                        if neg.len() < 3 {
+                            break;
+                        }
+                        slot = Slot::Child { node: i as u32, side: 0 };
+                        r = node.child[0];
+                        frag = neg;
+                    }
+                }
+            }
+        }
+        self.stack = stack;
+    }
+}
