@@ -1,1 +1,15 @@
+//! The per-light × per-triangle framework (thesis Section 2.4, Algorithm 6) for point queries:
+//! queries are grouped by the triangle they lie on (and the side their normal picks), each
+//! group gets one occlusion tree per light, built lazily by its own points in the order given
+//! and freed when they are done; groups are shaded in parallel. Also the stochastic baseline
+//! (shadow rays through the same BVH) and the statistics of a run.
 
+pub mod camera;
+pub mod image;
+pub mod shaft;
+pub mod shade;
+pub mod stats;
+pub mod stochastic;
+
+pub use shade::{shade, Method, Query, ShadeOptions};
+pub use stats::ShadeStats;

@@ -69,6 +69,7 @@ impl OcclusionTree {
             static_bytes,
             stack: Vec::new(),
             reuse: true,
+            interior: None,
         };
         tree.note_memory();
         tree

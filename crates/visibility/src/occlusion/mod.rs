@@ -97,6 +97,9 @@ pub struct OcclusionTree {
     /// Reused query stack.
     stack: Vec<(Slot, Polygon)>,
     reuse: bool,
+    /// A point inside the receiver (local frame), towards which a query point on an occluder's
+    /// edge is moved to decide on which side of that edge its lines pass.
+    interior: Option<DVec3>,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -158,5 +161,12 @@ impl OcclusionTree {
     /// version" of thesis Table 2.1), to measure what coherence between queries buys.
     pub fn set_reuse(&mut self, reuse: bool) {
         self.reuse = reuse;
+    }
+
+    /// A point of the receiver's interior (world coordinates), e.g. its centroid. A query point
+    /// on the boundary of the receiver may lie on an occluder's edge (a wall standing on the
+    /// floor); its lines are then classified as the limit of those of points inside.
+    pub fn set_interior_point(&mut self, p: DVec3) {
+        self.interior = Some(p - self.origin);
     }
 }

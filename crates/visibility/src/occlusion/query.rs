@@ -9,6 +9,12 @@ use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
+/// A point closer than this (relative to the scale) to a node's line is on it.
+const ON_LINE_REL_EPS: f64 = 1e-9;
+/// How far (relative to the scale) the point moves towards the receiver's interior to resolve
+/// a node whose line passes through it. The irradiance changes by about this fraction.
+const INSIDE_STEP_REL: f64 = 1e-8;
+
 impl OcclusionTree {
     /// Visit each visible fragment of the light from `x` (local frame).
     pub(super) fn query_local(&mut self, x: DVec3, mut visit: impl FnMut(&Polygon)) {
@@ -21,6 +27,10 @@ impl OcclusionTree {
             return;
         }
         let reach = self.scale + x.abs().max_element();
+        let x_inside = match self.interior {
+            Some(p) if (p - x).length() > 0.0 => x + (p - x).normalize() * (INSIDE_STEP_REL * self.scale),
+            _ => x,
+        };
         let mut stack = std::mem::take(&mut self.stack);
         stack.push((Slot::Root, self.light.clone()));
         while let Some((mut slot, mut frag)) = stack.pop() {
@@ -42,7 +52,12 @@ impl OcclusionTree {
                 let i = r.inner_index().expect("inner node");
                 let node = self.nodes[i];
                 self.stats.plane_tests += 1;
-                let (w, c) = node.line.side_plane_through(x);
+                let (mut w, mut c) = node.line.side_plane_through(x);
+                // x on the node's line (an occluder edge touching the point): the plane through
+                // x and the line is undefined; take the limit from inside the receiver.
+                if w.length() <= ON_LINE_REL_EPS * node.line.d.length() * reach {
+                    (w, c) = node.line.side_plane_through(x_inside);
+                }
                 let tol = SIDE_REL_EPS * (c.abs() + w.length() * reach);
                 match frag.split_affine(w, c, tol) {
                     (Side::Positive, _) => {

@@ -1,0 +1,48 @@
+//! Image outputs: OpenEXR (linear radiance, through `exr`), a tone-mapped sRGB PNG preview
+//! (through `png`), both written to a temporary file and renamed into place.
+
+use crate::npy::write_atomic;
+use std::path::Path;
+
+/// Write a linear RGB EXR of `w × h` from a per-pixel function.
+pub fn write_exr(path: &Path, w: u32, h: u32, rgb: impl Fn(usize, usize) -> (f32, f32, f32) + Sync) -> Result<(), String> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| format!("{}: not a file path", path.display()))?;
+    let tmp = dir.join(format!(".{}.tmp{}.exr", name.to_string_lossy(), std::process::id()));
+    let res = exr::prelude::write_rgb_file(&tmp, w as usize, h as usize, |x, y| rgb(x, y))
+        .map_err(|e| e.to_string())
+        .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
+    res.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{}: cannot write EXR: {e}", path.display())
+    })
+}
+
+/// sRGB transfer function.
+fn srgb(v: f32) -> u8 {
+    let v = v.clamp(0.0, 1.0);
+    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
+
+/// A preview: exposure maps the 99th percentile of the non-zero values to white, then sRGB.
+pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), String> {
+    let mut lum: Vec<f32> = rgb.iter().map(|p| p[0].max(p[1]).max(p[2])).filter(|v| *v > 0.0).collect();
+    let white = if lum.is_empty() {
+        1.0
+    } else {
+        let k = ((lum.len() - 1) as f64 * 0.99) as usize;
+        let (_, v, _) = lum.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+        v.max(f32::MIN_POSITIVE)
+    };
+    let data: Vec<u8> = rgb.iter().flat_map(|p| p.map(|c| srgb(c / white))).collect();
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+        wr.write_image_data(&data).map_err(|e| e.to_string())?;
+    }
+    write_atomic(path, &bytes)
+}

@@ -1,0 +1,222 @@
+//! Point queries (the black-box interface of thesis Section 2.4): for each query point, the
+//! irradiance from each light, exactly (the occlusion tree) or by shadow rays.
+//!
+//! Receivers: a query's upper side is the side of its triangle's support plane that its normal
+//! points to; the irradiance is for the triangle's geometric normal on that side, and the point
+//! is projected onto the plane (it lies on it up to rounding). A triangle of zero area has no
+//! plane: each of its queries gets its own tree, with the plane through the point normal to the
+//! query's normal.
+
+use crate::shaft::select_occluders;
+use crate::stats::ShadeStats;
+use crate::stochastic;
+use linespace_geom::bvh::SceneBvh;
+use linespace_geom::plane::Plane;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::DVec3;
+use linespace_scene::Scene;
+use linespace_visibility::occlusion::OcclusionTree;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Query {
+    pub triangle: u32,
+    pub position: DVec3,
+    pub normal: DVec3,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Exact,
+    /// Stratified, jittered samples on the light; about `samples` shadow rays per point.
+    Stochastic { samples: u32 },
+}
+
+#[derive(Clone, Debug)]
+pub struct ShadeOptions {
+    pub method: Method,
+    /// Keep each tree between the queries of its triangle (false: reset before every query).
+    pub reuse: bool,
+    /// Ignore occluders that turn their back to the whole light.
+    pub backface_culling: bool,
+    pub seed: u64,
+    /// Incremented by the number of (point, light) pairs as they are shaded, for progress bars.
+    pub progress: Option<Arc<AtomicU64>>,
+}
+
+impl Default for ShadeOptions {
+    fn default() -> Self {
+        ShadeOptions { method: Method::Exact, reuse: true, backface_culling: false, seed: 0, progress: None }
+    }
+}
+
+/// Relative area under which a triangle has no usable support plane.
+const DEGENERATE_TRIANGLE_REL_AREA: f64 = 1e-14;
+
+/// A receiving plane: unit normal on the upper side.
+pub(crate) fn receiver_plane(tri: &[DVec3; 3], q: &Query) -> (Plane, bool) {
+    let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+    let edge2 = (tri[1] - tri[0]).length_squared().max((tri[2] - tri[0]).length_squared());
+    if !(ng.length() > DEGENERATE_TRIANGLE_REL_AREA * edge2) {
+        let n = q.normal.normalize_or_zero();
+        return (Plane::from_point_normal(q.position, n), true);
+    }
+    let n = ng.normalize();
+    let n = if q.normal.dot(n) < 0.0 { -n } else { n };
+    (Plane::from_point_normal(tri[0], n), false)
+}
+
+/// Queries grouped by (triangle, side), each group in the order given. Degenerate triangles
+/// give one group per query.
+fn groups(scene: &Scene, queries: &[Query]) -> Vec<Vec<u32>> {
+    let mut keyed: Vec<(u32, u64, u32)> = queries
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let tri = scene.triangle(q.triangle as usize);
+            let (p, degenerate) = receiver_plane(&tri, q);
+            let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+            let key = if degenerate { 2 + i as u64 } else { (p.n.dot(ng) < 0.0) as u64 };
+            (q.triangle, key, i as u32)
+        })
+        .collect();
+    keyed.sort_by_key(|&(t, k, i)| (t, k, i));
+    let mut out: Vec<Vec<u32>> = Vec::new();
+    let mut last = None;
+    for (t, k, i) in keyed {
+        if last != Some((t, k)) {
+            out.push(Vec::new());
+            last = Some((t, k));
+        }
+        out.last_mut().expect("group").push(i);
+    }
+    out
+}
+
+/// Shade `queries` with every light: returns `radiance × irradiance` as a row-major
+/// (queries × lights) array, and the statistics of the run. The result does not depend on the
+/// number of threads (each tree's random choices are seeded by its light and triangle).
+pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
+    let start = Instant::now();
+    let nl = scene.lights.len();
+    let mut out = vec![0f32; queries.len() * nl];
+    let mut stats = match opts.method {
+        Method::Exact => shade_exact(scene, bvh, queries, opts, &mut out),
+        Method::Stochastic { samples } => stochastic::shade(scene, bvh, queries, samples, opts, &mut out),
+    };
+    stats.queries = queries.len();
+    stats.lights = nl;
+    stats.threads = rayon::current_num_threads();
+    stats.reuse = opts.reuse;
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    (out, stats)
+}
+
+/// Scene triangles that can occlude: non-degenerate ones.
+fn usable_occluder(t: &[DVec3; 3]) -> bool {
+    let ng = (t[1] - t[0]).cross(t[2] - t[0]);
+    let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
+    ng.length() > DEGENERATE_TRIANGLE_REL_AREA * e2
+}
+
+fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    let groups = groups(scene, queries);
+    let nl = scene.lights.len();
+    let tasks: Vec<(usize, usize)> = (0..nl).flat_map(|l| (0..groups.len()).map(move |g| (l, g))).collect();
+    let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
+    let total = Mutex::new(ShadeStats { method: "exact".into(), ..Default::default() });
+    let results: Vec<Vec<(u32, f32)>> = tasks
+        .par_iter()
+        .map(|&(l, g)| {
+            let light = &scene.lights[l];
+            let group = &groups[g];
+            let q0 = &queries[group[0] as usize];
+            let tri = scene.triangle(q0.triangle as usize);
+            let (plane, degenerate) = receiver_plane(&tri, q0);
+            let recv_pts: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
+            // Occluder selection.
+            let t0 = Instant::now();
+            let lp = &light.polygon;
+            let c = lp.centroid();
+            let scale = lp.v.iter().chain(recv_pts.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
+            let av = lp.area_vector();
+            let light_plane = Plane::from_point_normal(lp.v[0], av.normalize_or_zero());
+            let mut cands = Vec::new();
+            select_occluders(bvh, &lp.v, &light_plane, &recv_pts, &plane, scale, &mut cands);
+            cands.retain(|&i| {
+                let t = scene.triangle(i as usize);
+                i != q0.triangle
+                    && usable_occluder(&t)
+                    && !(opts.backface_culling && backfacing(&t, &lp.v))
+            });
+            // Tree initialisation (Algorithm 3).
+            let t1 = Instant::now();
+            let seed = SplitMix64::from_parts(&[opts.seed, l as u64, q0.triangle as u64, (plane.n.dot(tri_normal(&tri)) < 0.0) as u64]).next_u64();
+            let mut tree = OcclusionTree::new(lp, plane, scale, cands.iter().map(|&i| (i, scene.triangle(i as usize))), seed);
+            tree.set_reuse(opts.reuse);
+            if !degenerate {
+                tree.set_interior_point((tri[0] + tri[1] + tri[2]) / 3.0);
+            }
+            // Queries (Algorithm 5), in the order given.
+            let t2 = Instant::now();
+            let mut res = Vec::with_capacity(group.len());
+            for &qi in group {
+                let q = &queries[qi as usize];
+                let (p, _) = if degenerate { receiver_plane(&tri, q) } else { (plane, false) };
+                let x = q.position - p.n * p.eval(q.position);
+                let e = light.radiance * tree.irradiance_factor(x, p.n);
+                res.push((qi * nl as u32 + l as u32, e as f32));
+            }
+            let t3 = Instant::now();
+            if let Some(p) = &opts.progress {
+                p.fetch_add(group.len() as u64, Ordering::Relaxed);
+            }
+            let ts = tree.stats();
+            if let Some(i) = rayon::current_thread_index() {
+                peaks[i.min(peaks.len() - 1)].fetch_max(ts.peak_bytes, Ordering::Relaxed);
+            }
+            let mut s = total.lock().expect("stats lock");
+            s.time_select_seconds += (t1 - t0).as_secs_f64();
+            s.time_init_seconds += (t2 - t1).as_secs_f64();
+            s.time_query_seconds += (t3 - t2).as_secs_f64();
+            s.trees += 1;
+            s.occluders_max = s.occluders_max.max(ts.occluders);
+            s.occluders_mean += ts.occluders as f64;
+            s.polytopes_total += ts.polytopes as u64;
+            s.nodes_total += tree.node_count() as u64;
+            s.nodes_max = s.nodes_max.max(tree.node_count());
+            s.expansions += ts.expansions;
+            s.plane_tests += ts.plane_tests;
+            s.splits += ts.splits;
+            s.fragments += ts.fragments;
+            s.locate_tests += ts.locate_tests;
+            s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
+            res
+        })
+        .collect();
+    for r in results {
+        for (i, v) in r {
+            out[i as usize] = v;
+        }
+    }
+    let mut s = total.into_inner().expect("stats lock");
+    if s.trees > 0 {
+        s.occluders_mean /= s.trees as f64;
+    }
+    s.peak_tree_bytes_per_thread = peaks.iter().map(|a| a.load(Ordering::Relaxed)).collect();
+    s
+}
+
+fn tri_normal(t: &[DVec3; 3]) -> DVec3 {
+    (t[1] - t[0]).cross(t[2] - t[0])
+}
+
+/// Whether the whole light is behind the triangle's plane (it sees the triangle's back).
+fn backfacing(t: &[DVec3; 3], light: &[DVec3]) -> bool {
+    let n = tri_normal(t);
+    light.iter().all(|y| n.dot(*y - t[0]) <= 0.0)
+}

@@ -1,0 +1,35 @@
+//! Statistics of a shading run (what `--stats` writes).
+
+use serde::Serialize;
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ShadeStats {
+    pub method: String,
+    pub queries: usize,
+    pub lights: usize,
+    pub threads: usize,
+    /// Wall-clock seconds of the whole shading call.
+    pub wall_seconds: f64,
+    /// Seconds summed over threads, per phase.
+    pub time_select_seconds: f64,
+    pub time_init_seconds: f64,
+    pub time_query_seconds: f64,
+    pub trees: usize,
+    pub occluders_max: usize,
+    pub occluders_mean: f64,
+    pub polytopes_total: u64,
+    pub nodes_total: u64,
+    pub nodes_max: usize,
+    pub expansions: u64,
+    pub plane_tests: u64,
+    pub splits: u64,
+    pub fragments: u64,
+    pub locate_tests: u64,
+    /// Largest tree memory seen on each worker thread (bytes): with one live tree per thread,
+    /// the engine's peak memory is about their sum.
+    pub peak_tree_bytes_per_thread: Vec<usize>,
+    pub peak_tree_bytes: usize,
+    /// Stochastic baseline: rays cast.
+    pub rays: u64,
+    pub reuse: bool,
+}

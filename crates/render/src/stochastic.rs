@@ -1,0 +1,99 @@
+//! The stochastic baseline: the same irradiance estimated with shadow rays through the same
+//! BVH. Per point and light, `samples` is rounded to an `nx × ny` grid of strata over the
+//! light's area (nx = round(√samples)); each stratum gets one jittered sample, mapped to the
+//! light by its fan triangulation (area CDF in u, then the square-root warp), so the estimator
+//! is unbiased: `E ≈ L · A / N · Σ V cos θx cos θy / r²`.
+
+use crate::shade::{receiver_plane, Query, ShadeOptions};
+use crate::stats::ShadeStats;
+use linespace_geom::bvh::SceneBvh;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::DVec3;
+use linespace_scene::Scene;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Shadow rays stop short of both ends by this fraction of their length (self-intersection).
+const RAY_END_EPS: f32 = 1e-5;
+
+/// A light prepared for sampling: fan triangles and their cumulative area.
+struct Sampler {
+    v0: DVec3,
+    fan: Vec<(DVec3, DVec3)>,
+    cdf: Vec<f64>,
+    area: f64,
+    normal: DVec3,
+}
+
+impl Sampler {
+    fn new(v: &[DVec3]) -> Sampler {
+        let mut fan = Vec::new();
+        let mut cdf = Vec::new();
+        let mut acc = 0.0;
+        let mut nsum = DVec3::ZERO;
+        for k in 1..v.len() - 1 {
+            let c = (v[k] - v[0]).cross(v[k + 1] - v[0]);
+            nsum += c;
+            acc += 0.5 * c.length();
+            fan.push((v[k], v[k + 1]));
+            cdf.push(acc);
+        }
+        Sampler { v0: v[0], fan, cdf, area: acc, normal: nsum.normalize_or_zero() }
+    }
+
+    #[inline]
+    fn point(&self, u: f64, v: f64) -> DVec3 {
+        let target = u * self.area;
+        let k = self.cdf.iter().position(|&c| target <= c).unwrap_or(self.cdf.len() - 1);
+        let lo = if k == 0 { 0.0 } else { self.cdf[k - 1] };
+        let width = (self.cdf[k] - lo).max(f64::MIN_POSITIVE);
+        let uu = ((target - lo) / width).clamp(0.0, 1.0);
+        let su = uu.sqrt();
+        let (b, c) = self.fan[k];
+        self.v0 * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v)
+    }
+}
+
+pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u32, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    let nl = scene.lights.len();
+    let samplers: Vec<Sampler> = scene.lights.iter().map(|l| Sampler::new(&l.polygon.v)).collect();
+    let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
+    let ny = (samples.max(1) + nx - 1) / nx;
+    let rays = AtomicU64::new(0);
+    out.par_chunks_mut(nl).enumerate().for_each(|(qi, row)| {
+        let q = &queries[qi];
+        let tri = scene.triangle(q.triangle as usize);
+        let (plane, _) = receiver_plane(&tri, q);
+        let x = q.position - plane.n * plane.eval(q.position);
+        let xf = x.as_vec3a();
+        let mut cast = 0u64;
+        for (l, s) in samplers.iter().enumerate() {
+            let mut rng = SplitMix64::from_parts(&[opts.seed, l as u64, qi as u64, 0x5eed]);
+            let mut sum = 0.0;
+            for i in 0..nx {
+                for j in 0..ny {
+                    let u = (i as f64 + rng.next_f64()) / nx as f64;
+                    let v = (j as f64 + rng.next_f64()) / ny as f64;
+                    let y = s.point(u, v);
+                    let d = y - x;
+                    let r2 = d.length_squared();
+                    let cos_x = plane.n.dot(d);
+                    let cos_y = -s.normal.dot(d);
+                    if !(cos_x > 0.0 && cos_y > 0.0 && r2 > 0.0) {
+                        continue;
+                    }
+                    cast += 1;
+                    if !bvh.occluded(xf, d.as_vec3a(), RAY_END_EPS, 1.0 - RAY_END_EPS, q.triangle) {
+                        sum += cos_x * cos_y / (r2 * r2);
+                    }
+                }
+            }
+            row[l] = (scene.lights[l].radiance * sum * s.area / (nx * ny) as f64) as f32;
+        }
+        rays.fetch_add(cast, Ordering::Relaxed);
+        if let Some(p) = &opts.progress {
+            p.fetch_add(nl as u64, Ordering::Relaxed);
+        }
+    });
+    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), ..Default::default() }
+}

@@ -1,0 +1,114 @@
+//! Wavefront OBJ: `v` positions and `f` faces (`i`, `i/t`, `i//n`, `i/t/n`, negative indices
+//! relative to the end). Other statements are ignored. Written here rather than taken from a
+//! crate so that every error names its line.
+
+use crate::error::SceneError;
+use crate::mesh::Mesh;
+use glam::DVec3;
+use std::io::BufRead;
+use std::path::Path;
+
+pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError> {
+    let mut mesh = Mesh::default();
+    let mut line = String::new();
+    let mut lineno = 0usize;
+    let mut idx: Vec<u32> = Vec::with_capacity(8);
+    // Faces are checked against the vertex count at the end (OBJ allows forward references).
+    let mut face_lines: Vec<(usize, usize)> = Vec::new();
+    loop {
+        line.clear();
+        let n = reader.read_line(&mut line).map_err(|e| SceneError::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        lineno += 1;
+        let s = line.trim();
+        let mut it = s.split_ascii_whitespace();
+        match it.next() {
+            Some("v") => {
+                let mut c = [0.0f64; 3];
+                for (k, ci) in c.iter_mut().enumerate() {
+                    let tok = it.next().ok_or_else(|| {
+                        SceneError::parse(path, lineno, format!("vertex has {k} coordinates, expected 3"))
+                    })?;
+                    *ci = tok.parse::<f64>().map_err(|_| {
+                        SceneError::parse(path, lineno, format!("bad vertex coordinate '{tok}'"))
+                    })?;
+                    if !ci.is_finite() {
+                        return Err(SceneError::parse(path, lineno, format!("non-finite vertex coordinate '{tok}'")));
+                    }
+                }
+                mesh.positions.push(DVec3::from_array(c));
+            }
+            Some("f") => {
+                idx.clear();
+                let nv = mesh.positions.len() as i64;
+                for tok in it {
+                    let first = tok.split('/').next().unwrap_or("");
+                    let i: i64 = first
+                        .parse()
+                        .map_err(|_| SceneError::parse(path, lineno, format!("bad face index '{tok}'")))?;
+                    let abs = if i > 0 {
+                        i - 1
+                    } else if i < 0 {
+                        nv + i
+                    } else {
+                        return Err(SceneError::parse(path, lineno, "face index 0 (OBJ indices start at 1)"));
+                    };
+                    if abs < 0 || abs > u32::MAX as i64 / 2 {
+                        return Err(SceneError::parse(path, lineno, format!("face index {i} out of range")));
+                    }
+                    idx.push(abs as u32);
+                }
+                if idx.len() < 3 {
+                    return Err(SceneError::parse(path, lineno, format!("face has {} vertices, expected 3 or more", idx.len())));
+                }
+                let before = mesh.triangles.len();
+                mesh.push_polygon(&idx);
+                face_lines.push((mesh.triangles.len() - before, lineno));
+            }
+            _ => {}
+        }
+    }
+    // Check indices, naming the line of the first bad face.
+    let nv = mesh.positions.len() as u32;
+    let mut t = 0;
+    for (count, lineno) in face_lines {
+        for tri in &mesh.triangles[t..t + count] {
+            if let Some(bad) = tri.iter().find(|&&i| i >= nv) {
+                return Err(SceneError::parse(
+                    path,
+                    lineno,
+                    format!("face refers to vertex {} but the file has {nv} vertices", bad + 1),
+                ));
+            }
+        }
+        t += count;
+    }
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_str(s: &str) -> Result<Mesh, SceneError> {
+        parse(&mut s.as_bytes(), Path::new("t.obj"))
+    }
+
+    #[test]
+    fn fan_splits_polygons_and_reads_slashes() {
+        let m = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1/1/1 2/2/2 3//3 -1\n").unwrap();
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let e = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 7\n").unwrap_err().to_string();
+        assert!(e.contains("t.obj:4"), "{e}");
+        let e = parse_str("v 0 0\n").unwrap_err().to_string();
+        assert!(e.contains("t.obj:1"), "{e}");
+        let e = parse_str("v 0 nan 0\n").unwrap_err().to_string();
+        assert!(e.contains("non-finite"), "{e}");
+    }
+}
