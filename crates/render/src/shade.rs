@@ -8,7 +8,7 @@
 //! query's normal.
 
 use crate::shaft::select_occluders;
-use crate::stats::ShadeStats;
+use crate::stats::{ShadeStats, TreeRow};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
@@ -123,64 +123,159 @@ fn usable_occluder(t: &[DVec3; 3]) -> bool {
     ng.length() > DEGENERATE_TRIANGLE_REL_AREA * e2
 }
 
+/// Receiver tiling (beyond the thesis, which builds one tree per triangle): a triangle whose
+/// shaft holds more than this many candidate occluders has its points split in two (at the
+/// median of the longer side of their bounding rectangle), each half with the narrower shaft
+/// from the light to its rectangle, until the count falls below it or the points run out.
+/// Large receivers under complex occlusion (a conference-room floor under 145k chair triangles)
+/// otherwise grow trees of millions of nodes. Exactness is unaffected: each tree still gets
+/// every occluder that can meet a segment from the light to its points.
+pub const TILE_MAX_OCCLUDERS: usize = 1024;
+/// A tile of fewer points is not split further.
+pub const TILE_MIN_POINTS: usize = 64;
+
+/// The points of one tree and its candidate occluders.
+struct Tile {
+    light: usize,
+    triangle: u32,
+    /// Index of the tile among its triangle's (for the seed).
+    index: u32,
+    points: Vec<u32>,
+    cands: Vec<u32>,
+    plane: Plane,
+    degenerate: bool,
+    scale: f64,
+    select_seconds: f64,
+}
+
+/// Split a group of queries (one light, one triangle side) into tiles with their occluders.
+fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {
+    let t0 = Instant::now();
+    let light = &scene.lights[l];
+    let lp = &light.polygon;
+    let q0 = &queries[group[0] as usize];
+    let tri = scene.triangle(q0.triangle as usize);
+    let (plane, degenerate) = receiver_plane(&tri, q0);
+    let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
+    let c = lp.centroid();
+    // In-plane axes for the bounding rectangles of the points.
+    let e1 = (tri[1] - tri[0]).normalize_or_zero();
+    let e2 = plane.n.cross(e1);
+    let select = |recv: &[DVec3]| {
+        let scale = lp.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
+        let mut cands = Vec::new();
+        select_occluders(bvh, &lp.v, &light_plane, recv, &plane, scale, &mut cands);
+        cands.retain(|&i| {
+            let t = scene.triangle(i as usize);
+            i != q0.triangle && usable_occluder(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
+        });
+        (cands, scale)
+    };
+    let mut out = Vec::new();
+    let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
+    let (cands, scale) = select(&recv);
+    let mut stack = vec![(group.to_vec(), cands, scale)];
+    while let Some((points, cands, scale)) = stack.pop() {
+        if degenerate || cands.len() <= TILE_MAX_OCCLUDERS || points.len() < TILE_MIN_POINTS {
+            out.push(Tile { light: l, triangle: q0.triangle, index: out.len() as u32, points, cands, plane, degenerate, scale, select_seconds: 0.0 });
+            continue;
+        }
+        // Split at the median of the longer side of the points' rectangle, keeping the order.
+        let uv: Vec<(f64, f64)> = points.iter().map(|&q| {
+            let p = queries[q as usize].position - tri[0];
+            (p.dot(e1), p.dot(e2))
+        }).collect();
+        let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
+        for &(u, v) in &uv {
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+        let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
+        let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
+        let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
+        let mid = points.len() / 2;
+        let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for (k, &q) in points.iter().enumerate() {
+            if key(k) < median { a.push(q) } else { b.push(q) }
+        }
+        if a.is_empty() || b.is_empty() {
+            out.push(Tile { light: l, triangle: q0.triangle, index: out.len() as u32, points, cands, plane, degenerate, scale, select_seconds: 0.0 });
+            continue;
+        }
+        for half in [b, a] {
+            let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
+            for &q in &half {
+                let p = queries[q as usize].position - tri[0];
+                let (u, v) = (p.dot(e1), p.dot(e2));
+                lo = (lo.0.min(u), lo.1.min(v));
+                hi = (hi.0.max(u), hi.1.max(v));
+            }
+            let corner = |u: f64, v: f64| plane_point(&plane, tri[0] + e1 * u + e2 * v);
+            let rect = [corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
+            let (cands, scale) = select(&rect);
+            stack.push((half, cands, scale));
+        }
+    }
+    let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
+    for t in &mut out {
+        t.select_seconds = dt;
+    }
+    out
+}
+
+/// The projection of `p` on the plane.
+fn plane_point(plane: &Plane, p: DVec3) -> DVec3 {
+    p - plane.n * plane.eval(p)
+}
+
 fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     let groups = groups(scene, queries);
     let nl = scene.lights.len();
-    let tasks: Vec<(usize, usize)> = (0..nl).flat_map(|l| (0..groups.len()).map(move |g| (l, g))).collect();
+    // Occluder selection and receiver tiling.
+    let pairs: Vec<(usize, usize)> = (0..nl).flat_map(|l| (0..groups.len()).map(move |g| (l, g))).collect();
+    let mut tiles: Vec<Tile> = pairs
+        .par_iter()
+        .flat_map_iter(|&(l, g)| tile_group(scene, bvh, queries, l, &groups[g], opts))
+        .collect();
+    // Largest tiles first, so that the longest trees do not start last (load balance); the
+    // results do not depend on this order.
+    tiles.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.light, t.triangle, t.index));
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), ..Default::default() });
-    let results: Vec<Vec<(u32, f32)>> = tasks
+    let results: Vec<Vec<(u32, f32)>> = tiles
         .par_iter()
-        .map(|&(l, g)| {
-            let light = &scene.lights[l];
-            let group = &groups[g];
-            let q0 = &queries[group[0] as usize];
-            let tri = scene.triangle(q0.triangle as usize);
-            let (plane, degenerate) = receiver_plane(&tri, q0);
-            let recv_pts: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
-            // Occluder selection.
-            let t0 = Instant::now();
-            let lp = &light.polygon;
-            let c = lp.centroid();
-            let scale = lp.v.iter().chain(recv_pts.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
-            let av = lp.area_vector();
-            let light_plane = Plane::from_point_normal(lp.v[0], av.normalize_or_zero());
-            let mut cands = Vec::new();
-            select_occluders(bvh, &lp.v, &light_plane, &recv_pts, &plane, scale, &mut cands);
-            cands.retain(|&i| {
-                let t = scene.triangle(i as usize);
-                i != q0.triangle
-                    && usable_occluder(&t)
-                    && !(opts.backface_culling && backfacing(&t, &lp.v))
-            });
+        .with_max_len(1)
+        .map(|tile| {
+            let light = &scene.lights[tile.light];
+            let tri = scene.triangle(tile.triangle as usize);
             // Tree initialisation (Algorithm 3).
             let t1 = Instant::now();
-            let seed = SplitMix64::from_parts(&[opts.seed, l as u64, q0.triangle as u64, (plane.n.dot(tri_normal(&tri)) < 0.0) as u64]).next_u64();
-            let mut tree = OcclusionTree::new(lp, plane, scale, cands.iter().map(|&i| (i, scene.triangle(i as usize))), seed);
+            let side = (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
+            let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
+            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+            let mut tree = OcclusionTree::new(&light.polygon, tile.plane, tile.scale, occluders, seed);
             tree.set_reuse(opts.reuse);
-            if !degenerate {
-                tree.set_interior_point((tri[0] + tri[1] + tri[2]) / 3.0);
-            }
             // Queries (Algorithm 5), in the order given.
             let t2 = Instant::now();
-            let mut res = Vec::with_capacity(group.len());
-            for &qi in group {
+            let mut res = Vec::with_capacity(tile.points.len());
+            for &qi in &tile.points {
                 let q = &queries[qi as usize];
-                let (p, _) = if degenerate { receiver_plane(&tri, q) } else { (plane, false) };
-                let x = q.position - p.n * p.eval(q.position);
+                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
+                let x = plane_point(&p, q.position);
                 let e = light.radiance * tree.irradiance_factor(x, p.n);
-                res.push((qi * nl as u32 + l as u32, e as f32));
+                res.push((qi * nl as u32 + tile.light as u32, e as f32));
             }
             let t3 = Instant::now();
             if let Some(p) = &opts.progress {
-                p.fetch_add(group.len() as u64, Ordering::Relaxed);
+                p.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
             }
             let ts = tree.stats();
             if let Some(i) = rayon::current_thread_index() {
                 peaks[i.min(peaks.len() - 1)].fetch_max(ts.peak_bytes, Ordering::Relaxed);
             }
             let mut s = total.lock().expect("stats lock");
-            s.time_select_seconds += (t1 - t0).as_secs_f64();
+            s.time_select_seconds += tile.select_seconds;
             s.time_init_seconds += (t2 - t1).as_secs_f64();
             s.time_query_seconds += (t3 - t2).as_secs_f64();
             s.trees += 1;
@@ -195,6 +290,20 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             s.fragments += ts.fragments;
             s.locate_tests += ts.locate_tests;
             s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
+            s.per_tree.push(TreeRow {
+                light: tile.light as u32,
+                triangle: tile.triangle,
+                points: tile.points.len() as u32,
+                occluders: ts.occluders as u32,
+                polytopes: ts.polytopes as u32,
+                nodes: tree.node_count() as u32,
+                expansions: ts.expansions,
+                plane_tests: ts.plane_tests,
+                locate_tests: ts.locate_tests,
+                fragments: ts.fragments,
+                peak_bytes: ts.peak_bytes as u64,
+                seconds: tile.select_seconds + (t3 - t1).as_secs_f64(),
+            });
             res
         })
         .collect();
@@ -207,6 +316,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     if s.trees > 0 {
         s.occluders_mean /= s.trees as f64;
     }
+    s.per_tree.sort_by(|a, b| (a.light, a.triangle, a.points).cmp(&(b.light, b.triangle, b.points)));
     s.peak_tree_bytes_per_thread = peaks.iter().map(|a| a.load(Ordering::Relaxed)).collect();
     s
 }

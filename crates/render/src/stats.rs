@@ -32,4 +32,23 @@ pub struct ShadeStats {
     /// Stochastic baseline: rays cast.
     pub rays: u64,
     pub reuse: bool,
+    /// One row per tree (for plots of memory per tree, Fig. 3.23).
+    pub per_tree: Vec<TreeRow>,
+}
+
+/// What one tree did.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TreeRow {
+    pub light: u32,
+    pub triangle: u32,
+    pub points: u32,
+    pub occluders: u32,
+    pub polytopes: u32,
+    pub nodes: u32,
+    pub expansions: u64,
+    pub plane_tests: u64,
+    pub locate_tests: u64,
+    pub fragments: u64,
+    pub peak_bytes: u64,
+    pub seconds: f64,
 }

@@ -10,6 +10,8 @@ use linespace_geom::plane::Plane;
 use linespace_geom::plucker::PluckerLine;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::tolerance::SIDE_REL_EPS;
+use linespace_geom::DVec3;
+use smallvec::SmallVec;
 
 /// Orientation of a polytope's lines with respect to a hyperplane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -20,30 +22,46 @@ pub enum Orientation {
 }
 
 /// poly(S→O) for one light part and one (clipped) occluder.
+///
+/// The V-rep (every line from a vertex of the light part to a vertex of O) is kept implicitly,
+/// as the two vertex lists: against a hyperplane `h`, the side of the V-rep line `s → o` is
+/// `o · (m_h + d_h × s) − m_h · s`, so a node's per-light-vertex planes are computed once and
+/// each V-rep line costs one dot product (see [`SidePlanes`]).
 #[derive(Clone, Debug)]
 pub struct Polytope {
-    /// Lines from each vertex of the light part to each vertex of O.
-    pub vrep: Vec<PluckerLine>,
+    /// The light part when S was split by O's plane (Fig. 2.13); `None`: the whole light.
+    pub part: Option<SmallVec<[DVec3; 8]>>,
+    /// O's vertices after clipping.
+    pub occ: SmallVec<[DVec3; 6]>,
     /// O's edge lines, oriented so that lines through S then O are positive on each.
-    pub hrep: Vec<PluckerLine>,
+    pub hrep: SmallVec<[PluckerLine; 6]>,
     /// Index of the scene triangle O comes from.
     pub source: u32,
 }
 
+/// The planes `(m_h + d_h × s, m_h · s)` of a hyperplane `h` for each vertex `s` of a light
+/// polygon, with the tolerance of side tests against it.
+pub struct SidePlanes {
+    pub planes: SmallVec<[(DVec3, f64); 8]>,
+    pub tol: f64,
+}
+
+impl SidePlanes {
+    pub fn new(h: &PluckerLine, light: &[DVec3], scale: f64) -> SidePlanes {
+        let planes: SmallVec<[(DVec3, f64); 8]> = light.iter().map(|s| (h.m + h.d.cross(*s), h.m.dot(*s))).collect();
+        let mag = planes.iter().map(|(w, c)| w.length() * scale + c.abs()).fold(0.0, f64::max);
+        SidePlanes { planes, tol: SIDE_REL_EPS * mag }
+    }
+}
+
 impl Polytope {
     /// Algorithm 1 (`create5DOccluder`). `light_part` must lie on one side of O's support plane
-    /// and O in front of the light's plane (the caller clips and splits).
-    pub fn new(light_part: &Polygon, occluder: &Polygon, source: u32) -> Polytope {
-        // V-representation: all vertex-to-vertex lines, from S to O.
-        let mut vrep = Vec::with_capacity(light_part.len() * occluder.len());
-        for s in &light_part.v {
-            for o in &occluder.v {
-                vrep.push(PluckerLine::through(*s, *o));
-            }
-        }
+    /// and O in front of the light's plane (the caller clips and splits); `whole` says whether
+    /// the part is the whole (clipped) light of the tree.
+    pub fn new(light_part: &Polygon, whole: bool, occluder: &Polygon, source: u32) -> Polytope {
         // Partial H-representation: O's edge lines.
         let k = occluder.len();
-        let mut hrep: Vec<PluckerLine> =
+        let mut hrep: SmallVec<[PluckerLine; 6]> =
             (0..k).map(|i| PluckerLine::through(occluder.v[i], occluder.v[(i + 1) % k])).collect();
         // Orientation check: the line between the barycentres must be positive on every edge.
         let l = PluckerLine::through(light_part.centroid(), occluder.centroid());
@@ -53,39 +71,66 @@ impl Polytope {
                 *h = h.reversed();
             }
         }
-        Polytope { vrep, hrep, source }
+        Polytope {
+            part: (!whole).then(|| SmallVec::from_slice(&light_part.v)),
+            occ: SmallVec::from_slice(&occluder.v),
+            hrep,
+            source,
+        }
+    }
+
+    /// The V-representation: the lines from each vertex of the light part to each vertex of O.
+    pub fn vrep(&self, light: &[DVec3]) -> Vec<PluckerLine> {
+        let part: &[DVec3] = self.part.as_deref().unwrap_or(light);
+        part.iter().flat_map(|s| self.occ.iter().map(move |o| PluckerLine::through(*s, *o))).collect()
     }
 
     /// Where the polytope's lines lie with respect to hyperplane `h`, from the V-rep (Theorem 2).
-    /// Sides within a relative tolerance of zero count as zero; lines on the hyperplane do not
-    /// decide the side. Uncertain cases answer `Both`, which is always safe.
+    /// `planes` are `h`'s side planes for the tree's whole light. Sides within tolerance of zero
+    /// do not decide; uncertain cases answer `Both`, which is always safe.
     #[inline]
-    pub fn orientation(&self, h: &PluckerLine) -> Orientation {
-        orientation_of(&self.vrep, h)
+    pub fn orientation(&self, h: &PluckerLine, planes: &SidePlanes, scale: f64) -> Orientation {
+        let (mut pos, mut neg) = (false, false);
+        let mut test = |w: DVec3, c: f64, tol: f64| {
+            for o in &self.occ {
+                let side = o.dot(w) - c;
+                pos |= side > tol;
+                neg |= side < -tol;
+            }
+            pos && neg
+        };
+        match &self.part {
+            None => {
+                for &(w, c) in &planes.planes {
+                    if test(w, c, planes.tol) {
+                        return Orientation::Both;
+                    }
+                }
+            }
+            Some(part) => {
+                let own = SidePlanes::new(h, part, scale);
+                for &(w, c) in &own.planes {
+                    if test(w, c, own.tol) {
+                        return Orientation::Both;
+                    }
+                }
+            }
+        }
+        match (pos, neg) {
+            (true, false) => Orientation::Positive,
+            (false, true) => Orientation::Negative,
+            _ => Orientation::Both,
+        }
     }
-}
 
-/// Orientation of a set of lines (a V-rep) with respect to hyperplane `h`.
-#[inline]
-pub fn orientation_of(lines: &[PluckerLine], h: &PluckerLine) -> Orientation {
-    let hm = h.magnitude();
-    let (mut pos, mut neg) = (false, false);
-    for v in lines {
-        let s = h.side(v);
-        let tol = SIDE_REL_EPS * hm.max(f64::MIN_POSITIVE).sqrt() * v.magnitude().sqrt();
-        if s > tol {
-            pos = true;
-        } else if s < -tol {
-            neg = true;
-        }
-        if pos && neg {
-            return Orientation::Both;
-        }
-    }
-    match (pos, neg) {
-        (true, false) => Orientation::Positive,
-        (false, true) => Orientation::Negative,
-        _ => Orientation::Both,
+    /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
+    /// O: every fragment vertex strictly on the positive side of every edge hyperplane.
+    #[inline]
+    pub fn covers(&self, x: DVec3, frag: &Polygon) -> bool {
+        self.hrep.iter().all(|h| {
+            let (w, c) = h.side_plane_through(x);
+            frag.v.iter().all(|y| c - y.dot(w) > 0.0)
+        })
     }
 }
 
@@ -111,8 +156,12 @@ pub fn polytopes_for(
         return;
     }
     let o_plane = Plane::from_point_normal(o.centroid(), av / area);
-    let (above, below) = light.split_plane(&o_plane, scale);
-    for part in [above, below].into_iter().flatten() {
-        out.push(Polytope::new(&part, &o, source));
+    match light.split_plane(&o_plane, scale) {
+        (Some(a), Some(b)) => {
+            out.push(Polytope::new(&a, false, &o, source));
+            out.push(Polytope::new(&b, false, &o, source));
+        }
+        (Some(p), None) | (None, Some(p)) => out.push(Polytope::new(&p, true, &o, source)),
+        (None, None) => {}
     }
 }

@@ -2,7 +2,8 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
-use crate::polytope::{polytopes_for, Orientation, Polytope};
+use crate::polytope::{polytopes_for, Orientation, Polytope, SidePlanes};
+use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
@@ -47,12 +48,7 @@ impl OcclusionTree {
             leaves.push((0..polytopes.len() as u32).collect::<Vec<u32>>());
             NodeRef::leaf(0)
         };
-        let static_bytes = polytopes
-            .iter()
-            .map(|p: &Polytope| {
-                std::mem::size_of::<Polytope>() + (p.vrep.capacity() + p.hrep.capacity()) * 48
-            })
-            .sum();
+        let static_bytes = polytopes.len() * std::mem::size_of::<Polytope>();
         let leaf_bytes = leaves.iter().map(|l: &Vec<u32>| l.capacity() * 4).sum();
         let mut tree = OcclusionTree {
             origin,
@@ -69,7 +65,7 @@ impl OcclusionTree {
             static_bytes,
             stack: Vec::new(),
             reuse: true,
-            interior: None,
+            cover_first: true,
         };
         tree.note_memory();
         tree
@@ -104,15 +100,33 @@ impl OcclusionTree {
         }
     }
 
+    /// The occluder that replaces a leaf: the first (from a random start) whose shadow covers the
+    /// whole fragment being queried, so that the fragment is settled at once; otherwise a random
+    /// one (thesis 2.3.3). Either choice is exact; the first saves the expansions that tiling a
+    /// fragment with small shadows costs (umbrae behind tessellated surfaces).
+    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
+        let start = self.rng.below(list.len());
+        if self.cover_first {
+            for k in 0..list.len() {
+                let o = list[(start + k) % list.len()];
+                self.stats.cover_tests += 1;
+                if self.polytopes[o as usize].covers(x, frag) {
+                    return o;
+                }
+            }
+        }
+        list[start]
+    }
+
     /// Replace undefined leaf `leaf` (stored at `slot`) by BSP(RO) for a random occluder RO of
     /// the leaf, and locate the leaf's other occluders in it. Returns the new subtree's root.
     ///
     /// BSP(RO) is a chain over RO's edge hyperplanes h_1..h_k: the negative child of each is a
     /// leaf of lines missing RO, the positive child of h_k the occluded class.
-    pub(super) fn expand(&mut self, leaf: usize, slot: Slot) -> NodeRef {
+    pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon) -> NodeRef {
         let list = std::mem::take(&mut self.leaves[leaf]);
         self.leaf_bytes -= list.capacity() * 4;
-        let pick = list[self.rng.below(list.len())];
+        let pick = self.choose(&list, x, frag);
         let first = self.nodes.len();
         let k = self.polytopes[pick as usize].hrep.len();
         // The chain, all left children unoccluded until an occluder is located there.
@@ -123,6 +137,8 @@ impl OcclusionTree {
         }
         // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
         // mixed orientation, on down the chain on a positive or mixed one.
+        let planes: SmallVec<[SidePlanes; 6]> =
+            (0..k).map(|i| SidePlanes::new(&self.nodes[first + i].line, &self.light.v, self.scale)).collect();
         let mut left_lists: Vec<Vec<u32>> = vec![Vec::new(); k];
         for &o in &list {
             if o == pick {
@@ -131,7 +147,7 @@ impl OcclusionTree {
             let poly = &self.polytopes[o as usize];
             for (i, left) in left_lists.iter_mut().enumerate() {
                 self.stats.locate_tests += 1;
-                let orient = poly.orientation(&self.nodes[first + i].line);
+                let orient = poly.orientation(&self.nodes[first + i].line, &planes[i], self.scale);
                 if orient != Orientation::Positive {
                     left.push(o);
                 }

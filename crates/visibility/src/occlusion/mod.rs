@@ -74,6 +74,7 @@ pub struct TreeStats {
     pub splits: u64,
     pub fragments: u64,
     pub locate_tests: u64,
+    pub cover_tests: u64,
     pub peak_bytes: usize,
 }
 
@@ -97,9 +98,8 @@ pub struct OcclusionTree {
     /// Reused query stack.
     stack: Vec<(Slot, Polygon)>,
     reuse: bool,
-    /// A point inside the receiver (local frame), towards which a query point on an occluder's
-    /// edge is moved to decide on which side of that edge its lines pass.
-    interior: Option<DVec3>,
+    /// Prefer an occluder that hides the whole queried fragment when growing the tree.
+    cover_first: bool,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -163,10 +163,9 @@ impl OcclusionTree {
         self.reuse = reuse;
     }
 
-    /// A point of the receiver's interior (world coordinates), e.g. its centroid. A query point
-    /// on the boundary of the receiver may lie on an occluder's edge (a wall standing on the
-    /// floor); its lines are then classified as the limit of those of points inside.
-    pub fn set_interior_point(&mut self, p: DVec3) {
-        self.interior = Some(p - self.origin);
+    /// Choose occluders that cover the queried fragment first (default), or purely at random
+    /// as in the thesis.
+    pub fn set_cover_first(&mut self, on: bool) {
+        self.cover_first = on;
     }
 }

@@ -11,9 +11,6 @@ use linespace_geom::DVec3;
 
 /// A point closer than this (relative to the scale) to a node's line is on it.
 const ON_LINE_REL_EPS: f64 = 1e-9;
-/// How far (relative to the scale) the point moves towards the receiver's interior to resolve
-/// a node whose line passes through it. The irradiance changes by about this fraction.
-const INSIDE_STEP_REL: f64 = 1e-8;
 
 impl OcclusionTree {
     /// Visit each visible fragment of the light from `x` (local frame).
@@ -27,10 +24,6 @@ impl OcclusionTree {
             return;
         }
         let reach = self.scale + x.abs().max_element();
-        let x_inside = match self.interior {
-            Some(p) if (p - x).length() > 0.0 => x + (p - x).normalize() * (INSIDE_STEP_REL * self.scale),
-            _ => x,
-        };
         let mut stack = std::mem::take(&mut self.stack);
         stack.push((Slot::Root, self.light.clone()));
         while let Some((mut slot, mut frag)) = stack.pop() {
@@ -46,20 +39,20 @@ impl OcclusionTree {
                     break;
                 }
                 if let Some(leaf) = r.leaf_index() {
-                    r = self.expand(leaf, slot);
+                    r = self.expand(leaf, slot, x, &frag);
                     continue;
                 }
                 let i = r.inner_index().expect("inner node");
                 let node = self.nodes[i];
                 self.stats.plane_tests += 1;
-                let (mut w, mut c) = node.line.side_plane_through(x);
-                // x on the node's line (an occluder edge touching the point): the plane through
-                // x and the line is undefined; take the limit from inside the receiver.
-                if w.length() <= ON_LINE_REL_EPS * node.line.d.length() * reach {
-                    (w, c) = node.line.side_plane_through(x_inside);
-                }
+                let (w, c) = node.line.side_plane_through(x);
+                // x on the node's line: the occluder whose edge it is touches the point, and a
+                // segment from the light to x meets it at x only (a wall standing on the floor,
+                // x on its base): the segment is open at x, so the lines miss that occluder.
+                let on_line = w.length() <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + w.length() * reach);
-                match frag.split_affine(w, c, tol) {
+                let side = if on_line { (Side::Negative, None) } else { frag.split_affine(w, c, tol) };
+                match side {
                     (Side::Positive, _) => {
                         slot = Slot::Child { node: i as u32, side: 1 };
                         r = node.child[1];

@@ -1,0 +1,140 @@
+"""Adversarial configurations, each checked against the independent exact reference.
+
+Every scene has a floor quad (triangles 0 and 1, y = 0, normal +y) as the receiver, a light, and
+occluders built to hit one degenerate case of the engine. Query points are random points of the
+floor (fixed seed) plus points chosen on shadow boundaries and contact lines.
+"""
+
+import numpy as np
+import pytest
+
+from conftest import write_queries
+from test_soft_shadows import check, reference_values
+
+FLOOR = [[(-2, 0, -2), (-2, 0, 2), (2, 0, 2)], [(-2, 0, -2), (2, 0, 2), (2, 0, -2)]]
+QUAD = [(-0.5, 2.0, -0.3), (0.5, 2.0, -0.3), (0.5, 2.0, 0.3), (-0.5, 2.0, 0.3)]  # emits down
+
+
+def write_scene(dir, tris, light, scale=1.0, offset=(0.0, 0.0, 0.0)):
+    tris = (np.asarray(FLOOR + list(tris), dtype=np.float64) * scale) + np.asarray(offset)
+    light = np.asarray(light, dtype=np.float64) * scale + np.asarray(offset)
+    with open(dir / "m.obj", "w") as f:
+        for t in tris:
+            for v in t:
+                f.write("v %.17g %.17g %.17g\n" % tuple(v))
+        for i in range(len(tris)):
+            f.write(f"f {3 * i + 1} {3 * i + 2} {3 * i + 3}\n")
+    verts = ", ".join("[%.17g, %.17g, %.17g]" % tuple(v) for v in light)
+    (dir / "s.toml").write_text(f'mesh = "m.obj"\n[[light]]\nvertices = [{verts}]\nradiance = 1.0\n')
+    return dir / "s.toml"
+
+
+def floor_points(rng, n, extra=(), scale=1.0, offset=(0.0, 0.0, 0.0)):
+    pts = [(rng.uniform(-1.9, 1.9), 0.0, rng.uniform(-1.9, 1.9)) for _ in range(n)] + list(extra)
+    pts = np.asarray(pts) * scale + np.asarray(offset)
+    tri = []
+    for p in (pts - np.asarray(offset)) / scale:
+        tri.append(0 if p[2] - p[0] >= 0 else 1)  # the diagonal x = z splits the quad
+    return np.asarray(tri), pts, np.tile([0.0, 1.0, 0.0], (len(pts), 1))
+
+
+def run_case(linespace, tmp_path, tris, light=QUAD, n=60, extra=(), scale=1.0, offset=(0.0, 0.0, 0.0), seed=1):
+    scene = write_scene(tmp_path, tris, light, scale, offset)
+    rng = np.random.default_rng(seed)
+    tri, pos, nrm = floor_points(rng, n, extra, scale, offset)
+    write_queries(tmp_path / "q.npz", tri, pos, nrm)
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "o.npy")
+    got = np.load(tmp_path / "o.npy")
+    want = reference_values(scene, {"triangle": tri, "position": pos, "normal": nrm})
+    return check(got, want), got, want
+
+
+def soup(rng, n, lo=(-1.5, -0.3, -1.5), hi=(1.5, 2.3, 1.5), size=0.8):
+    c = rng.uniform(lo, hi, size=(n, 1, 3))
+    return c + rng.uniform(-0.5, 0.5, size=(n, 3, 3)) * size
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_interpenetrating_soup_crossing_both_planes(linespace, tmp_path, seed):
+    rng = np.random.default_rng(seed)
+    run_case(linespace, tmp_path, soup(rng, 40), seed=seed)
+
+
+@pytest.mark.parametrize(
+    "light",
+    [
+        [(-0.4, 2.0, -0.3), (0.5, 2.0, 0.1), (-0.2, 2.0, 0.4)][::-1],  # triangle
+        [(-1.5, 2.0, -0.05), (1.5, 2.0, -0.05), (1.5, 2.0, 0.05), (-1.5, 2.0, 0.05)],  # long thin quad
+        [(0.6 * np.cos(a), 2.0, -0.6 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 7)[:-1]],  # hexagon
+        [(-0.5, 1.5, -0.5), (0.5, 2.5, -0.5), (0.5, 2.5, 0.5), (-0.5, 1.5, 0.5)],  # tilted quad
+    ],
+    ids=["triangle", "long-thin-quad", "hexagon", "tilted"],
+)
+def test_light_shapes(linespace, tmp_path, light):
+    rng = np.random.default_rng(5)
+    run_case(linespace, tmp_path, soup(rng, 25), light=light)
+
+
+def test_occluder_plane_splits_the_light(linespace, tmp_path):
+    # Vertical walls whose planes cut through the light (Fig. 2.13), one crossing the light plane.
+    tris = [
+        [(0.0, 0.5, -1.0), (0.0, 1.8, -1.0), (0.0, 1.8, 1.0)],
+        [(0.1, 0.2, -0.5), (-0.2, 2.6, 0.0), (0.1, 0.9, 0.7)],
+        [(-1.0, 1.0, 0.1), (1.0, 1.0, 0.1), (0.0, 2.5, 0.1)],
+    ]
+    run_case(linespace, tmp_path, tris)
+
+
+def test_occluders_touching_and_piercing_the_receiver(linespace, tmp_path):
+    # A wall standing on the floor, a leg piercing it, a ramp touching it; points on the contact line.
+    tris = [
+        [(0.3, 0.0, -1.0), (0.3, 1.0, -1.0), (0.3, 0.0, 1.0)],
+        [(-0.5, -0.4, -0.5), (-0.4, 1.2, -0.5), (-0.5, 1.2, -0.4)],
+        [(-1.5, 0.0, 0.5), (-0.5, 0.6, 0.5), (-1.5, 0.0, 1.5)],
+    ]
+    extra = [(0.3, 0.0, z) for z in np.linspace(-0.9, 0.9, 7)] + [(-1.5, 0.0, 0.8)]
+    run_case(linespace, tmp_path, tris, extra=extra)
+
+
+def test_coplanar_duplicate_and_degenerate_occluders(linespace, tmp_path):
+    t = [(-0.3, 1.0, -0.3), (0.3, 1.0, -0.2), (0.0, 1.0, 0.4)]
+    tris = [
+        t, t, t[::-1],  # duplicates, one reversed
+        [(-0.2, 1.0, -0.3), (0.35, 1.0, -0.1), (0.05, 1.0, 0.45)],  # overlapping, coplanar
+        [(-1.0, 0.0, -1.0), (1.0, 0.0, -1.0), (0.0, 0.0, 1.0)],  # on the receiver plane
+        [(-0.5, 2.0, 0.4), (0.5, 2.0, 0.4), (0.0, 2.0, 0.9)],  # in the light's plane
+        [(0.0, 1.5, 0.0), (0.0, 1.5, 0.0), (0.3, 1.4, 0.2)],  # zero area
+        [(-1.0, 1.2, 0.0), (1.0, 1.2, 0.0), (0.0, 1.2, 1e-7)],  # sliver
+        [(-1.0, 0.7, -0.8), (1.0, 0.71, -0.8), (1.0, 0.7, -0.79)],  # needle
+    ]
+    run_case(linespace, tmp_path, tris)
+
+
+def test_points_on_shadow_boundaries(linespace, tmp_path):
+    # An occluder edge aligned with the light's edge: the umbra/penumbra boundaries fall on
+    # x = +-0.25 (light edge to occluder edge projected), sampled exactly.
+    tris = [[(-0.25, 1.0, -0.15), (0.25, 1.0, -0.15), (0.25, 1.0, 0.15)], [(-0.25, 1.0, -0.15), (0.25, 1.0, 0.15), (-0.25, 1.0, 0.15)]]
+    extra = [(x, 0.0, z) for x in (-0.75, -0.5, 0.0, 0.5, 0.75) for z in (-0.45, -0.3, 0.0, 0.3, 0.45)]
+    run_case(linespace, tmp_path, tris, extra=extra)
+
+
+@pytest.mark.parametrize("scale,offset", [(1e-4, (0, 0, 0)), (1e4, (0, 0, 0)), (1.0, (1e5, -3e4, 2e5)), (1e-3, (50.0, 10.0, -20.0))])
+def test_scaled_and_translated_scenes(linespace, tmp_path, scale, offset):
+    rng = np.random.default_rng(11)
+    run_case(linespace, tmp_path, soup(rng, 20), scale=scale, offset=offset)
+
+
+def test_light_facing_away_gives_zero(linespace, tmp_path):
+    scene = write_scene(tmp_path, [], QUAD[::-1])
+    rng = np.random.default_rng(3)
+    tri, pos, nrm = floor_points(rng, 10)
+    write_queries(tmp_path / "q.npz", tri, pos, nrm)
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "o.npy")
+    assert (np.load(tmp_path / "o.npy") == 0).all()
+
+
+def test_receiver_seen_edge_on_and_points_behind_light(linespace, tmp_path):
+    # The light is vertical (its plane contains floor points); points behind it get nothing.
+    light = [(0.0, 0.5, -0.5), (0.0, 0.5, 0.5), (0.0, 1.5, 0.5), (0.0, 1.5, -0.5)]  # emits towards -x
+    rng = np.random.default_rng(4)
+    run_case(linespace, tmp_path, soup(rng, 15, size=0.5), light=light, extra=[(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
