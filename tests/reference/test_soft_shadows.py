@@ -109,3 +109,15 @@ def test_cornell_box_agrees_with_brute_force_monte_carlo(linespace, tmp_path):
         mc = lights[0][1] * ref.monte_carlo(tris, lights[0][0], pts[k], n, samples, rng, skip=tri_ids[k])
         # Uniform light sampling: the relative standard error is below ~1/sqrt(samples) * 3 here.
         assert abs(got[k] - mc) <= 4.0 * 3.0 / np.sqrt(samples) * max(mc, 0.05 * got.max()) + 1e-9, (k, got[k], mc)
+
+
+def test_rendered_raw_image_matches_stored_independent_reference(linespace, tmp_path):
+    """`render --raw` at the pixel centres against an image made by make_image_reference.py."""
+    scene = ROOT / "scenes" / "cornell" / "cornell.toml"
+    want = np.load(ROOT / "tests" / "data" / "cornell-32x32-reference.npy")
+    raw, exr, png = tmp_path / "r.npy", tmp_path / "i.exr", tmp_path / "i.png"
+    linespace("render", scene, "--width", 32, "--height", 32, "--out", exr, "--png", png, "--raw", raw, "--quiet")
+    got = np.load(raw)
+    assert got.shape == (32, 32) and got.dtype == np.float32
+    assert exr.stat().st_size > 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    check(got.reshape(-1, 1), want.reshape(-1, 1))

@@ -9,8 +9,10 @@ pub fn write_exr(path: &Path, w: u32, h: u32, rgb: impl Fn(usize, usize) -> (f32
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| format!("{}: not a file path", path.display()))?;
     let tmp = dir.join(format!(".{}.tmp{}.exr", name.to_string_lossy(), std::process::id()));
-    let res = exr::prelude::write_rgb_file(&tmp, w as usize, h as usize, |x, y| rgb(x, y))
+    let res = std::fs::create_dir_all(dir)
         .map_err(|e| e.to_string())
+        .and_then(|_| exr::prelude::write_rgb_file(&tmp, w as usize, h as usize, |x, y| rgb(x, y))
+        .map_err(|e| e.to_string()))
         .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
     res.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);

@@ -57,6 +57,9 @@ enum Command {
         /// Seed of the random choices (tree growth, samples).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
+        #[arg(long)]
+        tree_budget_mb: Option<usize>,
     },
     /// Render the scene's camera view with exact (or sampled) soft shadows.
     Render {
@@ -84,6 +87,9 @@ enum Command {
         backface_culling: bool,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
+        #[arg(long)]
+        tree_budget_mb: Option<usize>,
         /// Override the camera's image width.
         #[arg(long)]
         width: Option<u32>,
@@ -140,7 +146,7 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Render { scene, out, png, raw, threads, stats, no_reuse, method, samples, backface_culling, seed, width, height, quiet } => {
+        Command::Render { scene, out, png, raw, threads, stats, no_reuse, method, samples, backface_culling, seed, tree_budget_mb, width, height, quiet } => {
             set_threads(threads)?;
             let scene = Scene::load(&scene).map_err(|e| e.to_string())?;
             let cam = scene.camera.clone().ok_or_else(|| format!("{}: the scene has no [camera]", scene.path.display()))?;
@@ -163,6 +169,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 reuse: !no_reuse,
                 backface_culling,
                 seed,
+                tree_budget_bytes: tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
                 progress: Some(counter.clone()),
             };
             let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
@@ -237,7 +244,7 @@ fn run(cli: Cli) -> Result<(), String> {
             eprintln!("linespace: {n} queries ({w}x{h}, stride {stride}) written to {}", out.display());
             Ok(())
         }
-        Command::Shade { scene, queries, out, threads, stats, no_reuse, method, samples, backface_culling, seed } => {
+        Command::Shade { scene, queries, out, threads, stats, no_reuse, method, samples, backface_culling, seed, tree_budget_mb } => {
             set_threads(threads)?;
             let scene = Scene::load(&scene).map_err(|e| e.to_string())?;
             let qs = load_queries(&queries, &scene)?;
@@ -255,6 +262,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 reuse: !no_reuse,
                 backface_culling,
                 seed,
+                tree_budget_bytes: tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
                 progress: None,
             };
             let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);

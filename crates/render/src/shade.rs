@@ -44,13 +44,36 @@ pub struct ShadeOptions {
     /// Ignore occluders that turn their back to the whole light.
     pub backface_culling: bool,
     pub seed: u64,
+    /// Memory budget of one tree in bytes: past it, the tree is restarted from its root before
+    /// the next query (exact; it regrows for the points that follow). `usize::MAX`: no budget.
+    pub tree_budget_bytes: usize,
     /// Incremented by the number of (point, light) pairs as they are shaded, for progress bars.
     pub progress: Option<Arc<AtomicU64>>,
 }
 
 impl Default for ShadeOptions {
     fn default() -> Self {
-        ShadeOptions { method: Method::Exact, reuse: true, backface_culling: false, seed: 0, progress: None }
+        ShadeOptions {
+            method: Method::Exact,
+            reuse: true,
+            backface_culling: false,
+            seed: 0,
+            tree_budget_bytes: default_tree_budget(),
+            progress: None,
+        }
+    }
+}
+
+/// The default tree budget: an eighth of the machine's memory shared by the worker threads
+/// (one live tree per thread), at least 64 MiB; 1 GiB when the memory size is unknown.
+pub fn default_tree_budget() -> usize {
+    let total = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| m.lines().find(|l| l.starts_with("MemTotal:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<usize>().ok()))
+        .map(|kb| kb * 1024);
+    match total {
+        Some(b) => (b / 8 / rayon::current_num_threads().max(1)).max(64 << 20),
+        None => 1 << 30,
     }
 }
 
@@ -259,12 +282,17 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             // Queries (Algorithm 5), in the order given.
             let t2 = Instant::now();
             let mut res = Vec::with_capacity(tile.points.len());
+            let mut resets = 0u64;
             for &qi in &tile.points {
                 let q = &queries[qi as usize];
                 let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
                 let x = plane_point(&p, q.position);
                 let e = light.radiance * tree.irradiance_factor(x, p.n);
                 res.push((qi * nl as u32 + tile.light as u32, e as f32));
+                if tree.bytes() > opts.tree_budget_bytes {
+                    tree.reset();
+                    resets += 1;
+                }
             }
             let t3 = Instant::now();
             if let Some(p) = &opts.progress {
@@ -279,6 +307,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             s.time_init_seconds += (t2 - t1).as_secs_f64();
             s.time_query_seconds += (t3 - t2).as_secs_f64();
             s.trees += 1;
+            s.tree_resets += resets;
             s.occluders_max = s.occluders_max.max(ts.occluders);
             s.occluders_mean += ts.occluders as f64;
             s.polytopes_total += ts.polytopes as u64;

@@ -15,6 +15,8 @@ pub struct ShadeStats {
     pub time_init_seconds: f64,
     pub time_query_seconds: f64,
     pub trees: usize,
+    /// Trees restarted because they outgrew the memory budget.
+    pub tree_resets: u64,
     pub occluders_max: usize,
     pub occluders_mean: f64,
     pub polytopes_total: u64,

@@ -54,6 +54,51 @@ impl Sampler {
     }
 }
 
+/// A shadow ray: from a query point towards a sample of a light, `t ∈ (tmin, tmax)` along
+/// `direction` (the full segment is `t ∈ (0, 1)`), not hitting `skip` (the point's triangle).
+#[derive(Clone, Copy, Debug)]
+pub struct ShadowRay {
+    pub origin: [f32; 3],
+    pub direction: [f32; 3],
+    pub tmin: f32,
+    pub tmax: f32,
+    pub skip: u32,
+}
+
+/// The shadow rays the stochastic method casts for `queries` (for ray-throughput benchmarks
+/// against other ray tracers on the very same rays).
+pub fn shadow_rays(scene: &Scene, queries: &[Query], samples: u32, seed: u64) -> Vec<ShadowRay> {
+    let samplers: Vec<Sampler> = scene.lights.iter().map(|l| Sampler::new(&l.polygon.v)).collect();
+    let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
+    let ny = (samples.max(1) + nx - 1) / nx;
+    let mut out = Vec::new();
+    for (qi, q) in queries.iter().enumerate() {
+        let tri = scene.triangle(q.triangle as usize);
+        let (plane, _) = receiver_plane(&tri, q);
+        let x = q.position - plane.n * plane.eval(q.position);
+        for (l, s) in samplers.iter().enumerate() {
+            let mut rng = SplitMix64::from_parts(&[seed, l as u64, qi as u64, 0x5eed]);
+            for i in 0..nx {
+                for j in 0..ny {
+                    let u = (i as f64 + rng.next_f64()) / nx as f64;
+                    let v = (j as f64 + rng.next_f64()) / ny as f64;
+                    let d = s.point(u, v) - x;
+                    if plane.n.dot(d) > 0.0 && -s.normal.dot(d) > 0.0 {
+                        out.push(ShadowRay {
+                            origin: x.as_vec3().to_array(),
+                            direction: d.as_vec3().to_array(),
+                            tmin: RAY_END_EPS,
+                            tmax: 1.0 - RAY_END_EPS,
+                            skip: q.triangle,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
 pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u32, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     let nl = scene.lights.len();
     let samplers: Vec<Sampler> = scene.lights.iter().map(|l| Sampler::new(&l.polygon.v)).collect();

@@ -71,10 +71,11 @@ impl OcclusionTree {
         tree
     }
 
-    /// Back to the root (all occluders in one undefined leaf), keeping the polytopes.
-    pub(super) fn reset(&mut self) {
-        self.nodes.clear();
-        self.leaves.clear();
+    /// Back to the root (all occluders in one undefined leaf), keeping the polytopes, and
+    /// releasing the memory of the grown tree. Queries stay exact: the tree regrows lazily.
+    pub fn reset(&mut self) {
+        self.nodes = Vec::new();
+        self.leaves = Vec::new();
         self.leaf_bytes = 0;
         if self.polytopes.is_empty() {
             self.root = NodeRef::FREE;

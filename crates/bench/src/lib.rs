@@ -1,0 +1,1 @@
+//! Benchmark helpers (see `benches/engine.rs` and the `ray_throughput` binary).
