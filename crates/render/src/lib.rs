@@ -5,6 +5,8 @@
 //! (shadow rays through the same BVH) and the statistics of a run.
 
 pub mod camera;
+#[cfg(feature = "embree")]
+pub mod embree;
 pub mod image;
 pub mod shaft;
 pub mod shade;

@@ -31,8 +31,9 @@ pub struct ShadeStats {
     /// the engine's peak memory is about their sum.
     pub peak_tree_bytes_per_thread: Vec<usize>,
     pub peak_tree_bytes: usize,
-    /// Stochastic baseline: rays cast.
+    /// Stochastic baseline: rays cast, and the ray tracer that cast them.
     pub rays: u64,
+    pub tracer: String,
     pub reuse: bool,
     /// One row per tree (for plots of memory per tree, Fig. 3.23).
     pub per_tree: Vec<TreeRow>,

@@ -8,6 +8,7 @@ use crate::shade::{receiver_plane, Query, ShadeOptions};
 use crate::stats::ShadeStats;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::rng::SplitMix64;
+use glam::Vec3A;
 use linespace_geom::DVec3;
 use linespace_scene::Scene;
 use rayon::prelude::*;
@@ -105,6 +106,7 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
     let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
     let ny = (samples.max(1) + nx - 1) / nx;
     let rays = AtomicU64::new(0);
+    let tracer = Tracer::new(scene, bvh);
     out.par_chunks_mut(nl).enumerate().for_each(|(qi, row)| {
         let q = &queries[qi];
         let tri = scene.triangle(q.triangle as usize);
@@ -128,7 +130,7 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
                         continue;
                     }
                     cast += 1;
-                    if !bvh.occluded(xf, d.as_vec3a(), RAY_END_EPS, 1.0 - RAY_END_EPS, q.triangle) {
+                    if !tracer.occluded(xf, d.as_vec3a(), q.triangle) {
                         sum += cos_x * cos_y / (r2 * r2);
                     }
                 }
@@ -140,5 +142,42 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
             p.fetch_add(nl as u64, Ordering::Relaxed);
         }
     });
-    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), ..Default::default() }
+    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer.name().into(), ..Default::default() }
+}
+
+/// The ray tracer of the baseline: Embree when built with the `embree` feature, else the BVH.
+enum Tracer<'a> {
+    Bvh(&'a SceneBvh),
+    #[cfg(feature = "embree")]
+    Embree(crate::embree::EmbreeScene),
+}
+
+impl<'a> Tracer<'a> {
+    fn new(scene: &Scene, bvh: &'a SceneBvh) -> Tracer<'a> {
+        #[cfg(feature = "embree")]
+        if let Some(e) = crate::embree::EmbreeScene::new(&scene.triangles()) {
+            return Tracer::Embree(e);
+        }
+        let _ = scene;
+        Tracer::Bvh(bvh)
+    }
+
+    fn name(&self) -> &'static str {
+        match self {
+            Tracer::Bvh(_) => "obvhs-cwbvh",
+            #[cfg(feature = "embree")]
+            Tracer::Embree(_) => "embree3",
+        }
+    }
+
+    /// Whether the shadow segment from `x` along `d` (t in (eps, 1 − eps)) is blocked. The
+    /// BVH also skips the point's own triangle; Embree relies on the offset alone.
+    #[inline]
+    fn occluded(&self, x: Vec3A, d: Vec3A, skip: u32) -> bool {
+        match self {
+            Tracer::Bvh(b) => b.occluded(x, d, RAY_END_EPS, 1.0 - RAY_END_EPS, skip),
+            #[cfg(feature = "embree")]
+            Tracer::Embree(e) => e.occluded(x.to_array(), d.to_array(), RAY_END_EPS, 1.0 - RAY_END_EPS),
+        }
+    }
 }
