@@ -6,10 +6,6 @@ cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
 cargo build --release --locked -p linespace-cli
 cargo test --release --locked --workspace
-# The optional Embree backend of the stochastic baseline, where Embree 3 is installed.
-if [ -f /usr/include/embree3/rtcore.h ]; then
-  cargo test --release --locked -p linespace-render --features embree
-else
-  echo "Embree 3 not installed (apt-get install libembree-dev): skipping the embree feature tests"
-fi
+# Without Embree 3 the stochastic baseline falls back to the BVH (and its test is not built).
+[ -e /usr/lib/x86_64-linux-gnu/libembree3.so ] || echo "note: Embree 3 not installed; the stochastic baseline uses the BVH"
 LINESPACE_BIN="$PWD/target/release/linespace" python3 -m pytest -q tests/reference

@@ -4,15 +4,19 @@
 use crate::npy::write_atomic;
 use std::path::Path;
 
-/// Write a linear RGB EXR of `w × h` from a per-pixel function.
-pub fn write_exr(path: &Path, w: u32, h: u32, rgb: impl Fn(usize, usize) -> (f32, f32, f32) + Sync) -> Result<(), String> {
+/// Write a linear EXR of `w × h` with the named float channels (row-major, top row first),
+/// e.g. `R`, `G`, `B` and per-light layers `light0.R`, … .
+pub fn write_exr(path: &Path, w: u32, h: u32, channels: Vec<(String, Vec<f32>)>) -> Result<(), String> {
+    use exr::prelude::*;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| format!("{}: not a file path", path.display()))?;
     let tmp = dir.join(format!(".{}.tmp{}.exr", name.to_string_lossy(), std::process::id()));
+    let list: smallvec::SmallVec<[AnyChannel<FlatSamples>; 4]> =
+        channels.into_iter().map(|(n, v)| AnyChannel::new(n.as_str(), FlatSamples::F32(v))).collect();
+    let layer = Layer::new((w as usize, h as usize), LayerAttributes::named("linespace"), Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
     let res = std::fs::create_dir_all(dir)
         .map_err(|e| e.to_string())
-        .and_then(|_| exr::prelude::write_rgb_file(&tmp, w as usize, h as usize, |x, y| rgb(x, y))
-        .map_err(|e| e.to_string()))
+        .and_then(|_| Image::from_layer(layer).write().to_file(&tmp).map_err(|e| e.to_string()))
         .and_then(|_| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
     res.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);

@@ -4,13 +4,16 @@ mod image_out;
 mod npy;
 mod progress;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::DVec3;
 use linespace_render::{Method, Query, ShadeOptions};
 use linespace_scene::Scene;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 use std::process::ExitCode;
+use std::sync::atomic::AtomicU64;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(name = "linespace", version, about = "Exact, analytic visibility in Plücker space: noise-free soft shadows")]
@@ -25,6 +28,66 @@ enum MethodArg {
     Stochastic,
 }
 
+/// Options of the shading engine, shared by `shade` and `render`.
+#[derive(Args, Clone, Debug)]
+struct EngineArgs {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write statistics as JSON.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Reset each tree to its root between queries (to measure what coherence buys).
+    #[arg(long)]
+    no_reuse: bool,
+    #[arg(long, value_enum, default_value = "exact")]
+    method: MethodArg,
+    /// Shadow rays per point and light, for --method stochastic.
+    #[arg(long, default_value_t = 256)]
+    samples: u32,
+    /// Ignore occluders whose back faces the whole light.
+    #[arg(long)]
+    backface_culling: bool,
+    /// Seed of the random choices (tree growth, samples).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
+    #[arg(long)]
+    tree_budget_mb: Option<usize>,
+}
+
+impl EngineArgs {
+    /// Check the options, set the thread pool, and make the engine's options.
+    fn options(&self, progress: Option<Arc<AtomicU64>>) -> Result<ShadeOptions, String> {
+        set_threads(self.threads)?;
+        if self.method == MethodArg::Stochastic && self.samples == 0 {
+            return Err("--samples must be at least 1".into());
+        }
+        Ok(ShadeOptions {
+            method: match self.method {
+                MethodArg::Exact => Method::Exact,
+                MethodArg::Stochastic => Method::Stochastic { samples: self.samples },
+            },
+            reuse: !self.no_reuse,
+            backface_culling: self.backface_culling,
+            seed: self.seed,
+            tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
+            progress,
+        })
+    }
+}
+
+/// Write `--stats`: the engine's statistics plus the given extra fields.
+fn write_stats(path: &Option<PathBuf>, stats: &linespace_render::ShadeStats, extra: serde_json::Value) -> Result<(), String> {
+    let Some(p) = path else { return Ok(()) };
+    let mut v = serde_json::to_value(stats).map_err(|e| e.to_string())?;
+    if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
+        o.extend(e.clone());
+    }
+    let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
+    npy::write_atomic(p, text.as_bytes())
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Irradiance at query points, for every light of the scene.
@@ -37,32 +100,12 @@ enum Command {
         /// Output: float32 .npy of shape (N, lights), radiance × irradiance.
         #[arg(long)]
         out: PathBuf,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Write statistics as JSON.
-        #[arg(long)]
-        stats: Option<PathBuf>,
-        /// Reset each tree to its root between queries (to measure what coherence buys).
-        #[arg(long)]
-        no_reuse: bool,
-        #[arg(long, value_enum, default_value = "exact")]
-        method: MethodArg,
-        /// Shadow rays per point and light, for --method stochastic.
-        #[arg(long, default_value_t = 256)]
-        samples: u32,
-        /// Ignore occluders whose back faces the whole light.
-        #[arg(long)]
-        backface_culling: bool,
-        /// Seed of the random choices (tree growth, samples).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
-        #[arg(long)]
-        tree_budget_mb: Option<usize>,
+        #[command(flatten)]
+        engine: EngineArgs,
     },
     /// Render the scene's camera view with exact (or sampled) soft shadows.
     Render {
+        /// The scene file (TOML), with a [camera].
         scene: PathBuf,
         /// OpenEXR output: linear radiance leaving a white Lambertian surface, (1/π) Σ L·E.
         #[arg(long)]
@@ -73,51 +116,59 @@ enum Command {
         /// float32 .npy of shape (height, width) with Σ radiance·E.
         #[arg(long)]
         raw: Option<PathBuf>,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        size: SizeArgs,
+        /// Multiply by the diffuse colours (Kd) of the materials (OBJ usemtl + mtl files).
         #[arg(long)]
-        threads: Option<usize>,
+        albedo: bool,
+        /// Also write one EXR layer per light (`light0.R`, …).
         #[arg(long)]
-        stats: Option<PathBuf>,
-        #[arg(long)]
-        no_reuse: bool,
-        #[arg(long, value_enum, default_value = "exact")]
-        method: MethodArg,
-        #[arg(long, default_value_t = 256)]
-        samples: u32,
-        #[arg(long)]
-        backface_culling: bool,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
-        #[arg(long)]
-        tree_budget_mb: Option<usize>,
-        /// Override the camera's image width.
-        #[arg(long)]
-        width: Option<u32>,
-        /// Override the camera's image height.
-        #[arg(long)]
-        height: Option<u32>,
+        layers: bool,
         /// No progress bar, no summary.
         #[arg(long)]
         quiet: bool,
     },
     /// Primary hits of the scene's camera, as a query file for `shade` (scan-line order).
     Queries {
+        /// The scene file (TOML), with a [camera].
         scene: PathBuf,
         /// Output .npz with `triangle`, `position`, `normal` and `pixel` (i, j).
         #[arg(long)]
         out: PathBuf,
-        /// Override the camera's image width.
-        #[arg(long)]
-        width: Option<u32>,
-        /// Override the camera's image height.
-        #[arg(long)]
-        height: Option<u32>,
+        #[command(flatten)]
+        size: SizeArgs,
         /// Keep every k-th hit only (in scan-line order).
         #[arg(long, default_value_t = 1)]
         stride: usize,
+        /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
     },
+}
+
+/// Image size overrides.
+#[derive(Args, Clone, Copy, Debug)]
+struct SizeArgs {
+    /// Override the camera's image width.
+    #[arg(long)]
+    width: Option<u32>,
+    /// Override the camera's image height.
+    #[arg(long)]
+    height: Option<u32>,
+}
+
+impl SizeArgs {
+    /// The scene's camera with the size applied.
+    fn camera(&self, scene: &Scene) -> Result<(linespace_scene::Camera, u32, u32), String> {
+        let cam = scene.camera.clone().ok_or_else(|| format!("{}: the scene has no [camera]", scene.path.display()))?;
+        let (w, h) = (self.width.unwrap_or(cam.width), self.height.unwrap_or(cam.height));
+        if w == 0 || h == 0 {
+            return Err("--width and --height must be positive".into());
+        }
+        Ok((cam, w, h))
+    }
 }
 
 fn main() -> ExitCode {
@@ -146,152 +197,148 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Render { scene, out, png, raw, threads, stats, no_reuse, method, samples, backface_culling, seed, tree_budget_mb, width, height, quiet } => {
-            set_threads(threads)?;
-            let scene = Scene::load(&scene).map_err(|e| e.to_string())?;
-            let cam = scene.camera.clone().ok_or_else(|| format!("{}: the scene has no [camera]", scene.path.display()))?;
-            let (w, h) = (width.unwrap_or(cam.width), height.unwrap_or(cam.height));
-            if w == 0 || h == 0 {
-                return Err("--width and --height must be positive".into());
-            }
-            if method == MethodArg::Stochastic && samples == 0 {
-                return Err("--samples must be at least 1".into());
-            }
-            let t = std::time::Instant::now();
-            let bvh = SceneBvh::build(&scene.triangles());
-            let bvh_seconds = t.elapsed().as_secs_f64();
-            let counter = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-            let opts = ShadeOptions {
-                method: match method {
-                    MethodArg::Exact => Method::Exact,
-                    MethodArg::Stochastic => Method::Stochastic { samples },
-                },
-                reuse: !no_reuse,
-                backface_culling,
-                seed,
-                tree_budget_bytes: tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
-                progress: Some(counter.clone()),
-            };
-            let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
-            let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * scene.lights.len() as u64);
-            let img = linespace_render::image::render(&scene, &bvh, &frame, &opts);
-            bar.finish();
-            if img.irradiance.iter().any(|v| !v.is_finite()) {
-                return Err("internal error: non-finite pixel (please report)".into());
-            }
-            let inv_pi = std::f32::consts::FRAC_1_PI;
-            let radiance: Vec<[f32; 3]> = img.irradiance.iter().map(|&e| [e * inv_pi; 3]).collect();
-            image_out::write_exr(&out, w, h, |x, y| {
-                let p = radiance[y * w as usize + x];
-                (p[0], p[1], p[2])
-            })?;
-            if let Some(p) = png {
-                image_out::write_png(&p, w, h, &radiance)?;
-            }
-            if let Some(p) = raw {
-                npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
-            }
-            if let Some(p) = stats {
-                let mut v = serde_json::to_value(&img.stats).map_err(|e| e.to_string())?;
-                v["bvh_build_seconds"] = serde_json::json!(bvh_seconds);
-                v["primary_rays_seconds"] = serde_json::json!(img.primary_seconds);
-                v["scene_triangles"] = serde_json::json!(scene.triangle_count());
-                v["width"] = serde_json::json!(w);
-                v["height"] = serde_json::json!(h);
-                let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
-                npy::write_atomic(&p, text.as_bytes())?;
-            }
-            if !quiet {
-                eprintln!(
-                    "linespace: rendered {w}x{h}, {} lights, in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
-                    scene.lights.len(),
-                    t.elapsed().as_secs_f64(),
-                    img.stats.method,
-                    img.stats.trees,
-                    img.primary_seconds,
-                    out.display()
-                );
-            }
-            Ok(())
+        Command::Render { scene, out, png, raw, engine, size, albedo, layers, quiet } => {
+            cmd_render(&scene, &out, png, raw, &engine, size, RenderLook { albedo, layers, quiet })
         }
-        Command::Queries { scene, out, width, height, stride, threads } => {
-            set_threads(threads)?;
-            let scene = Scene::load(&scene).map_err(|e| e.to_string())?;
-            let cam = scene.camera.clone().ok_or_else(|| format!("{}: the scene has no [camera]", scene.path.display()))?;
-            let (w, h) = (width.unwrap_or(cam.width), height.unwrap_or(cam.height));
-            if w == 0 || h == 0 || stride == 0 {
-                return Err("--width, --height and --stride must be positive".into());
-            }
-            let bvh = SceneBvh::build(&scene.triangles());
-            let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
-            let hits = linespace_render::camera::primary_hits(&scene, &bvh, &frame);
-            let (mut tri, mut pos, mut nrm, mut pix) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            for (k, hit) in hits.iter().enumerate().filter_map(|(k, h)| h.map(|h| (k, h))).step_by(stride) {
-                tri.extend((hit.triangle as i64).to_le_bytes());
-                for c in hit.position.to_array().into_iter().chain(hit.normal.to_array()) {
-                    if pos.len() < (tri.len() / 8) * 24 { pos.extend(c.to_le_bytes()) } else { nrm.extend(c.to_le_bytes()) }
-                }
-                pix.extend(((k % w as usize) as i64).to_le_bytes());
-                pix.extend(((k / w as usize) as i64).to_le_bytes());
-            }
-            let n = tri.len() / 8;
-            npy::write_npz(&out, &[
-                ("triangle", "<i8", vec![n], tri),
-                ("position", "<f8", vec![n, 3], pos),
-                ("normal", "<f8", vec![n, 3], nrm),
-                ("pixel", "<i8", vec![n, 2], pix),
-            ])?;
-            eprintln!("linespace: {n} queries ({w}x{h}, stride {stride}) written to {}", out.display());
-            Ok(())
-        }
-        Command::Shade { scene, queries, out, threads, stats, no_reuse, method, samples, backface_culling, seed, tree_budget_mb } => {
-            set_threads(threads)?;
-            let scene = Scene::load(&scene).map_err(|e| e.to_string())?;
-            let qs = load_queries(&queries, &scene)?;
-            if method == MethodArg::Stochastic && samples == 0 {
-                return Err("--samples must be at least 1".into());
-            }
-            let t = std::time::Instant::now();
-            let bvh = SceneBvh::build(&scene.triangles());
-            let bvh_seconds = t.elapsed().as_secs_f64();
-            let opts = ShadeOptions {
-                method: match method {
-                    MethodArg::Exact => Method::Exact,
-                    MethodArg::Stochastic => Method::Stochastic { samples },
-                },
-                reuse: !no_reuse,
-                backface_culling,
-                seed,
-                tree_budget_bytes: tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
-                progress: None,
-            };
-            let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
-            if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
-                return Err(format!("internal error: non-finite result at query {} (please report)", bad / scene.lights.len()));
-            }
-            npy::write_atomic(&out, &npy::npy_f32_bytes(&[qs.len(), scene.lights.len()], &values))?;
-            if let Some(p) = stats {
-                let mut v = serde_json::to_value(&st).map_err(|e| e.to_string())?;
-                v["bvh_build_seconds"] = serde_json::json!(bvh_seconds);
-                v["scene_triangles"] = serde_json::json!(scene.triangle_count());
-                let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
-                npy::write_atomic(&p, text.as_bytes())?;
-            }
-            eprintln!(
-                "linespace: shaded {} points × {} lights in {:.3} s ({}, {} trees)",
-                qs.len(),
-                scene.lights.len(),
-                st.wall_seconds,
-                st.method,
-                st.trees
-            );
-            Ok(())
-        }
+        Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
+        Command::Shade { scene, queries, out, engine } => cmd_shade(&scene, &queries, &out, &engine),
     }
 }
 
+fn load(scene: &Path) -> Result<(Scene, SceneBvh, f64), String> {
+    let scene = Scene::load(scene).map_err(|e| e.to_string())?;
+    let t = Instant::now();
+    let bvh = SceneBvh::build(&scene.triangles());
+    Ok((scene, bvh, t.elapsed().as_secs_f64()))
+}
+
+/// What the render writes besides the radiance.
+struct RenderLook {
+    albedo: bool,
+    layers: bool,
+    quiet: bool,
+}
+
+fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
+    let quiet = look.quiet;
+    let start = Instant::now();
+    let counter = Arc::new(AtomicU64::new(0));
+    let opts = engine.options(Some(counter.clone()))?;
+    let (scene, bvh, bvh_seconds) = load(scene)?;
+    let (cam, w, h) = size.camera(&scene)?;
+    let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
+    let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * scene.lights.len() as u64);
+    let img = linespace_render::image::render(&scene, &bvh, &frame, &opts);
+    bar.finish();
+    if img.irradiance.iter().any(|v| !v.is_finite()) {
+        return Err("internal error: non-finite pixel (please report)".into());
+    }
+    // Outgoing radiance of a Lambertian surface of the pixel's albedo: Kd / π · Σ L·E.
+    let kd: Vec<[f32; 3]> = img
+        .triangle
+        .iter()
+        .map(|&t| if look.albedo && t != u32::MAX { scene.triangle_albedo(t as usize).map(|c| c as f32) } else { [1.0; 3] })
+        .collect();
+    let to_rgb = |e: &[f32]| -> Vec<[f32; 3]> {
+        e.iter().zip(&kd).map(|(&e, k)| k.map(|c| c * e * std::f32::consts::FRAC_1_PI)).collect()
+    };
+    let radiance = to_rgb(&img.irradiance);
+    let mut channels: Vec<(String, Vec<f32>)> = Vec::new();
+    let mut push = |prefix: &str, rgb: &[[f32; 3]]| {
+        for (c, name) in ["R", "G", "B"].iter().enumerate() {
+            channels.push((format!("{prefix}{name}"), rgb.iter().map(|p| p[c]).collect()));
+        }
+    };
+    push("", &radiance);
+    if look.layers {
+        for (l, e) in img.per_light.iter().enumerate() {
+            push(&format!("light{l}."), &to_rgb(e));
+        }
+    }
+    image_out::write_exr(out, w, h, channels)?;
+    if let Some(p) = png {
+        image_out::write_png(&p, w, h, &radiance)?;
+    }
+    if let Some(p) = raw {
+        npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
+    }
+    let extra = serde_json::json!({
+        "bvh_build_seconds": bvh_seconds,
+        "primary_rays_seconds": img.primary_seconds,
+        "scene_triangles": scene.triangle_count(),
+        "width": w,
+        "height": h,
+    });
+    write_stats(&engine.stats, &img.stats, extra)?;
+    if !quiet {
+        eprintln!(
+            "linespace: rendered {w}x{h}, {} lights, in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
+            scene.lights.len(),
+            start.elapsed().as_secs_f64(),
+            img.stats.method,
+            img.stats.trees,
+            img.primary_seconds,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn cmd_queries(scene: &Path, out: &Path, size: SizeArgs, stride: usize, threads: Option<usize>) -> Result<(), String> {
+    set_threads(threads)?;
+    if stride == 0 {
+        return Err("--stride must be positive".into());
+    }
+    let (scene, bvh, _) = load(scene)?;
+    let (cam, w, h) = size.camera(&scene)?;
+    let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
+    let hits = linespace_render::camera::primary_hits(&scene, &bvh, &frame);
+    let (mut tri, mut pos, mut nrm, mut pix) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let le = |v: &mut Vec<u8>, p: DVec3| v.extend(p.to_array().iter().flat_map(|c| c.to_le_bytes()));
+    for (k, hit) in hits.iter().enumerate().filter_map(|(k, h)| h.map(|h| (k, h))).step_by(stride) {
+        tri.extend((hit.triangle as i64).to_le_bytes());
+        le(&mut pos, hit.position);
+        le(&mut nrm, hit.normal);
+        pix.extend(((k % w as usize) as i64).to_le_bytes());
+        pix.extend(((k / w as usize) as i64).to_le_bytes());
+    }
+    let n = tri.len() / 8;
+    npy::write_npz(
+        out,
+        &[
+            ("triangle", "<i8", vec![n], tri),
+            ("position", "<f8", vec![n, 3], pos),
+            ("normal", "<f8", vec![n, 3], nrm),
+            ("pixel", "<i8", vec![n, 2], pix),
+        ],
+    )?;
+    eprintln!("linespace: {n} queries ({w}x{h}, stride {stride}) written to {}", out.display());
+    Ok(())
+}
+
+fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs) -> Result<(), String> {
+    let opts = engine.options(None)?;
+    let (scene, bvh, bvh_seconds) = load(scene)?;
+    let qs = load_queries(queries, &scene)?;
+    let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
+    if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+        return Err(format!("internal error: non-finite result at query {} (please report)", bad / scene.lights.len()));
+    }
+    npy::write_atomic(out, &npy::npy_f32_bytes(&[qs.len(), scene.lights.len()], &values))?;
+    write_stats(&engine.stats, &st, serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count()}))?;
+    eprintln!(
+        "linespace: shaded {} points × {} lights in {:.3} s ({}, {} trees)",
+        qs.len(),
+        scene.lights.len(),
+        st.wall_seconds,
+        st.method,
+        st.trees
+    );
+    Ok(())
+}
+
 /// Read and check the query arrays; errors name the row.
-fn load_queries(path: &std::path::Path, scene: &Scene) -> Result<Vec<Query>, String> {
+fn load_queries(path: &Path, scene: &Scene) -> Result<Vec<Query>, String> {
     let arrays = npy::read_npz(path, &["triangle", "position", "normal"])?;
     let (tri, pos, nrm) = (&arrays[0], &arrays[1], &arrays[2]);
     let file = path.display();

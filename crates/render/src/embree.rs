@@ -1,7 +1,8 @@
-//! Optional shadow rays through Embree 3 (Intel's ray-tracing kernels, Debian's `libembree-dev`),
-//! behind the `embree` feature: the stochastic baseline then traces with the reference CPU ray
-//! tracer itself, so that a slow baseline cannot flatter the exact method. Only the handful of
-//! entry points the baseline needs are declared (Embree 3.13 ABI).
+//! Shadow rays through Embree 3 (Intel's ray-tracing kernels, Debian's `libembree-dev`), built
+//! when `build.rs` finds the library (or the `embree` feature demands it): the stochastic
+//! baseline then traces with the reference CPU ray tracer itself, so that a slow baseline cannot
+//! flatter the exact method. Only the entry points the baseline needs are declared (Embree 3.13
+//! ABI); the library is linked by `build.rs`.
 
 use glam::DVec3;
 use std::ffi::c_void;
@@ -25,7 +26,6 @@ struct RtcIntersectContext {
     inst_id: [u32; 1],
 }
 
-#[link(name = "embree3")]
 extern "C" {
     fn rtcNewDevice(config: *const std::ffi::c_char) -> *mut c_void;
     fn rtcReleaseDevice(device: *mut c_void);

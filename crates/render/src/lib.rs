@@ -5,7 +5,7 @@
 //! (shadow rays through the same BVH) and the statistics of a run.
 
 pub mod camera;
-#[cfg(feature = "embree")]
+#[cfg(linespace_embree)]
 pub mod embree;
 pub mod image;
 pub mod shaft;

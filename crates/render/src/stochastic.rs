@@ -145,16 +145,16 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
     ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer.name().into(), ..Default::default() }
 }
 
-/// The ray tracer of the baseline: Embree when built with the `embree` feature, else the BVH.
+/// The ray tracer of the baseline: Embree when it was found at build time, else the BVH.
 enum Tracer<'a> {
     Bvh(&'a SceneBvh),
-    #[cfg(feature = "embree")]
+    #[cfg(linespace_embree)]
     Embree(crate::embree::EmbreeScene),
 }
 
 impl<'a> Tracer<'a> {
     fn new(scene: &Scene, bvh: &'a SceneBvh) -> Tracer<'a> {
-        #[cfg(feature = "embree")]
+        #[cfg(linespace_embree)]
         if let Some(e) = crate::embree::EmbreeScene::new(&scene.triangles()) {
             return Tracer::Embree(e);
         }
@@ -165,7 +165,7 @@ impl<'a> Tracer<'a> {
     fn name(&self) -> &'static str {
         match self {
             Tracer::Bvh(_) => "obvhs-cwbvh",
-            #[cfg(feature = "embree")]
+            #[cfg(linespace_embree)]
             Tracer::Embree(_) => "embree3",
         }
     }
@@ -176,7 +176,7 @@ impl<'a> Tracer<'a> {
     fn occluded(&self, x: Vec3A, d: Vec3A, skip: u32) -> bool {
         match self {
             Tracer::Bvh(b) => b.occluded(x, d, RAY_END_EPS, 1.0 - RAY_END_EPS, skip),
-            #[cfg(feature = "embree")]
+            #[cfg(linespace_embree)]
             Tracer::Embree(e) => e.occluded(x.to_array(), d.to_array(), RAY_END_EPS, 1.0 - RAY_END_EPS),
         }
     }

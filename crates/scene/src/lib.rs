@@ -12,6 +12,7 @@
 
 pub mod error;
 pub mod mesh;
+pub mod mtl;
 pub mod obj;
 pub mod ply;
 pub mod scene;

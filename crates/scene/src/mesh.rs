@@ -10,6 +10,11 @@ use std::path::Path;
 pub struct Mesh {
     pub positions: Vec<DVec3>,
     pub triangles: Vec<[u32; 3]>,
+    /// Per triangle: index into `material_names` (`u32::MAX`: none), from OBJ `usemtl`.
+    pub material: Vec<u32>,
+    pub material_names: Vec<String>,
+    /// Material libraries named by OBJ `mtllib` lines, relative to the OBJ's folder.
+    pub mtllibs: Vec<std::path::PathBuf>,
 }
 
 impl Mesh {
@@ -33,13 +38,15 @@ impl Mesh {
         let file = std::fs::File::open(path).map_err(|e| SceneError::io(path, e))?;
         let reader: Box<dyn Read> = if gz { Box::new(flate2::read::GzDecoder::new(file)) } else { Box::new(file) };
         let mut reader = BufReader::with_capacity(1 << 16, reader);
-        let mesh = match kind {
+        let mut mesh = match kind {
             "obj" => crate::obj::parse(&mut reader, path)?,
             _ => crate::ply::parse(&mut reader as &mut dyn BufRead, path)?,
         };
         if mesh.triangles.is_empty() {
             return Err(SceneError::invalid(path, "the mesh has no faces"));
         }
+        let dir = path.parent().unwrap_or(Path::new("."));
+        mesh.mtllibs = mesh.mtllibs.iter().map(|m| dir.join(m)).collect();
         Ok(mesh)
     }
 
@@ -47,13 +54,29 @@ impl Mesh {
     pub fn append(&mut self, other: Mesh) {
         let off = self.positions.len() as u32;
         self.positions.extend(other.positions);
-        self.triangles.extend(other.triangles.into_iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        self.triangles.extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        // Materials by name, shared across meshes.
+        let remap: Vec<u32> = other
+            .material_names
+            .iter()
+            .map(|n| match self.material_names.iter().position(|m| m == n) {
+                Some(i) => i as u32,
+                None => {
+                    self.material_names.push(n.clone());
+                    (self.material_names.len() - 1) as u32
+                }
+            })
+            .collect();
+        let mats = if other.material.len() == other.triangles.len() { other.material } else { vec![u32::MAX; other.triangles.len()] };
+        self.material.extend(mats.into_iter().map(|m| if m == u32::MAX { m } else { remap[m as usize] }));
+        self.mtllibs.extend(other.mtllibs);
     }
 
     /// Fan-split a polygon `(v0, vk, vk+1)`.
-    pub(crate) fn push_polygon(&mut self, idx: &[u32]) {
+    pub(crate) fn push_polygon(&mut self, idx: &[u32], material: u32) {
         for k in 1..idx.len().saturating_sub(1) {
             self.triangles.push([idx[0], idx[k], idx[k + 1]]);
+            self.material.push(material);
         }
     }
 }

@@ -1,5 +1,5 @@
 //! Wavefront OBJ: `v` positions and `f` faces (`i`, `i/t`, `i//n`, `i/t/n`, negative indices
-//! relative to the end). Other statements are ignored. Written here rather than taken from a
+//! relative to the end), `usemtl` and `mtllib` for diffuse colours. Other statements are ignored. Written here rather than taken from a
 //! crate so that every error names its line.
 
 use crate::error::SceneError;
@@ -15,6 +15,7 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
     let mut idx: Vec<u32> = Vec::with_capacity(8);
     // Faces are checked against the vertex count at the end (OBJ allows forward references).
     let mut face_lines: Vec<(usize, usize)> = Vec::new();
+    let mut current = u32::MAX;
     loop {
         line.clear();
         let n = reader.read_line(&mut line).map_err(|e| SceneError::io(path, e))?;
@@ -40,6 +41,17 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
                 }
                 mesh.positions.push(DVec3::from_array(c));
             }
+            Some("usemtl") => {
+                let name = s[6..].trim().to_string();
+                current = match mesh.material_names.iter().position(|m| *m == name) {
+                    Some(i) => i as u32,
+                    None => {
+                        mesh.material_names.push(name);
+                        (mesh.material_names.len() - 1) as u32
+                    }
+                };
+            }
+            Some("mtllib") => mesh.mtllibs.push(s[6..].trim().into()),
             Some("f") => {
                 idx.clear();
                 let nv = mesh.positions.len() as i64;
@@ -64,7 +76,7 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
                     return Err(SceneError::parse(path, lineno, format!("face has {} vertices, expected 3 or more", idx.len())));
                 }
                 let before = mesh.triangles.len();
-                mesh.push_polygon(&idx);
+                mesh.push_polygon(&idx, current);
                 face_lines.push((mesh.triangles.len() - before, lineno));
             }
             _ => {}

@@ -231,7 +231,7 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
                 if idx.len() < 3 {
                     return Err(err(format!("face has {} vertices, expected 3 or more", idx.len())));
                 }
-                mesh.push_polygon(&idx);
+                mesh.push_polygon(&idx, u32::MAX);
             }
         }
     }

@@ -2,6 +2,7 @@
 //!
 //! ```toml
 //! mesh = "meshes/room.obj.gz"        # .obj, .obj.gz, .ply (ascii and binary); one or a list
+//! mtl = "meshes/room.mtl"             # optional: diffuse colours (Kd), besides OBJ mtllib lines
 //! [[light]]                           # one or more
 //! vertices = [[0, 1, 0], [1, 1, 0], [1, 1, 1]]  # convex planar polygon, 3 or more vertices
 //! radiance = 1.0                      # uniform Lambertian emitter, one-sided
@@ -64,6 +65,8 @@ struct AoSpec {
 #[serde(deny_unknown_fields)]
 struct SceneSpec {
     mesh: MeshSpec,
+    /// Material libraries for diffuse colours, besides the OBJ's own `mtllib` lines.
+    mtl: Option<MeshSpec>,
     #[serde(default)]
     light: Vec<LightSpec>,
     camera: Option<CameraSpec>,
@@ -103,6 +106,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
     pub ao: Option<AoSettings>,
+    /// Diffuse colour (`Kd`) by material index of `mesh.material_names`; white when unknown.
+    pub albedo: Vec<[f64; 3]>,
 }
 
 impl Scene {
@@ -142,12 +147,34 @@ impl Scene {
             Some(a) => Some(AoSettings { delta: a.delta, falloff: a.falloff }),
             None => None,
         };
-        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao })
+        // Diffuse colours: the TOML's `mtl` files, then the OBJ's `mtllib` files (first wins).
+        let mut libs: Vec<PathBuf> = match spec.mtl {
+            Some(MeshSpec::One(f)) => vec![dir.join(f)],
+            Some(MeshSpec::Many(v)) => v.iter().map(|f| dir.join(f)).collect(),
+            None => Vec::new(),
+        };
+        libs.extend(mesh.mtllibs.iter().filter(|p| p.exists()).cloned());
+        let mut kd = std::collections::HashMap::new();
+        for lib in &libs {
+            for (k, v) in crate::mtl::load(lib)? {
+                kd.entry(k).or_insert(v);
+            }
+        }
+        let albedo = mesh.material_names.iter().map(|n| kd.get(n).copied().unwrap_or([1.0; 3])).collect();
+        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo })
+    }
+
+    /// The diffuse colour of triangle `i` (white without a material).
+    pub fn triangle_albedo(&self, i: usize) -> [f64; 3] {
+        match self.mesh.material.get(i) {
+            Some(&m) if (m as usize) < self.albedo.len() => self.albedo[m as usize],
+            _ => [1.0; 3],
+        }
     }
 
     /// Build a scene from parts (tests, bindings).
     pub fn from_parts(mesh: Mesh, lights: Vec<Light>, camera: Option<Camera>) -> Scene {
-        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, ao: None }
+        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, ao: None, albedo: Vec::new() }
     }
 
     /// The three vertices of triangle `i`.

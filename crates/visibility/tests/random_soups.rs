@@ -77,6 +77,7 @@ fn tree_matches_monte_carlo_and_validates_after_every_query() {
         let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
         let occ = || tris.iter().enumerate().map(|(i, t)| (i as u32, *t));
         let mut tree = OcclusionTree::new(&light(), receiver, 3.0, occ(), scene);
+        tree.set_validate_each_expansion(true);
         let mut fresh = OcclusionTree::new(&light(), receiver, 3.0, occ(), scene + 100);
         fresh.set_reuse(false);
         let mut worst: f64 = 0.0;
@@ -98,6 +99,45 @@ fn tree_matches_monte_carlo_and_validates_after_every_query() {
         }
         assert!(tree.stats().expansions > 0);
         eprintln!("scene {scene}: worst |exact - MC| = {worst:.2e}, stats {:?}", tree.stats());
+    }
+}
+
+#[test]
+fn random_and_cover_first_choices_agree() {
+    let mut rng = SplitMix64::new(777);
+    let tris = soup(&mut rng, 40);
+    let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+    let occ = || tris.iter().enumerate().map(|(i, t)| (i as u32, *t));
+    let mut a = OcclusionTree::new(&light(), receiver, 3.0, occ(), 1);
+    let mut b = OcclusionTree::new(&light(), receiver, 3.0, occ(), 2);
+    b.set_cover_first(false);
+    b.set_validate_each_expansion(true);
+    for _ in 0..40 {
+        let x = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0);
+        let (ea, eb) = (a.irradiance_factor(x, DVec3::Y), b.irradiance_factor(x, DVec3::Y));
+        assert!((ea - eb).abs() < 1e-9, "{ea} vs {eb}");
+        for f in a.visible_fragments(x) {
+            assert!(f.len() >= 3);
+        }
+    }
+}
+
+#[test]
+fn visible_fragments_lie_in_the_light_and_add_up() {
+    let mut rng = SplitMix64::new(4242);
+    let tris = soup(&mut rng, 30);
+    let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+    let mut tree = OcclusionTree::new(&light(), receiver, 3.0, tris.iter().enumerate().map(|(i, t)| (i as u32, *t)), 3);
+    for _ in 0..20 {
+        let x = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0);
+        let frags = tree.visible_fragments(x);
+        let area: f64 = frags.iter().map(|f| f.area()).sum();
+        assert!(area <= light().area() + 1e-12);
+        for f in &frags {
+            assert!(f.v.iter().all(|p| (p.y - 2.0).abs() < 1e-12 && p.x.abs() <= 0.6 + 1e-12 && p.z.abs() <= 0.4 + 1e-12));
+        }
+        let e: f64 = frags.iter().map(|f| linespace_geom::lambert::irradiance_factor(f, x, DVec3::Y)).sum();
+        assert!((e - tree.irradiance_factor(x, DVec3::Y)).abs() < 1e-12);
     }
 }
 

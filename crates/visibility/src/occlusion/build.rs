@@ -66,6 +66,7 @@ impl OcclusionTree {
             stack: Vec::new(),
             reuse: true,
             cover_first: true,
+            validate_each_expansion: false,
         };
         tree.note_memory();
         tree
@@ -168,6 +169,11 @@ impl OcclusionTree {
         self.set_slot(slot, r);
         self.stats.expansions += 1;
         self.note_memory();
+        if self.validate_each_expansion {
+            if let Err(e) = self.validate() {
+                panic!("after expansion {}: {e}", self.stats.expansions);
+            }
+        }
         r
     }
 }

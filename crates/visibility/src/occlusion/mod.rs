@@ -100,6 +100,8 @@ pub struct OcclusionTree {
     reuse: bool,
     /// Prefer an occluder that hides the whole queried fragment when growing the tree.
     cover_first: bool,
+    /// Check the whole tree after every expansion (tests; quadratic cost).
+    validate_each_expansion: bool,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -167,5 +169,11 @@ impl OcclusionTree {
     /// as in the thesis.
     pub fn set_cover_first(&mut self, on: bool) {
         self.cover_first = on;
+    }
+
+    /// Run [`OcclusionTree::validate`] after every expansion and panic on the first failure
+    /// (for tests: it costs a walk of the whole tree each time).
+    pub fn set_validate_each_expansion(&mut self, on: bool) {
+        self.validate_each_expansion = on;
     }
 }
