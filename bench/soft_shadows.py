@@ -50,7 +50,7 @@ def machine():
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "system": platform.platform()}
 
 
-def bench_scene(binary, scene, threads, quick, tmp):
+def bench_scene(binary, scene, threads, quick, tmp, noreuse_stride):
     q = tmp / "q.npz"
     w, h = (320, 180) if quick else (1280, 720)
     run([binary, "queries", scene, "--out", q, "--width", w, "--height", h])
@@ -66,7 +66,7 @@ def bench_scene(binary, scene, threads, quick, tmp):
     res["exact"] = {"seconds": dt, "max_rss_bytes": rss, "stats": stats, "us_per_point": 1e6 * stats["wall_seconds"] / n,
                     "trees_over_1M_nodes": sum(1 for r in per_tree if r["nodes"] > 1_000_000)}
     # No reuse, on a sample of the points (every k-th), same threads.
-    k = 64 if quick else 16
+    k = noreuse_stride or (64 if quick else 16)
     sub = tmp / "q_sub.npz"
     np.savez(sub, **{key: v[::k] for key, v in qd.items()})
     out2, st2 = tmp / "noreuse.npy", tmp / "noreuse.json"
@@ -75,7 +75,7 @@ def bench_scene(binary, scene, threads, quick, tmp):
     s2.pop("per_tree")
     nr = np.load(out2).astype(np.float64)
     agree = float(np.abs(nr - exact[::k]).max() / max(exact.max(), 1e-300))
-    res["no_reuse"] = {"points": len(qd["triangle"][::k]), "seconds": s2["wall_seconds"], "us_per_point": 1e6 * s2["wall_seconds"] / len(qd["triangle"][::k]),
+    res["no_reuse"] = {"stride": k, "points": len(qd["triangle"][::k]), "seconds": s2["wall_seconds"], "us_per_point": 1e6 * s2["wall_seconds"] / len(qd["triangle"][::k]),
                        "max_rel_diff_vs_reuse": agree}
     res["coherence_factor"] = res["no_reuse"]["us_per_point"] / res["exact"]["us_per_point"]
     # Stochastic.
@@ -112,24 +112,49 @@ def report(results, out_dir):
         lines.append(f"| {Path(r['scene']).stem} | exact | {ex:.2f} | | | | 0 | 0 |")
         for st in r["stochastic"]:
             lines.append(f"| {Path(r['scene']).stem} | stochastic {st['samples']} | {st['seconds']:.2f} | ×{st['seconds'] / ex:.2f} | {st['mrays_per_s']:.1f} | {st['tracer']} | {st['rms_rel']:.2e} | {st['max_rel']:.2e} |")
-    lines += ["", "No-reuse is measured on every 16th point (64th with --quick) and compared per point;",
-              "its results agree with the reused trees to the max relative difference in results.json."]
+    lines += ["", "No-reuse is measured on a subset of the points (every k-th, k in results.json) and compared per point;",
+              "its results agree with the reused trees to the max relative difference in results.json.", "",
+              "Equal time and equal quality, from fits over the stochastic runs above (RMS error = a/√N by",
+              "least squares in log space, time = b·N): the sample count the exact method's time buys and its",
+              "error, and the samples and time the stochastic method needs to reach an RMS error of 1e-3 and",
+              "1e-4 of the largest value (1e-4 is the exact method's accuracy bound, met with margin).", "",
+              "| scene | N at equal time | RMS at equal time | N for RMS 1e-3 | time for 1e-3 s | N for RMS 1e-4 | time for 1e-4 s |",
+              "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in results["scenes"]:
+        st = r["stochastic"]
+        n = np.array([x["samples"] for x in st], dtype=float)
+        rms = np.array([x["rms_rel"] for x in st])
+        t = np.array([x["seconds"] for x in st])
+        a = float(np.exp(np.mean(np.log(rms) + 0.5 * np.log(n))))
+        b = float((t * n).sum() / (n * n).sum())
+        ex = r["exact"]["stats"]["wall_seconds"]
+        n_eq = ex / b
+        cells = [f"{n_eq:.0f}", f"{a / np.sqrt(n_eq):.2e}"]
+        for target in (1e-3, 1e-4):
+            nq = (a / target) ** 2
+            cells += [f"{nq:.0f}", f"{b * nq:.1f}"]
+        lines.append(f"| {Path(r['scene']).stem} | " + " | ".join(cells) + " |")
     (out_dir / "README.md").write_text("\n".join(lines) + "\n")
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("scenes", nargs="+")
+    ap.add_argument("scenes", nargs="*")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--noreuse-stride", type=int, default=0, help="run --no-reuse on every k-th point (default 16, 64 with --quick)")
     ap.add_argument("--bin", default=str(ROOT / "target" / "release" / "linespace"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "soft-shadows"))
+    ap.add_argument("--from-json", help="rewrite the report from an earlier results.json, running nothing")
     a = ap.parse_args()
+    if a.from_json:
+        report(json.loads(Path(a.from_json).read_text()), Path(a.out))
+        return
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d"), "scenes": []}
     with tempfile.TemporaryDirectory() as d:
         for s in a.scenes:
             print(f"benchmarking {s} ...", file=sys.stderr)
-            results["scenes"].append(bench_scene(a.bin, Path(s), a.threads, a.quick, Path(d)))
+            results["scenes"].append(bench_scene(a.bin, Path(s), a.threads, a.quick, Path(d), a.noreuse_stride))
     report(results, Path(a.out))
     print((Path(a.out) / "README.md").read_text())
 

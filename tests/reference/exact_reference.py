@@ -124,6 +124,9 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
         return 0.0
     scale = max(float(np.abs(light - x).max()), 1e-300)
     tol = 1e-10 * scale
+    # Geometry within 1e-6 of the configuration's size of the receiver's or the light's plane
+    # lies in it (single-precision meshes carry z-fighting twins of their surfaces that far apart).
+    coplanar = 1e-6 * scale
     lit = clip(light, n, -float(n @ x), 0.0)
     if len(lit) < 3:
         return 0.0
@@ -145,9 +148,9 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
         cand &= ~(((tris - x) @ pn) < -1e-12 * np.linalg.norm(pn) * scale).all(axis=1)
     shadows = []
     for t in tris[cand]:
-        p = clip(t, fr.n, -float(fr.n @ fr.o), tol)  # in front of the light
+        p = clip(t, fr.n, -float(fr.n @ fr.o), coplanar)  # in front of the light
         p = clip(p, -fr.n, float(fr.n @ fr.o) + dx, tol)  # nearer to the light than x
-        p = clip(p, n, -float(n @ x), tol)  # above the receiver
+        p = clip(p, n, -float(n @ x), coplanar)  # above the receiver
         if len(p) < 3:
             continue
         dp = fr.dist(p)

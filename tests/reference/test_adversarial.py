@@ -138,3 +138,12 @@ def test_receiver_seen_edge_on_and_points_behind_light(linespace, tmp_path):
     light = [(0.0, 0.5, -0.5), (0.0, 0.5, 0.5), (0.0, 1.5, 0.5), (0.0, 1.5, -0.5)]  # emits towards -x
     rng = np.random.default_rng(4)
     run_case(linespace, tmp_path, soup(rng, 15, size=0.5), light=light, extra=[(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+
+
+def test_z_fighting_twin_of_the_receiver_does_not_black_it_out(linespace, tmp_path):
+    # The floor again, 3e-7 of the scene's size above itself (single-precision duplicate), and a
+    # genuine occluder: the twin is part of the receiver, not a blocker hovering over it.
+    twin = [[(-2, 1e-6, -2), (-2, 1e-6, 2), (2, 1e-6, 2)], [(-2, 1e-6, -2), (2, 1e-6, 2), (2, 1e-6, -2)]]
+    tris = twin + [[(-0.2, 1.0, -0.2), (0.3, 1.0, -0.1), (0.0, 1.0, 0.3)]]
+    (_, _), got, want = run_case(linespace, tmp_path, tris)
+    assert (got > 0).mean() > 0.9

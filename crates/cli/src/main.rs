@@ -12,7 +12,6 @@ use linespace_scene::Scene;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicU64;
 use std::sync::Arc;
 
 #[derive(Parser)]
@@ -58,7 +57,7 @@ struct EngineArgs {
 
 impl EngineArgs {
     /// Check the options, set the thread pool, and make the engine's options.
-    fn options(&self, progress: Option<Arc<AtomicU64>>) -> Result<ShadeOptions, String> {
+    fn options(&self, progress: Option<Arc<linespace_render::Progress>>) -> Result<ShadeOptions, String> {
         set_threads(self.threads)?;
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
@@ -222,7 +221,7 @@ struct RenderLook {
 fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
     let quiet = look.quiet;
     let start = Instant::now();
-    let counter = Arc::new(AtomicU64::new(0));
+    let counter = Arc::new(linespace_render::Progress::default());
     let opts = engine.options(Some(counter.clone()))?;
     let (scene, bvh, bvh_seconds) = load(scene)?;
     let (cam, w, h) = size.camera(&scene)?;

@@ -1,8 +1,10 @@
-//! A progress bar on stderr (only when it is a terminal), fed by the engine's shared counter.
+//! A progress bar on stderr (only when it is a terminal): pixels shaded, trees built, time
+//! left; fed by the engine's shared counters.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use linespace_render::Progress;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 pub struct Bar {
@@ -11,7 +13,7 @@ pub struct Bar {
 }
 
 impl Bar {
-    pub fn start(quiet: bool, counter: Arc<AtomicU64>, total: u64) -> Bar {
+    pub fn start(quiet: bool, counter: Arc<Progress>, total: u64) -> Bar {
         let stop = Arc::new(AtomicBool::new(false));
         if quiet || !std::io::stderr().is_terminal() {
             return Bar { stop, thread: None };
@@ -20,11 +22,12 @@ impl Bar {
         let thread = std::thread::spawn(move || {
             let pb = ProgressBar::new(total);
             pb.set_style(
-                ProgressStyle::with_template("{bar:40} {pos}/{len} points·lights  {elapsed} elapsed, {eta} left")
+                ProgressStyle::with_template("{bar:40} {pos}/{len} pixels·lights, {msg}  {elapsed} elapsed, {eta} left")
                     .unwrap_or_else(|_| ProgressStyle::default_bar()),
             );
             while !s.load(Ordering::Relaxed) {
-                pb.set_position(counter.load(Ordering::Relaxed));
+                pb.set_position(counter.points.load(Ordering::Relaxed));
+                pb.set_message(format!("{} trees", counter.trees.load(Ordering::Relaxed)));
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
             pb.finish_and_clear();

@@ -76,7 +76,12 @@ impl Polygon {
     /// `None` when no vertex is strictly above the plane (the part has no extent above it).
     /// `scale` sets the tolerance (`PLANE_REL_EPS × scale × |n|`).
     pub fn clip_above(&self, plane: &Plane, scale: f64) -> Option<Polygon> {
-        let tol = PLANE_REL_EPS * scale * plane.n.length();
+        self.clip_above_within(plane, PLANE_REL_EPS * scale * plane.n.length())
+    }
+
+    /// [`Polygon::clip_above`] with an absolute tolerance on `n · x + d`: vertices within it of
+    /// the plane are on it.
+    pub fn clip_above_within(&self, plane: &Plane, tol: f64) -> Option<Polygon> {
         let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(plane.eval(*p), tol)).collect();
         if f.iter().all(|&x| x <= 0.0) {
             return None;

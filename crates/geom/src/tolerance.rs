@@ -18,3 +18,11 @@ pub const SIDE_REL_EPS: f64 = 1e-9;
 /// Relative area under which a polygon fragment (relative to the squared scale) is dropped as
 /// degenerate. Its contribution to irradiance is below double precision noise.
 pub const AREA_REL_EPS: f64 = 1e-24;
+
+/// Occluder geometry closer than this fraction of the configuration's size (light to receiver)
+/// to the receiver's plane, or to the light's plane, is taken as lying in that plane (and so
+/// cannot block). Meshes authored in single precision carry duplicate surfaces a few 1e-7 of
+/// their size apart (z-fighting twins of the receiver); counting such a twin as an occluder
+/// hovering over every point of the receiver would black it out. Ray tracers get the same
+/// effect from their ray offsets; the independent reference uses the same tolerance.
+pub const COPLANAR_REL_EPS: f64 = 1e-6;

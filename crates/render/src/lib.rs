@@ -13,5 +13,5 @@ pub mod shade;
 pub mod stats;
 pub mod stochastic;
 
-pub use shade::{shade, Method, Query, ShadeOptions};
+pub use shade::{shade, Method, Progress, Query, ShadeOptions};
 pub use stats::ShadeStats;

@@ -47,8 +47,8 @@ pub struct ShadeOptions {
     /// Memory budget of one tree in bytes: past it, the tree is restarted from its root before
     /// the next query (exact; it regrows for the points that follow). `usize::MAX`: no budget.
     pub tree_budget_bytes: usize,
-    /// Incremented by the number of (point, light) pairs as they are shaded, for progress bars.
-    pub progress: Option<Arc<AtomicU64>>,
+    /// Counters of the work done, for progress bars.
+    pub progress: Option<Arc<Progress>>,
 }
 
 impl Default for ShadeOptions {
@@ -62,6 +62,15 @@ impl Default for ShadeOptions {
             progress: None,
         }
     }
+}
+
+/// Work done so far, updated as trees finish.
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// (point, light) pairs shaded.
+    pub points: AtomicU64,
+    /// Trees built and freed.
+    pub trees: AtomicU64,
 }
 
 /// The default tree budget: an eighth of the machine's memory shared by the worker threads
@@ -157,6 +166,13 @@ pub const TILE_MAX_OCCLUDERS: usize = 1024;
 /// A tile of fewer points is not split further.
 pub const TILE_MIN_POINTS: usize = 64;
 
+/// The tiling thresholds, `LINESPACE_TILE_MAX_OCCLUDERS` / `LINESPACE_TILE_MIN_POINTS` in the
+/// environment overriding the defaults (a tuning knob for experiments).
+fn tile_limits() -> (usize, usize) {
+    let get = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    (get("LINESPACE_TILE_MAX_OCCLUDERS", TILE_MAX_OCCLUDERS), get("LINESPACE_TILE_MIN_POINTS", TILE_MIN_POINTS).max(2))
+}
+
 /// The points of one tree and its candidate occluders.
 struct Tile {
     light: usize,
@@ -197,9 +213,10 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let mut out = Vec::new();
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
     let (cands, scale) = select(&recv);
+    let (max_occ, min_pts) = tile_limits();
     let mut stack = vec![(group.to_vec(), cands, scale)];
     while let Some((points, cands, scale)) = stack.pop() {
-        if degenerate || cands.len() <= TILE_MAX_OCCLUDERS || points.len() < TILE_MIN_POINTS {
+        if degenerate || cands.len() <= max_occ || points.len() < min_pts {
             out.push(Tile { light: l, triangle: q0.triangle, index: out.len() as u32, points, cands, plane, degenerate, scale, select_seconds: 0.0 });
             continue;
         }
@@ -296,7 +313,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             }
             let t3 = Instant::now();
             if let Some(p) = &opts.progress {
-                p.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+                p.trees.fetch_add(1, Ordering::Relaxed);
             }
             let ts = tree.stats();
             if let Some(i) = rayon::current_thread_index() {

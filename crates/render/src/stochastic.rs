@@ -139,7 +139,7 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
         }
         rays.fetch_add(cast, Ordering::Relaxed);
         if let Some(p) = &opts.progress {
-            p.fetch_add(nl as u64, Ordering::Relaxed);
+            p.points.fetch_add(nl as u64, Ordering::Relaxed);
         }
     });
     ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer.name().into(), ..Default::default() }

@@ -136,7 +136,8 @@ impl Polytope {
 
 /// The polytopes of one occluder against the light, with the degenerate cases handled:
 /// O is clipped to the emitting side of the light's plane and to the upper side of the
-/// receiver's plane (Fig. 2.14), and the light is split by O's support plane when that plane
+/// receiver's plane (Fig. 2.14), geometry within `COPLANAR_REL_EPS` of either plane counting
+/// as in it, and the light is split by O's support plane when that plane
 /// crosses it (Fig. 2.13). Returns nothing when no part of O can block a line from the light
 /// to the receiver.
 pub fn polytopes_for(
@@ -148,8 +149,9 @@ pub fn polytopes_for(
     scale: f64,
     out: &mut Vec<Polytope>,
 ) {
-    let Some(o) = occluder.clip_above(light_plane, scale) else { return };
-    let Some(o) = o.clip_above(receiver_plane, scale) else { return };
+    let tol = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
+    let Some(o) = occluder.clip_above_within(light_plane, tol * light_plane.n.length()) else { return };
+    let Some(o) = o.clip_above_within(receiver_plane, tol * receiver_plane.n.length()) else { return };
     let av = o.area_vector();
     let area = av.length();
     if !(area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale) {
