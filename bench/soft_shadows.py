@@ -65,6 +65,11 @@ def bench_scene(binary, scene, threads, quick, tmp, noreuse_stride):
     per_tree = stats.pop("per_tree")
     res["exact"] = {"seconds": dt, "max_rss_bytes": rss, "stats": stats, "us_per_point": 1e6 * stats["wall_seconds"] / n,
                     "trees_over_1M_nodes": sum(1 for r in per_tree if r["nodes"] > 1_000_000)}
+    # The same view through `render` (primary rays + shading + image outputs).
+    rs = tmp / "render.json"
+    dtr, rssr, _ = run([binary, "render", scene, "--out", tmp / "i.exr", "--width", w, "--height", h, "--stats", rs, "--threads", threads, "--quiet"])
+    rj = json.load(open(rs))
+    res["render"] = {"seconds": dtr, "max_rss_bytes": rssr, "primary_rays_seconds": rj["primary_rays_seconds"], "bvh_build_seconds": rj["bvh_build_seconds"], "shade_seconds": rj["wall_seconds"]}
     # No reuse, on a sample of the points (every k-th), same threads.
     k = noreuse_stride or (64 if quick else 16)
     sub = tmp / "q_sub.npz"
@@ -106,6 +111,12 @@ def report(results, out_dir):
         lines.append(f"| {Path(r['scene']).stem} | {r['points']} | {s['wall_seconds']:.2f} | {e['us_per_point']:.1f} | {e['max_rss_bytes'] / 2**20:.0f} | "
                      f"{s['time_select_seconds']:.2f} / {s['time_init_seconds']:.2f} / {s['time_query_seconds']:.2f} | {s['trees']} | "
                      f"{s['occluders_max']} / {s['occluders_mean']:.0f} | {s['nodes_max']} | ×{r['coherence_factor']:.1f} |")
+    lines += ["", "`render` of the same view (process wall time, including loading, BVH, primary rays, shading and writing the EXR):", "",
+              "| scene | render s | BVH build s | primary rays s | shading s | peak RSS MiB |", "|---|---:|---:|---:|---:|---:|"]
+    for r in results["scenes"]:
+        if "render" in r:
+            x = r["render"]
+            lines.append(f"| {Path(r['scene']).stem} | {x['seconds']:.2f} | {x['bvh_build_seconds']:.2f} | {x['primary_rays_seconds']:.2f} | {x['shade_seconds']:.2f} | {x['max_rss_bytes'] / 2**20:.0f} |")
     lines += ["", "| scene | method | s | exact is faster by | rays/s (M) | tracer | RMS err / max | max err / max |", "|---|---|---:|---:|---:|---|---:|---:|"]
     for r in results["scenes"]:
         ex = r["exact"]["stats"]["wall_seconds"]

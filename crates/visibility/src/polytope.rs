@@ -37,19 +37,29 @@ pub struct Polytope {
     pub hrep: SmallVec<[PluckerLine; 6]>,
     /// Index of the scene triangle O comes from.
     pub source: u32,
+    /// A bounding sphere of O's vertices, to settle most side tests with one dot product.
+    center: DVec3,
+    radius: f64,
 }
 
 /// The planes `(m_h + d_h × s, m_h · s)` of a hyperplane `h` for each vertex `s` of a light
 /// polygon, with the tolerance of side tests against it.
 pub struct SidePlanes {
-    pub planes: SmallVec<[(DVec3, f64); 8]>,
+    /// `(w, c, |w|)` per light vertex.
+    pub planes: SmallVec<[(DVec3, f64, f64); 8]>,
     pub tol: f64,
 }
 
 impl SidePlanes {
     pub fn new(h: &PluckerLine, light: &[DVec3], scale: f64) -> SidePlanes {
-        let planes: SmallVec<[(DVec3, f64); 8]> = light.iter().map(|s| (h.m + h.d.cross(*s), h.m.dot(*s))).collect();
-        let mag = planes.iter().map(|(w, c)| w.length() * scale + c.abs()).fold(0.0, f64::max);
+        let planes: SmallVec<[(DVec3, f64, f64); 8]> = light
+            .iter()
+            .map(|s| {
+                let w = h.m + h.d.cross(*s);
+                (w, h.m.dot(*s), w.length())
+            })
+            .collect();
+        let mag = planes.iter().map(|(_, c, wl)| wl * scale + c.abs()).fold(0.0, f64::max);
         SidePlanes { planes, tol: SIDE_REL_EPS * mag }
     }
 }
@@ -71,11 +81,15 @@ impl Polytope {
                 *h = h.reversed();
             }
         }
+        let center = occluder.centroid();
+        let radius = occluder.v.iter().map(|o| (*o - center).length()).fold(0.0, f64::max);
         Polytope {
             part: (!whole).then(|| SmallVec::from_slice(&light_part.v)),
             occ: SmallVec::from_slice(&occluder.v),
             hrep,
             source,
+            center,
+            radius,
         }
     }
 
@@ -91,26 +105,36 @@ impl Polytope {
     #[inline]
     pub fn orientation(&self, h: &PluckerLine, planes: &SidePlanes, scale: f64) -> Orientation {
         let (mut pos, mut neg) = (false, false);
-        let mut test = |w: DVec3, c: f64, tol: f64| {
-            for o in &self.occ {
-                let side = o.dot(w) - c;
-                pos |= side > tol;
-                neg |= side < -tol;
+        // The V-rep lines from one light vertex: first bounded over O's sphere (one dot
+        // product), then vertex by vertex only when the bound straddles the hyperplane.
+        let mut test = |w: DVec3, c: f64, wl: f64, tol: f64| {
+            let mid = self.center.dot(w) - c;
+            let spread = self.radius * wl * (1.0 + 1e-12);
+            if mid - spread > tol {
+                pos = true;
+            } else if mid + spread < -tol {
+                neg = true;
+            } else {
+                for o in &self.occ {
+                    let side = o.dot(w) - c;
+                    pos |= side > tol;
+                    neg |= side < -tol;
+                }
             }
             pos && neg
         };
         match &self.part {
             None => {
-                for &(w, c) in &planes.planes {
-                    if test(w, c, planes.tol) {
+                for &(w, c, wl) in &planes.planes {
+                    if test(w, c, wl, planes.tol) {
                         return Orientation::Both;
                     }
                 }
             }
             Some(part) => {
                 let own = SidePlanes::new(h, part, scale);
-                for &(w, c) in &own.planes {
-                    if test(w, c, own.tol) {
+                for &(w, c, wl) in &own.planes {
+                    if test(w, c, wl, own.tol) {
                         return Orientation::Both;
                     }
                 }
