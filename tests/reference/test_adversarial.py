@@ -147,3 +147,11 @@ def test_z_fighting_twin_of_the_receiver_does_not_black_it_out(linespace, tmp_pa
     tris = twin + [[(-0.2, 1.0, -0.2), (0.3, 1.0, -0.1), (0.0, 1.0, 0.3)]]
     (_, _), got, want = run_case(linespace, tmp_path, tris)
     assert (got > 0).mean() > 0.9
+
+
+def test_lid_hovering_within_the_coplanar_band_does_not_block(linespace, tmp_path):
+    # A large triangle lying over the floor at heights 0 to 2e-6 (a single-precision modelling
+    # slip, as in Conference): within the coplanar band, so part of the receiver.
+    lid = [[(-2, 0, -2), (2, 1e-6, -2), (0, 2e-6, 2)]]
+    (_, _), got, want = run_case(linespace, tmp_path, lid)
+    assert (got > 0).all()

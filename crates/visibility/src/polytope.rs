@@ -173,9 +173,11 @@ pub fn polytopes_for(
     scale: f64,
     out: &mut Vec<Polytope>,
 ) {
-    let tol = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
-    let Some(o) = occluder.clip_above_within(light_plane, tol * light_plane.n.length()) else { return };
-    let Some(o) = o.clip_above_within(receiver_plane, tol * receiver_plane.n.length()) else { return };
+    // The two planes lifted by the coplanar tolerance: what lies within it of either plane is
+    // part of that plane and cannot block (see `COPLANAR_REL_EPS`).
+    let lift = |p: &Plane| Plane { n: p.n, d: p.d - linespace_geom::tolerance::COPLANAR_REL_EPS * scale * p.n.length() };
+    let Some(o) = occluder.clip_above(&lift(light_plane), scale) else { return };
+    let Some(o) = o.clip_above(&lift(receiver_plane), scale) else { return };
     let av = o.area_vector();
     let area = av.length();
     if !(area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale) {
