@@ -91,13 +91,11 @@ const DEGENERATE_TRIANGLE_REL_AREA: f64 = 1e-14;
 
 /// A receiving plane: unit normal on the upper side.
 pub(crate) fn receiver_plane(tri: &[DVec3; 3], q: &Query) -> (Plane, bool) {
-    let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
-    let edge2 = (tri[1] - tri[0]).length_squared().max((tri[2] - tri[0]).length_squared());
-    if !(ng.length() > DEGENERATE_TRIANGLE_REL_AREA * edge2) {
+    if !has_plane(tri) {
         let n = q.normal.normalize_or_zero();
         return (Plane::from_point_normal(q.position, n), true);
     }
-    let n = ng.normalize();
+    let n = tri_normal(tri).normalize();
     let n = if q.normal.dot(n) < 0.0 { -n } else { n };
     (Plane::from_point_normal(tri[0], n), false)
 }
@@ -148,11 +146,11 @@ pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptio
     (out, stats)
 }
 
-/// Scene triangles that can occlude: non-degenerate ones.
-fn usable_occluder(t: &[DVec3; 3]) -> bool {
-    let ng = (t[1] - t[0]).cross(t[2] - t[0]);
+/// Whether a triangle has a support plane (is not of zero area, relative to its size). Only
+/// such triangles can occlude; the others are receivers without a plane.
+fn has_plane(t: &[DVec3; 3]) -> bool {
     let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
-    ng.length() > DEGENERATE_TRIANGLE_REL_AREA * e2
+    tri_normal(t).length() > DEGENERATE_TRIANGLE_REL_AREA * e2
 }
 
 /// Receiver tiling (beyond the thesis, which builds one tree per triangle): a triangle whose
@@ -200,13 +198,17 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     // In-plane axes for the bounding rectangles of the points.
     let e1 = (tri[1] - tri[0]).normalize_or_zero();
     let e2 = plane.n.cross(e1);
+    let in_plane = |q: u32| {
+        let p = queries[q as usize].position - tri[0];
+        (p.dot(e1), p.dot(e2))
+    };
     let select = |recv: &[DVec3]| {
         let scale = lp.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
         select_occluders(bvh, &lp.v, &light_plane, recv, &plane, scale, &mut cands);
         cands.retain(|&i| {
             let t = scene.triangle(i as usize);
-            i != q0.triangle && usable_occluder(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
+            i != q0.triangle && has_plane(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
         });
         (cands, scale)
     };
@@ -221,15 +223,8 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
             continue;
         }
         // Split at the median of the longer side of the points' rectangle, keeping the order.
-        let uv: Vec<(f64, f64)> = points.iter().map(|&q| {
-            let p = queries[q as usize].position - tri[0];
-            (p.dot(e1), p.dot(e2))
-        }).collect();
-        let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
-        for &(u, v) in &uv {
-            lo = (lo.0.min(u), lo.1.min(v));
-            hi = (hi.0.max(u), hi.1.max(v));
-        }
+        let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
+        let (lo, hi) = rect(&uv);
         let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
         let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
         let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
@@ -244,13 +239,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
             continue;
         }
         for half in [b, a] {
-            let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
-            for &q in &half {
-                let p = queries[q as usize].position - tri[0];
-                let (u, v) = (p.dot(e1), p.dot(e2));
-                lo = (lo.0.min(u), lo.1.min(v));
-                hi = (hi.0.max(u), hi.1.max(v));
-            }
+            let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
             let corner = |u: f64, v: f64| plane_point(&plane, tri[0] + e1 * u + e2 * v);
             let rect = [corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
             let (cands, scale) = select(&rect);
@@ -262,6 +251,13 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         t.select_seconds = dt;
     }
     out
+}
+
+/// The bounding rectangle (lower and upper corners) of points in a plane's coordinates.
+fn rect(uv: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
+    uv.iter().fold(((f64::MAX, f64::MAX), (f64::MIN, f64::MIN)), |(lo, hi), &(u, v)| {
+        ((lo.0.min(u), lo.1.min(v)), (hi.0.max(u), hi.1.max(v)))
+    })
 }
 
 /// The projection of `p` on the plane.

@@ -55,6 +55,19 @@ impl Sampler {
     }
 }
 
+/// The `nx × ny` strata for about `samples` samples (nx = round(√samples)).
+fn grid(samples: u32) -> (u32, u32) {
+    let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
+    (nx, (samples.max(1) + nx - 1) / nx)
+}
+
+/// One jittered sample per stratum, in stratum order, as (u, v) in the unit square.
+fn jittered(nx: u32, ny: u32, rng: &mut SplitMix64) -> impl Iterator<Item = (f64, f64)> + '_ {
+    (0..nx).flat_map(move |i| (0..ny).map(move |j| (i, j))).map(move |(i, j)| {
+        ((i as f64 + rng.next_f64()) / nx as f64, (j as f64 + rng.next_f64()) / ny as f64)
+    })
+}
+
 /// A shadow ray: from a query point towards a sample of a light, `t ∈ (tmin, tmax)` along
 /// `direction` (the full segment is `t ∈ (0, 1)`), not hitting `skip` (the point's triangle).
 #[derive(Clone, Copy, Debug)]
@@ -70,8 +83,7 @@ pub struct ShadowRay {
 /// against other ray tracers on the very same rays).
 pub fn shadow_rays(scene: &Scene, queries: &[Query], samples: u32, seed: u64) -> Vec<ShadowRay> {
     let samplers: Vec<Sampler> = scene.lights.iter().map(|l| Sampler::new(&l.polygon.v)).collect();
-    let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
-    let ny = (samples.max(1) + nx - 1) / nx;
+    let (nx, ny) = grid(samples);
     let mut out = Vec::new();
     for (qi, q) in queries.iter().enumerate() {
         let tri = scene.triangle(q.triangle as usize);
@@ -79,20 +91,16 @@ pub fn shadow_rays(scene: &Scene, queries: &[Query], samples: u32, seed: u64) ->
         let x = q.position - plane.n * plane.eval(q.position);
         for (l, s) in samplers.iter().enumerate() {
             let mut rng = SplitMix64::from_parts(&[seed, l as u64, qi as u64, 0x5eed]);
-            for i in 0..nx {
-                for j in 0..ny {
-                    let u = (i as f64 + rng.next_f64()) / nx as f64;
-                    let v = (j as f64 + rng.next_f64()) / ny as f64;
-                    let d = s.point(u, v) - x;
-                    if plane.n.dot(d) > 0.0 && -s.normal.dot(d) > 0.0 {
-                        out.push(ShadowRay {
-                            origin: x.as_vec3().to_array(),
-                            direction: d.as_vec3().to_array(),
-                            tmin: RAY_END_EPS,
-                            tmax: 1.0 - RAY_END_EPS,
-                            skip: q.triangle,
-                        });
-                    }
+            for (u, v) in jittered(nx, ny, &mut rng) {
+                let d = s.point(u, v) - x;
+                if plane.n.dot(d) > 0.0 && -s.normal.dot(d) > 0.0 {
+                    out.push(ShadowRay {
+                        origin: x.as_vec3().to_array(),
+                        direction: d.as_vec3().to_array(),
+                        tmin: RAY_END_EPS,
+                        tmax: 1.0 - RAY_END_EPS,
+                        skip: q.triangle,
+                    });
                 }
             }
         }
@@ -103,8 +111,7 @@ pub fn shadow_rays(scene: &Scene, queries: &[Query], samples: u32, seed: u64) ->
 pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u32, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     let nl = scene.lights.len();
     let samplers: Vec<Sampler> = scene.lights.iter().map(|l| Sampler::new(&l.polygon.v)).collect();
-    let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
-    let ny = (samples.max(1) + nx - 1) / nx;
+    let (nx, ny) = grid(samples);
     let rays = AtomicU64::new(0);
     let tracer = Tracer::new(scene, bvh);
     out.par_chunks_mut(nl).enumerate().for_each(|(qi, row)| {
@@ -117,22 +124,18 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
         for (l, s) in samplers.iter().enumerate() {
             let mut rng = SplitMix64::from_parts(&[opts.seed, l as u64, qi as u64, 0x5eed]);
             let mut sum = 0.0;
-            for i in 0..nx {
-                for j in 0..ny {
-                    let u = (i as f64 + rng.next_f64()) / nx as f64;
-                    let v = (j as f64 + rng.next_f64()) / ny as f64;
-                    let y = s.point(u, v);
-                    let d = y - x;
-                    let r2 = d.length_squared();
-                    let cos_x = plane.n.dot(d);
-                    let cos_y = -s.normal.dot(d);
-                    if !(cos_x > 0.0 && cos_y > 0.0 && r2 > 0.0) {
-                        continue;
-                    }
-                    cast += 1;
-                    if !tracer.occluded(xf, d.as_vec3a(), q.triangle) {
-                        sum += cos_x * cos_y / (r2 * r2);
-                    }
+            for (u, v) in jittered(nx, ny, &mut rng) {
+                let y = s.point(u, v);
+                let d = y - x;
+                let r2 = d.length_squared();
+                let cos_x = plane.n.dot(d);
+                let cos_y = -s.normal.dot(d);
+                if !(cos_x > 0.0 && cos_y > 0.0 && r2 > 0.0) {
+                    continue;
+                }
+                cast += 1;
+                if !tracer.occluded(xf, d.as_vec3a(), q.triangle) {
+                    sum += cos_x * cos_y / (r2 * r2);
                 }
             }
             row[l] = (scene.lights[l].radiance * sum * s.area / (nx * ny) as f64) as f32;

@@ -49,8 +49,9 @@ impl OcclusionTree {
                 // x on the node's line: the occluder whose edge it is touches the point, and a
                 // segment from the light to x meets it at x only (a wall standing on the floor,
                 // x on its base): the segment is open at x, so the lines miss that occluder.
-                let on_line = w.length() <= ON_LINE_REL_EPS * node.line.d.length() * reach;
-                let tol = SIDE_REL_EPS * (c.abs() + w.length() * reach);
+                let wl = w.length();
+                let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
+                let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
                 let side = if on_line { (Side::Negative, None) } else { frag.split_affine(w, c, tol) };
                 match side {
                     (Side::Positive, _) => {
