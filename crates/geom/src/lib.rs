@@ -19,6 +19,7 @@
 //! assert!((e - 0.752275).abs() < 1e-5);
 //! ```
 
+pub mod ball;
 pub mod bvh;
 pub mod lambert;
 pub mod plane;

@@ -1,4 +1,4 @@
-//! Exact from-polygon occlusion in Plücker space (thesis Chapter 2).
+//! Exact from-polygon occlusion (thesis Chapter 2) and visibility (Chapter 3) in Plücker space.
 //!
 //! - [`polytope`]: poly(S→O), the minimal polytope of the lines stabbing a light part S and an
 //!   occluder O: its V-rep (vertex-to-vertex lines) and partial H-rep (O's edge lines), with the
@@ -7,6 +7,8 @@
 //! - [`occlusion`]: the lazy BSP tree over Plücker hyperplanes (Algorithms 2–5): undefined /
 //!   occluded / unoccluded classes, conservative location of occluders from their V-rep, and the
 //!   query that splits the light by the plane through the point and each node's line.
+//! - [`ao`]: the lazy visibility BSP (Algorithms 7–9): free / hit / undefined classes, depth
+//!   culling and inherited hits, and exact ambient occlusion over the polygonal hemisphere.
 //!
 //! Orientation: every line is oriented from the light towards the shaded point. The V-rep lines
 //! go from S to O, query lines from y ∈ S to x, and each H-rep line is oriented so that the
@@ -30,5 +32,6 @@
 //! tree.validate().unwrap();
 //! ```
 
+pub mod ao;
 pub mod occlusion;
 pub mod polytope;

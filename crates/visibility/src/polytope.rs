@@ -151,9 +151,22 @@ impl Polytope {
     /// O: every fragment vertex strictly on the positive side of every edge hyperplane.
     #[inline]
     pub fn covers(&self, x: DVec3, frag: &Polygon) -> bool {
+        self.covers_with(x, frag, 1.0)
+    }
+
+    /// Whether every ray from `x` (on the source) through the convex polygon `frag` passes
+    /// through O: lines `x → p` oriented away from the source, as the visibility tree uses.
+    #[inline]
+    pub fn covers_outward(&self, x: DVec3, frag: &Polygon) -> bool {
+        self.covers_with(x, frag, -1.0)
+    }
+
+    /// `sign · (c − p · w) > 0` for every vertex `p` of `frag` and every edge hyperplane.
+    #[inline]
+    fn covers_with(&self, x: DVec3, frag: &Polygon, sign: f64) -> bool {
         self.hrep.iter().all(|h| {
             let (w, c) = h.side_plane_through(x);
-            frag.v.iter().all(|y| c - y.dot(w) > 0.0)
+            frag.v.iter().all(|y| sign * (c - y.dot(w)) > 0.0)
         })
     }
 }

@@ -75,6 +75,9 @@ pub struct TreeStats {
     pub fragments: u64,
     pub locate_tests: u64,
     pub cover_tests: u64,
+    /// Visibility trees: depth-order tests, and occluder pieces made by depth culling.
+    pub depth_tests: u64,
+    pub depth_pieces: u64,
     pub peak_bytes: usize,
 }
 

@@ -1,0 +1,323 @@
+//! Root creation and growth of the visibility tree: occluder clipping and polytopes (Section
+//! 3.4.1), depth culling (Fig. 3.18), BSP(RO) with the inherited hit (Fig. 3.17), and occluder
+//! location in all leaves, right ones included (Algorithm 8).
+
+use super::{Inner, Leaf, Ref, Slot, VisibilityTree, NO_HIT};
+use crate::occlusion::TreeStats;
+use crate::polytope::{Orientation, Polytope, SidePlanes};
+use linespace_geom::plane::Plane;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
+use linespace_geom::DVec3;
+use smallvec::SmallVec;
+use std::collections::HashMap;
+
+/// Relative tolerance of the depth-order tests (vertex against an occluder's plane). A vertex
+/// within it of the plane is on it; what it decides is a sliver of that width.
+const DEPTH_REL_EPS: f64 = 10.0 * PLANE_REL_EPS;
+
+/// How occluder Q relates to the hit H of a leaf, for the rays of the leaf.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Depth {
+    /// Q comes before H wherever both are hit: keep Q.
+    Before,
+    /// Q never comes before H: drop it.
+    After,
+    /// Q crosses H's plane: keep its part in front.
+    Straddle,
+}
+
+impl VisibilityTree {
+    /// The tree of `source` (a convex polygon in world coordinates, the receiving triangle or a
+    /// tile of it) whose points look to the side of normal `up`, for ambient occlusion within
+    /// `reach` (δ, or the farthest point of the polygonal hemisphere), with the candidate
+    /// occluders (scene index, triangle). Each occluder is clipped to the source's upper side
+    /// (lifted by the coplanar tolerance), below the plane parallel to it at `reach` and to the
+    /// box around the ball that holds every point within `reach` of the source (what is cut is
+    /// farther than `reach` from every point of S, so it can neither count nor hide what
+    /// counts); the source is split by each occluder's plane when that plane crosses it.
+    pub fn new(
+        source: &Polygon,
+        up: DVec3,
+        reach: f64,
+        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        seed: u64,
+    ) -> VisibilityTree {
+        let origin = source.centroid();
+        let src = source.translated(-origin);
+        let n = up.normalize_or_zero();
+        let radius = src.v.iter().map(|v| v.length()).fold(0.0, f64::max);
+        let big = radius + reach;
+        let scale = big.max(f64::MIN_POSITIVE);
+        let up_plane = Plane::from_point_normal(DVec3::ZERO, n);
+        let t = n.any_orthonormal_vector();
+        let b = n.cross(t);
+        let clips = [
+            Plane { n, d: -COPLANAR_REL_EPS * scale },
+            Plane { n: -n, d: reach * (1.0 + 1e-9) },
+            Plane { n: t, d: big },
+            Plane { n: -t, d: big },
+            Plane { n: b, d: big },
+            Plane { n: -b, d: big },
+        ];
+        let mut polytopes = Vec::new();
+        let mut planes = Vec::new();
+        let mut count = 0;
+        for (id, tri) in occluders {
+            count += 1;
+            let mut o = Polygon::from_slice(&[tri[0] - origin, tri[1] - origin, tri[2] - origin]);
+            let mut kept = true;
+            for c in &clips {
+                match o.clip_above(c, scale) {
+                    Some(p) => o = p,
+                    None => {
+                        kept = false;
+                        break;
+                    }
+                }
+            }
+            if !kept {
+                continue;
+            }
+            let av = o.area_vector();
+            let area = av.length();
+            if !(area > AREA_REL_EPS * scale * scale) {
+                continue;
+            }
+            let o_plane = Plane::from_point_normal(o.centroid(), av / area);
+            match src.split_plane(&o_plane, scale) {
+                (Some(a), Some(c)) => {
+                    polytopes.push(Polytope::new(&a, false, &o, id));
+                    planes.push(o_plane);
+                    polytopes.push(Polytope::new(&c, false, &o, id));
+                    planes.push(o_plane.flipped());
+                }
+                (Some(p), None) => {
+                    polytopes.push(Polytope::new(&p, true, &o, id));
+                    planes.push(o_plane);
+                }
+                (None, Some(p)) => {
+                    polytopes.push(Polytope::new(&p, true, &o, id));
+                    planes.push(o_plane.flipped());
+                }
+                (None, None) => {}
+            }
+        }
+        assert!(polytopes.len() < Ref::MAX_POLYTOPES as usize, "too many occluders for one tree");
+        let mut tree = VisibilityTree {
+            origin,
+            source: src,
+            up: up_plane,
+            scale,
+            stats: TreeStats { occluders: count, polytopes: polytopes.len(), ..Default::default() },
+            polytopes,
+            planes,
+            nodes: Vec::new(),
+            leaves: Vec::new(),
+            root: Ref::FREE,
+            pieces: HashMap::new(),
+            rng: SplitMix64::new(seed),
+            leaf_bytes: 0,
+            stack: Vec::new(),
+            hits: Vec::new(),
+            reuse: true,
+            cover_first: true,
+            validate_each_expansion: false,
+        };
+        tree.reset();
+        tree
+    }
+
+    /// Back to the root: one undefined leaf with every occluder of the source (the pieces made
+    /// by depth culling are dropped too). Queries stay exact: the tree regrows lazily.
+    pub fn reset(&mut self) {
+        let base = self.stats.polytopes;
+        self.polytopes.truncate(base);
+        self.planes.truncate(base);
+        self.pieces = HashMap::new();
+        self.nodes = Vec::new();
+        self.leaves = Vec::new();
+        self.leaf_bytes = 0;
+        self.root = if base == 0 {
+            Ref::FREE
+        } else {
+            let all: Vec<u32> = (0..base as u32).collect();
+            self.leaf_bytes = all.capacity() * 4;
+            self.leaves.push(Leaf { hit: NO_HIT, culled: true, list: all });
+            Ref::leaf(0)
+        };
+        self.note_memory();
+    }
+
+    pub(super) fn get_slot(&self, slot: Slot) -> Ref {
+        match slot {
+            Slot::Root => self.root,
+            Slot::Child { node, side } => self.nodes[node as usize].child[side as usize],
+        }
+    }
+
+    fn set_slot(&mut self, slot: Slot, r: Ref) {
+        match slot {
+            Slot::Root => self.root = r,
+            Slot::Child { node, side } => self.nodes[node as usize].child[side as usize] = r,
+        }
+    }
+
+    /// Where Q's polygon lies against H's plane, and H's against Q's (each oriented positive
+    /// on its own part of the source, where the rays that hit it come from).
+    fn depth_order(&self, q: u32, h: u32) -> Depth {
+        let tol = DEPTH_REL_EPS * self.scale;
+        let sides = |verts: &[DVec3], p: &Plane| {
+            verts.iter().fold((false, false), |(pos, neg), v| {
+                let e = p.eval(*v);
+                (pos || e > tol, neg || e < -tol)
+            })
+        };
+        let (qp, qn) = sides(&self.polytopes[q as usize].occ, &self.planes[h as usize]);
+        if !qp {
+            return Depth::After;
+        }
+        if !qn {
+            return Depth::Before;
+        }
+        let (hp, hn) = sides(&self.polytopes[h as usize].occ, &self.planes[q as usize]);
+        if !hn {
+            return Depth::After;
+        }
+        if !hp {
+            return Depth::Before;
+        }
+        Depth::Straddle
+    }
+
+    /// The part of Q in front of H's plane as a polytope of the tree (made once per pair).
+    fn front_piece(&mut self, q: u32, h: u32) -> Option<u32> {
+        if let Some(&p) = self.pieces.get(&(q, h)) {
+            return (p != NO_HIT).then_some(p);
+        }
+        let qp = &self.polytopes[q as usize];
+        let occ = Polygon::from_slice(&qp.occ);
+        let piece = occ.clip_above(&self.planes[h as usize], self.scale).filter(|p| p.area() > AREA_REL_EPS * self.scale * self.scale);
+        let id = match piece {
+            Some(p) => {
+                let part = qp.part.as_ref().map(|v| Polygon::from_slice(v));
+                let poly = Polytope::new(part.as_ref().unwrap_or(&self.source), part.is_none(), &p, qp.source);
+                let plane = self.planes[q as usize];
+                self.polytopes.push(poly);
+                self.planes.push(plane);
+                self.stats.depth_pieces += 1;
+                (self.polytopes.len() - 1) as u32
+            }
+            None => NO_HIT,
+        };
+        self.pieces.insert((q, h), id);
+        (id != NO_HIT).then_some(id)
+    }
+
+    /// Depth culling (Fig. 3.18, with the crossing case resolved): the occluders of a leaf
+    /// whose rays all hit `hit` that can come before it.
+    fn cull(&mut self, list: Vec<u32>, hit: u32) -> Vec<u32> {
+        let mut out = Vec::with_capacity(list.len());
+        for q in list {
+            self.stats.depth_tests += 1;
+            match self.depth_order(q, hit) {
+                Depth::Before => out.push(q),
+                Depth::After => {}
+                Depth::Straddle => {
+                    if let Some(p) = self.front_piece(q, hit) {
+                        out.push(p);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The occluder that replaces a leaf: one that every ray of the queried fragment hits, when
+    /// there is one (from a random start), else a random one.
+    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
+        let start = self.rng.below(list.len());
+        if self.cover_first {
+            for k in 0..list.len() {
+                let o = list[(start + k) % list.len()];
+                self.stats.cover_tests += 1;
+                if self.polytopes[o as usize].covers_outward(x, frag) {
+                    return o;
+                }
+            }
+        }
+        list[start]
+    }
+
+    /// Grow undefined leaf `leaf` (at `slot`) for the fragment `frag` seen from `x`: depth-cull
+    /// its occluders against its hit; if none is left it becomes a terminal; otherwise it is
+    /// replaced by BSP(RO): left leaves keep the inherited hit, the right leaf hits RO, and the
+    /// other occluders are located in all of them. Returns what now stands at `slot`.
+    pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon) -> Ref {
+        let Leaf { hit, culled, list } = std::mem::take(&mut self.leaves[leaf]);
+        self.leaf_bytes -= list.capacity() * 4;
+        let list = if hit != NO_HIT && !culled { self.cull(list, hit) } else { list };
+        if list.is_empty() {
+            let r = Ref::terminal(hit);
+            self.set_slot(slot, r);
+            return r;
+        }
+        let pick = self.choose(&list, x, frag);
+        let first = self.nodes.len();
+        let k = self.polytopes[pick as usize].hrep.len();
+        let inherit = Ref::terminal(hit);
+        for i in 0..k {
+            let line = self.polytopes[pick as usize].hrep[i];
+            let next = if i + 1 == k { Ref::hit(pick) } else { Ref((first + i + 1) as u32) };
+            self.nodes.push(Inner { line, child: [inherit, next] });
+        }
+        let planes: SmallVec<[SidePlanes; 6]> =
+            (0..k).map(|i| SidePlanes::new(&self.nodes[first + i].line, &self.source.v, self.scale)).collect();
+        let mut left: Vec<Vec<u32>> = vec![Vec::new(); k];
+        let mut right = Vec::new();
+        for &o in &list {
+            if o == pick {
+                continue;
+            }
+            let poly = &self.polytopes[o as usize];
+            let mut through = true;
+            for (i, l) in left.iter_mut().enumerate() {
+                self.stats.locate_tests += 1;
+                let orient = poly.orientation(&self.nodes[first + i].line, &planes[i], self.scale);
+                if orient != Orientation::Positive {
+                    l.push(o);
+                }
+                if orient == Orientation::Negative {
+                    through = false;
+                    break;
+                }
+            }
+            if through {
+                right.push(o);
+            }
+        }
+        for (i, l) in left.into_iter().enumerate() {
+            if !l.is_empty() {
+                self.leaf_bytes += l.capacity() * 4;
+                self.nodes[first + i].child[0] = Ref::leaf(self.leaves.len());
+                self.leaves.push(Leaf { hit, culled: true, list: l });
+            }
+        }
+        if !right.is_empty() {
+            self.leaf_bytes += right.capacity() * 4;
+            self.nodes[first + k - 1].child[1] = Ref::leaf(self.leaves.len());
+            self.leaves.push(Leaf { hit: pick, culled: false, list: right });
+        }
+        let r = Ref(first as u32);
+        self.set_slot(slot, r);
+        self.stats.expansions += 1;
+        self.note_memory();
+        if self.validate_each_expansion {
+            if let Err(e) = self.validate() {
+                panic!("after expansion {}: {e}", self.stats.expansions);
+            }
+        }
+        r
+    }
+}

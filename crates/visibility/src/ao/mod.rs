@@ -1,0 +1,255 @@
+//! The lazy from-polygon *visibility* BSP (thesis Chapter 3, Algorithms 7–9) and exact ambient
+//! occlusion over it.
+//!
+//! One tree serves one source polygon S (a receiving triangle, or a tile of one) and the side of
+//! its plane its points look to. Its leaves are visibility classes of the rays leaving S:
+//! *free* ([`Ref::FREE`], the rays miss every occluder), *hit* (a terminal naming the first
+//! occluder of all its rays) or *undefined* (a leaf holding the occluders that may still come
+//! first, and the hit occluder inherited from above — the farthest possible hit of its rays).
+//!
+//! Orientation: every line goes from the source outwards, `x → p`; V-rep lines from S's
+//! vertices to the occluder's, query lines from the point x to a point p of a hemisphere face.
+//! The side of `x → p` with hyperplane h is `p · (m_h + d_h × x) − m_h · x` (the negative of the
+//! occlusion tree's `light → x` convention). Right children (index 1) hold the positive side.
+//!
+//! Depth (beyond the thesis, which assumes occluders never interpenetrate): in a leaf whose rays
+//! all hit H, an occluder Q is kept only where it can come before H. Q entirely behind H's plane
+//! (seen from H's part of S), or H entirely in front of Q's plane, drops Q; Q entirely in front
+//! of H's plane, or H entirely behind Q's plane, keeps Q whole; otherwise Q straddles H's plane
+//! and is replaced by its part in front of that plane (a new polytope of the tree, cached per
+//! pair). This is exact for any two convex polygons, crossing or not, so interpenetrating
+//! triangles need no preprocessing.
+//!
+//! Phases, one file each: [`build`] (root, leaf expansion with depth culling and inheritance),
+//! [`query`] (Algorithm 9 with an explicit stack), [`fragment`] (what a hit fragment
+//! contributes: the three cases of visibleFragment, Lambert, falloff), [`hemisphere`] (the
+//! polygonal hemisphere) and [`validate`].
+
+mod build;
+pub mod fragment;
+pub mod hemisphere;
+mod query;
+mod validate;
+
+use crate::occlusion::TreeStats;
+use crate::polytope::Polytope;
+use hemisphere::Hemisphere;
+use linespace_geom::plane::Plane;
+use linespace_geom::plucker::PluckerLine;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::DVec3;
+use std::collections::HashMap;
+
+pub use validate::AoValidationError;
+
+/// How the occlusion distance δ bounds what counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DepthLimit {
+    /// The true ball of radius δ: a visible fragment is clipped by the disc in which the ball
+    /// cuts its occluder's plane (arcs as chords of 0.02 rad, area-preserving). Independent of
+    /// the tessellation.
+    Sphere,
+    /// The thesis's limit: the polygonal hemisphere's faces (vertices on the sphere).
+    Polygon,
+}
+
+/// What is computed per point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AoParams {
+    pub delta: f64,
+    /// Weight each visible fragment by `1 − √(d / δ)`, `d` the distance to its barycentre.
+    pub falloff: bool,
+    pub depth: DepthLimit,
+}
+
+/// A node reference: an inner node, an undefined leaf, a hit terminal (the polytope index) or
+/// the shared free terminal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Ref(pub u32);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Free,
+    Inner(usize),
+    Leaf(usize),
+    Hit(u32),
+}
+
+impl Ref {
+    pub const FREE: Ref = Ref(u32::MAX);
+    const LEAF: u32 = 1 << 31;
+    const HIT: u32 = 1 << 30;
+    /// Polytope indices must stay below this (the free terminal's bit pattern).
+    const MAX_POLYTOPES: u32 = Self::HIT - 1;
+
+    #[inline]
+    fn leaf(i: usize) -> Ref {
+        Ref(i as u32 | Self::LEAF)
+    }
+    #[inline]
+    fn hit(p: u32) -> Ref {
+        Ref(p | Self::LEAF | Self::HIT)
+    }
+    /// The terminal for rays whose first hit is `hit` (`NO_HIT`: free).
+    #[inline]
+    fn terminal(hit: u32) -> Ref {
+        if hit == NO_HIT {
+            Ref::FREE
+        } else {
+            Ref::hit(hit)
+        }
+    }
+    #[inline]
+    fn kind(self) -> Kind {
+        if self == Ref::FREE {
+            Kind::Free
+        } else if self.0 & Self::LEAF == 0 {
+            Kind::Inner(self.0 as usize)
+        } else if self.0 & Self::HIT == 0 {
+            Kind::Leaf((self.0 & !Self::LEAF) as usize)
+        } else {
+            Kind::Hit(self.0 & !(Self::LEAF | Self::HIT))
+        }
+    }
+}
+
+/// No hit occluder.
+const NO_HIT: u32 = u32::MAX;
+
+#[derive(Clone, Copy, Debug)]
+struct Inner {
+    line: PluckerLine,
+    child: [Ref; 2],
+}
+
+/// An undefined leaf: the occluders that may come first, and the inherited hit (the farthest
+/// possible first hit of its rays), `NO_HIT` when its rays may miss everything.
+#[derive(Clone, Debug, Default)]
+struct Leaf {
+    hit: u32,
+    /// Whether `list` was already depth-culled against `hit`.
+    culled: bool,
+    list: Vec<u32>,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Slot {
+    Root,
+    Child { node: u32, side: u8 },
+}
+
+/// The lazy visibility BSP of one source polygon.
+pub struct VisibilityTree {
+    origin: DVec3,
+    /// The source polygon, local frame.
+    source: Polygon,
+    /// The source's plane, unit normal towards the side its points look to (local frame).
+    up: Plane,
+    /// Radius of the ball (local frame, centred on the origin) that holds every point within
+    /// the reach of the source: the configuration's scale.
+    scale: f64,
+    polytopes: Vec<Polytope>,
+    /// Support plane of each polytope's occluder, positive on its part of the source.
+    planes: Vec<Plane>,
+    nodes: Vec<Inner>,
+    leaves: Vec<Leaf>,
+    root: Ref,
+    /// Front pieces made by depth culling: (occluder, hit) → piece (`NO_HIT`: nothing in front).
+    pieces: HashMap<(u32, u32), u32>,
+    rng: SplitMix64,
+    leaf_bytes: usize,
+    stats: TreeStats,
+    stack: Vec<(Slot, Polygon)>,
+    /// Reused list of (fragment, hit polytope) of one face query.
+    hits: Vec<(Polygon, u32)>,
+    reuse: bool,
+    cover_first: bool,
+    validate_each_expansion: bool,
+}
+
+impl VisibilityTree {
+    pub fn stats(&self) -> TreeStats {
+        self.stats
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Memory held by the tree: nodes, leaf lists, polytopes (with the pieces), in bytes.
+    pub fn bytes(&self) -> usize {
+        self.polytopes.capacity() * (std::mem::size_of::<Polytope>() + std::mem::size_of::<Plane>())
+            + self.nodes.capacity() * std::mem::size_of::<Inner>()
+            + self.leaves.capacity() * std::mem::size_of::<Leaf>()
+            + self.pieces.capacity() * 12
+            + self.leaf_bytes
+    }
+
+    fn note_memory(&mut self) {
+        let b = self.bytes();
+        if b > self.stats.peak_bytes {
+            self.stats.peak_bytes = b;
+        }
+    }
+
+    pub fn set_reuse(&mut self, reuse: bool) {
+        self.reuse = reuse;
+    }
+
+    pub fn set_cover_first(&mut self, on: bool) {
+        self.cover_first = on;
+    }
+
+    pub fn set_validate_each_expansion(&mut self, on: bool) {
+        self.validate_each_expansion = on;
+    }
+
+    /// Ambient occlusion at `x` (world coordinates, on the source's plane): `(1/π) ∫ vis cos θ
+    /// dω` over the upper hemisphere, vis = 1 where geometry is seen within δ (weighted by the
+    /// falloff when asked). 0: fully open, 1: fully occluded.
+    pub fn occlusion(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere) -> f64 {
+        let mut sum = 0.0;
+        let (n, scale) = (self.up.n, self.scale);
+        self.visit(x, params, hemi, |xl, face, hit, _| sum += fragment::occlusion(xl, face, hit, n, params, scale));
+        sum.clamp(0.0, 1.0)
+    }
+
+    /// The geometry seen first from `x` within the depth limit: one convex polygon (world
+    /// coordinates, on the occluder) per visible fragment, with the scene index of its triangle
+    /// and its share of the ambient occlusion.
+    pub fn visible_geometry(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere) -> Vec<(Polygon, u32, f64)> {
+        let mut out = Vec::new();
+        let (origin, n, scale) = (self.origin, self.up.n, self.scale);
+        self.visit(x, params, hemi, |xl, face, hit, source| {
+            if let Some(p) = fragment::visible_part(xl, face, hit, params, scale) {
+                let ao = fragment::occlusion(xl, face, hit, n, params, scale);
+                out.push((p.translated(origin), source, ao));
+            }
+        });
+        out
+    }
+
+    /// Run the query for every face of the hemisphere at `x` (world), calling `f` with the
+    /// point (local frame), the fragment of a face whose rays all hit first the occluder of
+    /// plane `hit`, and that occluder's scene index.
+    fn visit(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere, mut f: impl FnMut(DVec3, &fragment::Face, Plane, u32)) {
+        self.stats.queries += 1;
+        if !self.reuse {
+            self.reset();
+        }
+        let xl = x - self.origin;
+        // Onto the source's plane (the point lies on it up to rounding).
+        let xl = xl - self.up.n * self.up.eval(xl);
+        let mut hits = std::mem::take(&mut self.hits);
+        for face in hemi.faces_at(xl, self.up.n, params.delta) {
+            let plane = fragment::face_plane(&face, xl);
+            hits.clear();
+            self.query_face(xl, face, &mut hits);
+            for (frag, p) in hits.drain(..) {
+                f(xl, &fragment::Face { frag, plane }, self.planes[p as usize], self.polytopes[p as usize].source);
+            }
+        }
+        self.hits = hits;
+    }
+}

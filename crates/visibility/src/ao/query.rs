@@ -1,0 +1,75 @@
+//! The visibility query (Algorithm 9): the rays from a point x through one face of the
+//! polygonal hemisphere are pushed down the tree; at each inner node the plane through x and
+//! the node's line splits the fragment when it crosses it. Fragments reaching an undefined leaf
+//! grow the tree there first; fragments reaching a hit terminal are reported with their hit.
+//! An explicit stack replaces the recursion.
+
+use super::{Kind, Slot, VisibilityTree};
+use linespace_geom::polygon::{Polygon, Side};
+use linespace_geom::tolerance::SIDE_REL_EPS;
+use linespace_geom::DVec3;
+
+/// A point closer than this (relative to the scale) to a node's line is on it.
+const ON_LINE_REL_EPS: f64 = 1e-9;
+
+impl VisibilityTree {
+    /// Push `face` (local frame) from `x` (local, on the source) down the tree, appending each
+    /// fragment that reaches a hit class, with its hit polytope, to `hits`.
+    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, hits: &mut Vec<(Polygon, u32)>) {
+        let reach = 2.0 * self.scale + x.abs().max_element();
+        let mut stack = std::mem::take(&mut self.stack);
+        stack.push((Slot::Root, face));
+        while let Some((mut slot, mut frag)) = stack.pop() {
+            let mut r = self.get_slot(slot);
+            loop {
+                let i = match r.kind() {
+                    Kind::Free => break,
+                    Kind::Hit(p) => {
+                        self.stats.fragments += 1;
+                        hits.push((frag, p));
+                        break;
+                    }
+                    Kind::Leaf(leaf) => {
+                        r = self.expand(leaf, slot, x, &frag);
+                        continue;
+                    }
+                    Kind::Inner(i) => i,
+                };
+                let node = self.nodes[i];
+                self.stats.plane_tests += 1;
+                let (w, c) = node.line.side_plane_through(x);
+                // x on the node's line: that occluder's plane holds x, it is seen edge on, and
+                // every ray from x misses it (the negative side).
+                let wl = w.length();
+                let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
+                let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
+                // Side of x → p: p · w − c, the split function c' − p · w' with (w', c') = −(w, c).
+                let side = if on_line { (Side::Negative, None) } else { frag.split_affine(-w, -c, tol) };
+                match side {
+                    (Side::Positive, _) => {
+                        slot = Slot::Child { node: i as u32, side: 1 };
+                        r = node.child[1];
+                    }
+                    (Side::Negative, _) => {
+                        slot = Slot::Child { node: i as u32, side: 0 };
+                        r = node.child[0];
+                    }
+                    (Side::Straddling, parts) => {
+                        self.stats.splits += 1;
+                        let (pos, neg) = parts.expect("split parts");
+                        if pos.len() >= 3 {
+                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos));
+                        }
+                        if neg.len() < 3 {
+                            break;
+                        }
+                        slot = Slot::Child { node: i as u32, side: 0 };
+                        r = node.child[0];
+                        frag = neg;
+                    }
+                }
+            }
+        }
+        self.stack = stack;
+    }
+}
