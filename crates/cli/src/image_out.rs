@@ -41,6 +41,11 @@ pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), St
         let (_, v, _) = lum.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
         v.max(f32::MIN_POSITIVE)
     };
+    write_png_exposed(path, w, h, rgb, white)
+}
+
+/// A preview with `white` mapped to white, then sRGB.
+pub fn write_png_exposed(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], white: f32) -> Result<(), String> {
     let data: Vec<u8> = rgb.iter().flat_map(|p| p.map(|c| srgb(c / white))).collect();
     let mut bytes = Vec::new();
     {

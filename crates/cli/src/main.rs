@@ -25,6 +25,70 @@ struct Cli {
 enum MethodArg {
     Exact,
     Stochastic,
+    /// Ambient Occlusion Volumes (McGuire 2010): analytic per polygon, no visibility (--mode ao).
+    Aov,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum ModeArg {
+    /// Soft shadows: irradiance from the scene's area lights.
+    Shadows,
+    /// Ambient occlusion within the distance δ of the scene's [ao] table.
+    Ao,
+}
+
+/// Ambient occlusion settings, overriding the scene's [ao] table.
+#[derive(Args, Clone, Debug)]
+struct AoArgs {
+    #[arg(long, value_enum, default_value = "shadows")]
+    mode: ModeArg,
+    /// Occlusion distance δ (scene units).
+    #[arg(long)]
+    delta: Option<f64>,
+    /// Weight visible geometry by 1 − √(d/δ).
+    #[arg(long)]
+    falloff: Option<bool>,
+    /// Elevation bands of the polygonal hemisphere (4·bands² faces).
+    #[arg(long)]
+    hemisphere: Option<u32>,
+    /// Depth limit: the true δ sphere, or the hemisphere's faces (the thesis).
+    #[arg(long, value_parser = ["sphere", "polygon"])]
+    depth_limit: Option<String>,
+}
+
+impl AoArgs {
+    /// The AO settings: the scene's [ao] table with the overrides applied.
+    fn options(&self, scene: &Scene) -> Result<linespace_render::ao::AoOptions, String> {
+        let base = scene.ao.clone();
+        let delta = self.delta.or(base.as_ref().map(|a| a.delta)).ok_or_else(|| {
+            format!("{}: --mode ao needs an occlusion distance: an [ao] table with delta, or --delta", scene.path.display())
+        })?;
+        if !(delta > 0.0 && delta.is_finite()) {
+            return Err(format!("--delta must be positive and finite, got {delta}"));
+        }
+        let rings = self.hemisphere.or(base.as_ref().map(|a| a.hemisphere)).unwrap_or(linespace_scene::DEFAULT_HEMISPHERE_RINGS);
+        if !(1..=64).contains(&rings) {
+            return Err(format!("--hemisphere must be between 1 and 64, got {rings}"));
+        }
+        let polygon = match self.depth_limit.as_deref() {
+            Some(d) => d == "polygon",
+            None => base.as_ref().is_some_and(|a| a.polygon_depth),
+        };
+        Ok(linespace_render::ao::AoOptions {
+            delta,
+            falloff: self.falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false),
+            rings,
+            depth: if polygon { linespace_render::DepthLimit::Polygon } else { linespace_render::DepthLimit::Sphere },
+        })
+    }
+
+    /// Reject options that make no sense in this mode.
+    fn check(&self, engine: &EngineArgs) -> Result<(), String> {
+        if self.mode == ModeArg::Shadows && engine.method == MethodArg::Aov {
+            return Err("--method aov is an ambient occlusion method: add --mode ao".into());
+        }
+        Ok(())
+    }
 }
 
 /// Options of the shading engine, shared by `shade` and `render`.
@@ -66,6 +130,7 @@ impl EngineArgs {
             method: match self.method {
                 MethodArg::Exact => Method::Exact,
                 MethodArg::Stochastic => Method::Stochastic { samples: self.samples },
+                MethodArg::Aov => Method::Aov,
             },
             reuse: !self.no_reuse,
             backface_culling: self.backface_culling,
@@ -96,13 +161,17 @@ enum Command {
         /// Queries: an .npz with `triangle` (N), `position` (N,3) and `normal` (N,3).
         #[arg(long)]
         queries: PathBuf,
-        /// Output: float32 .npy of shape (N, lights), radiance × irradiance.
+        /// Output: float32 .npy of shape (N, lights), radiance × irradiance; with --mode ao,
+        /// shape (N,), the ambient occlusion (0 open, 1 occluded).
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
         engine: EngineArgs,
+        #[command(flatten)]
+        ao: AoArgs,
     },
-    /// Render the scene's camera view with exact (or sampled) soft shadows.
+    /// Render the scene's camera view with exact (or sampled) soft shadows, or (--mode ao)
+    /// ambient occlusion: the image is then 1 − AO (0 on the background).
     Render {
         /// The scene file (TOML), with a [camera].
         scene: PathBuf,
@@ -112,11 +181,14 @@ enum Command {
         /// Tone-mapped sRGB preview.
         #[arg(long)]
         png: Option<PathBuf>,
-        /// float32 .npy of shape (height, width) with Σ radiance·E.
+        /// float32 .npy of shape (height, width) with Σ radiance·E (--mode ao: the ambient
+        /// occlusion, 0 on the background).
         #[arg(long)]
         raw: Option<PathBuf>,
         #[command(flatten)]
         engine: EngineArgs,
+        #[command(flatten)]
+        ao: AoArgs,
         #[command(flatten)]
         size: SizeArgs,
         /// Multiply by the diffuse colours (Kd) of the materials (OBJ usemtl + mtl files).
@@ -196,11 +268,15 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Render { scene, out, png, raw, engine, size, albedo, layers, quiet } => {
-            cmd_render(&scene, &out, png, raw, &engine, size, RenderLook { albedo, layers, quiet })
+        Command::Render { scene, out, png, raw, engine, ao, size, albedo, layers, quiet } => {
+            ao.check(&engine)?;
+            cmd_render(&scene, &out, png, raw, &engine, &ao, size, RenderLook { albedo, layers, quiet })
         }
         Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
-        Command::Shade { scene, queries, out, engine } => cmd_shade(&scene, &queries, &out, &engine),
+        Command::Shade { scene, queries, out, engine, ao } => {
+            ao.check(&engine)?;
+            cmd_shade(&scene, &queries, &out, &engine, &ao)
+        }
     }
 }
 
@@ -218,19 +294,28 @@ struct RenderLook {
     quiet: bool,
 }
 
-fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
+#[allow(clippy::too_many_arguments)]
+fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, ao: &AoArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
     let quiet = look.quiet;
     let start = Instant::now();
     let counter = Arc::new(linespace_render::Progress::default());
     let opts = engine.options(Some(counter.clone()))?;
     let (scene, bvh, bvh_seconds) = load(scene)?;
     let (cam, w, h) = size.camera(&scene)?;
+    let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
     let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
-    let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * scene.lights.len() as u64);
-    let img = linespace_render::image::render(&scene, &bvh, &frame, &opts);
+    let per_pixel = if ao_opts.is_some() { 1 } else { scene.lights.len() as u64 };
+    let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * per_pixel);
+    let img = match &ao_opts {
+        Some(a) => linespace_render::image::render_ao(&scene, &bvh, &frame, a, &opts),
+        None => linespace_render::image::render(&scene, &bvh, &frame, &opts),
+    };
     bar.finish();
     if img.irradiance.iter().any(|v| !v.is_finite()) {
         return Err("internal error: non-finite pixel (please report)".into());
+    }
+    if let Some(a) = &ao_opts {
+        return write_ao_render(&scene, out, png, raw, engine, a, &img, bvh_seconds, look, start);
     }
     // Outgoing radiance of a Lambertian surface of the pixel's albedo: Kd / π · Σ L·E.
     let kd: Vec<[f32; 3]> = img
@@ -283,6 +368,68 @@ fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBu
     Ok(())
 }
 
+/// The outputs of `render --mode ao`: 1 − AO as the image (times Kd with --albedo), AO raw.
+#[allow(clippy::too_many_arguments)]
+fn write_ao_render(
+    scene: &Scene,
+    out: &Path,
+    png: Option<PathBuf>,
+    raw: Option<PathBuf>,
+    engine: &EngineArgs,
+    ao: &linespace_render::ao::AoOptions,
+    img: &linespace_render::image::Rendered,
+    bvh_seconds: f64,
+    look: RenderLook,
+    start: Instant,
+) -> Result<(), String> {
+    let (w, h) = (img.width, img.height);
+    let rgb: Vec<[f32; 3]> = img
+        .irradiance
+        .iter()
+        .zip(&img.triangle)
+        .map(|(&a, &t)| {
+            if t == u32::MAX {
+                return [0.0; 3];
+            }
+            let k = if look.albedo { scene.triangle_albedo(t as usize).map(|c| c as f32) } else { [1.0; 3] };
+            k.map(|c| c * (1.0 - a))
+        })
+        .collect();
+    let channels = ["R", "G", "B"].iter().enumerate().map(|(c, n)| (n.to_string(), rgb.iter().map(|p| p[c]).collect())).collect();
+    image_out::write_exr(out, w, h, channels)?;
+    if let Some(p) = png {
+        image_out::write_png_exposed(&p, w, h, &rgb, 1.0)?;
+    }
+    if let Some(p) = raw {
+        npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
+    }
+    let extra = serde_json::json!({
+        "mode": "ao",
+        "delta": ao.delta,
+        "falloff": ao.falloff,
+        "hemisphere_rings": ao.rings,
+        "depth_limit": format!("{:?}", ao.depth).to_lowercase(),
+        "bvh_build_seconds": bvh_seconds,
+        "primary_rays_seconds": img.primary_seconds,
+        "scene_triangles": scene.triangle_count(),
+        "width": w,
+        "height": h,
+    });
+    write_stats(&engine.stats, &img.stats, extra)?;
+    if !look.quiet {
+        eprintln!(
+            "linespace: rendered ambient occlusion {w}x{h} (δ = {}), in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
+            ao.delta,
+            start.elapsed().as_secs_f64(),
+            img.stats.method,
+            img.stats.trees,
+            img.primary_seconds,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 fn cmd_queries(scene: &Path, out: &Path, size: SizeArgs, stride: usize, threads: Option<usize>) -> Result<(), String> {
     set_threads(threads)?;
     if stride == 0 {
@@ -315,10 +462,26 @@ fn cmd_queries(scene: &Path, out: &Path, size: SizeArgs, stride: usize, threads:
     Ok(())
 }
 
-fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs) -> Result<(), String> {
+fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: &AoArgs) -> Result<(), String> {
     let opts = engine.options(None)?;
     let (scene, bvh, bvh_seconds) = load(scene)?;
     let qs = load_queries(queries, &scene)?;
+    if ao.mode == ModeArg::Ao {
+        let a = ao.options(&scene)?;
+        let (values, st) = linespace_render::ao::ambient_occlusion(&scene, &bvh, &qs, &a, &opts);
+        if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+            return Err(format!("internal error: non-finite result at query {bad} (please report)"));
+        }
+        npy::write_atomic(out, &npy::npy_f32_bytes(&[qs.len()], &values))?;
+        let extra = serde_json::json!({
+            "mode": "ao", "delta": a.delta, "falloff": a.falloff, "hemisphere_rings": a.rings,
+            "depth_limit": format!("{:?}", a.depth).to_lowercase(),
+            "bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(),
+        });
+        write_stats(&engine.stats, &st, extra)?;
+        eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {:.3} s ({}, {} trees)", qs.len(), a.delta, st.wall_seconds, st.method, st.trees);
+        return Ok(());
+    }
     let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
     if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
         return Err(format!("internal error: non-finite result at query {} (please report)", bad / scene.lights.len()));

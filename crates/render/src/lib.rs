@@ -2,8 +2,11 @@
 //! queries are grouped by the triangle they lie on (and the side their normal picks), each
 //! group gets one occlusion tree per light, built lazily by its own points in the order given
 //! and freed when they are done; groups are shaded in parallel. Also the stochastic baseline
-//! (shadow rays through the same BVH) and the statistics of a run.
+//! (shadow rays through the same BVH) and the statistics of a run; and ambient occlusion
+//! ([`ao`]) in the same framework with the visibility tree of Chapter 3.
 
+pub mod ao;
+pub use linespace_visibility::ao::DepthLimit;
 pub mod camera;
 #[cfg(linespace_embree)]
 pub mod embree;

@@ -15,7 +15,7 @@ use linespace_geom::plane::Plane;
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
 use linespace_scene::Scene;
-use linespace_visibility::occlusion::OcclusionTree;
+use linespace_visibility::occlusion::{OcclusionTree, TreeStats};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -34,6 +34,8 @@ pub enum Method {
     Exact,
     /// Stratified, jittered samples on the light; about `samples` shadow rays per point.
     Stochastic { samples: u32 },
+    /// Ambient Occlusion Volumes (ambient occlusion only; soft shadows treat it as `Exact`).
+    Aov,
 }
 
 #[derive(Clone, Debug)]
@@ -102,7 +104,7 @@ pub(crate) fn receiver_plane(tri: &[DVec3; 3], q: &Query) -> (Plane, bool) {
 
 /// Queries grouped by (triangle, side), each group in the order given. Degenerate triangles
 /// give one group per query.
-fn groups(scene: &Scene, queries: &[Query]) -> Vec<Vec<u32>> {
+pub(crate) fn groups(scene: &Scene, queries: &[Query]) -> Vec<Vec<u32>> {
     let mut keyed: Vec<(u32, u64, u32)> = queries
         .iter()
         .enumerate()
@@ -135,7 +137,7 @@ pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptio
     let nl = scene.lights.len();
     let mut out = vec![0f32; queries.len() * nl];
     let mut stats = match opts.method {
-        Method::Exact => shade_exact(scene, bvh, queries, opts, &mut out),
+        Method::Exact | Method::Aov => shade_exact(scene, bvh, queries, opts, &mut out),
         Method::Stochastic { samples } => stochastic::shade(scene, bvh, queries, samples, opts, &mut out),
     };
     stats.queries = queries.len();
@@ -148,7 +150,7 @@ pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptio
 
 /// Whether a triangle has a support plane (is not of zero area, relative to its size). Only
 /// such triangles can occlude; the others are receivers without a plane.
-fn has_plane(t: &[DVec3; 3]) -> bool {
+pub(crate) fn has_plane(t: &[DVec3; 3]) -> bool {
     let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
     tri_normal(t).length() > DEGENERATE_TRIANGLE_REL_AREA * e2
 }
@@ -166,7 +168,7 @@ pub const TILE_MIN_POINTS: usize = 64;
 
 /// The tiling thresholds, `LINESPACE_TILE_MAX_OCCLUDERS` / `LINESPACE_TILE_MIN_POINTS` in the
 /// environment overriding the defaults (a tuning knob for experiments).
-fn tile_limits() -> (usize, usize) {
+pub(crate) fn tile_limits() -> (usize, usize) {
     let get = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
     (get("LINESPACE_TILE_MAX_OCCLUDERS", TILE_MAX_OCCLUDERS), get("LINESPACE_TILE_MIN_POINTS", TILE_MIN_POINTS).max(2))
 }
@@ -195,13 +197,6 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
     let c = lp.centroid();
-    // In-plane axes for the bounding rectangles of the points.
-    let e1 = (tri[1] - tri[0]).normalize_or_zero();
-    let e2 = plane.n.cross(e1);
-    let in_plane = |q: u32| {
-        let p = queries[q as usize].position - tri[0];
-        (p.dot(e1), p.dot(e2))
-    };
     let select = |recv: &[DVec3]| {
         let scale = lp.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
@@ -212,19 +207,64 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         });
         (cands, scale)
     };
-    let mut out = Vec::new();
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
-    let (cands, scale) = select(&recv);
+    let mut out: Vec<Tile> = tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, select)
+        .into_iter()
+        .enumerate()
+        .map(|(k, t)| Tile { light: l, triangle: q0.triangle, index: k as u32, points: t.points, cands: t.cands, plane, degenerate, scale: t.scale, select_seconds: 0.0 })
+        .collect();
+    let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
+    for t in &mut out {
+        t.select_seconds = dt;
+    }
+    out
+}
+
+/// A set of points of one receiver with its candidate occluders and the region they lie in.
+pub(crate) struct PointTile {
+    pub points: Vec<u32>,
+    pub cands: Vec<u32>,
+    pub scale: f64,
+    /// The receiver polygon (the triangle, or the rectangle of the tile's points).
+    pub region: Vec<DVec3>,
+}
+
+/// Receiver tiling: split the points of a group (receiver `tri` with `plane`) until each
+/// tile's candidates (`select(region)` → (candidates, scale)) number at most the tiling
+/// threshold and its points' rectangle is at most `max_extent` wide, or the tile is too small
+/// to split.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn tile_points(
+    queries: &[Query],
+    tri: &[DVec3; 3],
+    plane: &Plane,
+    degenerate: bool,
+    group: &[u32],
+    region: Vec<DVec3>,
+    max_extent: f64,
+    select: impl Fn(&[DVec3]) -> (Vec<u32>, f64),
+) -> Vec<PointTile> {
+    // In-plane axes for the bounding rectangles of the points.
+    let e1 = (tri[1] - tri[0]).normalize_or_zero();
+    let e2 = plane.n.cross(e1);
+    let in_plane = |q: u32| {
+        let p = queries[q as usize].position - tri[0];
+        (p.dot(e1), p.dot(e2))
+    };
+    let mut out = Vec::new();
+    let (cands, scale) = select(&region);
     let (max_occ, min_pts) = tile_limits();
-    let mut stack = vec![(group.to_vec(), cands, scale)];
-    while let Some((points, cands, scale)) = stack.pop() {
-        if degenerate || cands.len() <= max_occ || points.len() < min_pts {
-            out.push(Tile { light: l, triangle: q0.triangle, index: out.len() as u32, points, cands, plane, degenerate, scale, select_seconds: 0.0 });
+    let mut stack = vec![PointTile { points: group.to_vec(), cands, scale, region }];
+    while let Some(tile) = stack.pop() {
+        let points = &tile.points;
+        let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
+        let (lo, hi) = rect(&uv);
+        let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
+        if degenerate || (tile.cands.len() <= max_occ && !wide) || tile.points.len() < min_pts {
+            out.push(tile);
             continue;
         }
         // Split at the median of the longer side of the points' rectangle, keeping the order.
-        let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
-        let (lo, hi) = rect(&uv);
         let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
         let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
         let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
@@ -235,33 +275,29 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
             if key(k) < median { a.push(q) } else { b.push(q) }
         }
         if a.is_empty() || b.is_empty() {
-            out.push(Tile { light: l, triangle: q0.triangle, index: out.len() as u32, points, cands, plane, degenerate, scale, select_seconds: 0.0 });
+            out.push(tile);
             continue;
         }
         for half in [b, a] {
             let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
-            let corner = |u: f64, v: f64| plane_point(&plane, tri[0] + e1 * u + e2 * v);
-            let rect = [corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
-            let (cands, scale) = select(&rect);
-            stack.push((half, cands, scale));
+            let corner = |u: f64, v: f64| plane_point(plane, tri[0] + e1 * u + e2 * v);
+            let region = vec![corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
+            let (cands, scale) = select(&region);
+            stack.push(PointTile { points: half, cands, scale, region });
         }
-    }
-    let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
-    for t in &mut out {
-        t.select_seconds = dt;
     }
     out
 }
 
 /// The bounding rectangle (lower and upper corners) of points in a plane's coordinates.
-fn rect(uv: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
+pub(crate) fn rect(uv: &[(f64, f64)]) -> ((f64, f64), (f64, f64)) {
     uv.iter().fold(((f64::MAX, f64::MAX), (f64::MIN, f64::MIN)), |(lo, hi), &(u, v)| {
         ((lo.0.min(u), lo.1.min(v)), (hi.0.max(u), hi.1.max(v)))
     })
 }
 
 /// The projection of `p` on the plane.
-fn plane_point(plane: &Plane, p: DVec3) -> DVec3 {
+pub(crate) fn plane_point(plane: &Plane, p: DVec3) -> DVec3 {
     p - plane.n * plane.eval(p)
 }
 
@@ -312,41 +348,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
                 p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
                 p.trees.fetch_add(1, Ordering::Relaxed);
             }
-            let ts = tree.stats();
-            if let Some(i) = rayon::current_thread_index() {
-                peaks[i.min(peaks.len() - 1)].fetch_max(ts.peak_bytes, Ordering::Relaxed);
-            }
-            let mut s = total.lock().expect("stats lock");
-            s.time_select_seconds += tile.select_seconds;
-            s.time_init_seconds += (t2 - t1).as_secs_f64();
-            s.time_query_seconds += (t3 - t2).as_secs_f64();
-            s.trees += 1;
-            s.tree_resets += resets;
-            s.occluders_max = s.occluders_max.max(ts.occluders);
-            s.occluders_mean += ts.occluders as f64;
-            s.polytopes_total += ts.polytopes as u64;
-            s.nodes_total += tree.node_count() as u64;
-            s.nodes_max = s.nodes_max.max(tree.node_count());
-            s.expansions += ts.expansions;
-            s.plane_tests += ts.plane_tests;
-            s.splits += ts.splits;
-            s.fragments += ts.fragments;
-            s.locate_tests += ts.locate_tests;
-            s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
-            s.per_tree.push(TreeRow {
-                light: tile.light as u32,
-                triangle: tile.triangle,
-                points: tile.points.len() as u32,
-                occluders: ts.occluders as u32,
-                polytopes: ts.polytopes as u32,
-                nodes: tree.node_count() as u32,
-                expansions: ts.expansions,
-                plane_tests: ts.plane_tests,
-                locate_tests: ts.locate_tests,
-                fragments: ts.fragments,
-                peak_bytes: ts.peak_bytes as u64,
-                seconds: tile.select_seconds + (t3 - t1).as_secs_f64(),
-            });
+            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
+            let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
+            record_tree(&total, &peaks, &tree.stats(), tree.node_count(), who, times, resets);
             res
         })
         .collect();
@@ -355,6 +359,60 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             out[i as usize] = v;
         }
     }
+    finish_stats(total, &peaks)
+}
+
+/// Add one tree's counters to the run's statistics: `who` = (light, triangle, points),
+/// `times` = (selection, initialisation, queries) seconds.
+pub(crate) fn record_tree(
+    total: &Mutex<ShadeStats>,
+    peaks: &[AtomicUsize],
+    ts: &TreeStats,
+    nodes: usize,
+    who: (u32, u32, u32),
+    times: [f64; 3],
+    resets: u64,
+) {
+    if let Some(i) = rayon::current_thread_index() {
+        peaks[i.min(peaks.len() - 1)].fetch_max(ts.peak_bytes, Ordering::Relaxed);
+    }
+    let mut s = total.lock().expect("stats lock");
+    s.time_select_seconds += times[0];
+    s.time_init_seconds += times[1];
+    s.time_query_seconds += times[2];
+    s.trees += 1;
+    s.tree_resets += resets;
+    s.occluders_max = s.occluders_max.max(ts.occluders);
+    s.occluders_mean += ts.occluders as f64;
+    s.polytopes_total += ts.polytopes as u64;
+    s.nodes_total += nodes as u64;
+    s.nodes_max = s.nodes_max.max(nodes);
+    s.expansions += ts.expansions;
+    s.plane_tests += ts.plane_tests;
+    s.splits += ts.splits;
+    s.fragments += ts.fragments;
+    s.locate_tests += ts.locate_tests;
+    s.depth_tests += ts.depth_tests;
+    s.depth_pieces += ts.depth_pieces;
+    s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
+    s.per_tree.push(TreeRow {
+        light: who.0,
+        triangle: who.1,
+        points: who.2,
+        occluders: ts.occluders as u32,
+        polytopes: ts.polytopes as u32,
+        nodes: nodes as u32,
+        expansions: ts.expansions,
+        plane_tests: ts.plane_tests,
+        locate_tests: ts.locate_tests,
+        fragments: ts.fragments,
+        peak_bytes: ts.peak_bytes as u64,
+        seconds: times.iter().sum(),
+    });
+}
+
+/// Finish the run's statistics: the mean, the rows in a fixed order, the per-thread peaks.
+pub(crate) fn finish_stats(total: Mutex<ShadeStats>, peaks: &[AtomicUsize]) -> ShadeStats {
     let mut s = total.into_inner().expect("stats lock");
     if s.trees > 0 {
         s.occluders_mean /= s.trees as f64;
@@ -364,7 +422,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     s
 }
 
-fn tri_normal(t: &[DVec3; 3]) -> DVec3 {
+pub(crate) fn tri_normal(t: &[DVec3; 3]) -> DVec3 {
     (t[1] - t[0]).cross(t[2] - t[0])
 }
 

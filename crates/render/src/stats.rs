@@ -27,6 +27,9 @@ pub struct ShadeStats {
     pub splits: u64,
     pub fragments: u64,
     pub locate_tests: u64,
+    /// Ambient occlusion: depth-order tests and occluder pieces made by depth culling.
+    pub depth_tests: u64,
+    pub depth_pieces: u64,
     /// Largest tree memory seen on each worker thread (bytes): with one live tree per thread,
     /// the engine's peak memory is about their sum.
     pub peak_tree_bytes_per_thread: Vec<usize>,
@@ -35,6 +38,8 @@ pub struct ShadeStats {
     pub rays: u64,
     pub tracer: String,
     pub reuse: bool,
+    /// Ambient occlusion: faces of the polygonal hemisphere.
+    pub hemisphere_faces: usize,
     /// One row per tree (for plots of memory per tree, Fig. 3.23).
     pub per_tree: Vec<TreeRow>,
 }

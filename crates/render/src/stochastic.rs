@@ -56,13 +56,13 @@ impl Sampler {
 }
 
 /// The `nx × ny` strata for about `samples` samples (nx = round(√samples)).
-fn grid(samples: u32) -> (u32, u32) {
+pub(crate) fn grid(samples: u32) -> (u32, u32) {
     let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
     (nx, (samples.max(1) + nx - 1) / nx)
 }
 
 /// One jittered sample per stratum, in stratum order, as (u, v) in the unit square.
-fn jittered(nx: u32, ny: u32, rng: &mut SplitMix64) -> impl Iterator<Item = (f64, f64)> + '_ {
+pub(crate) fn jittered(nx: u32, ny: u32, rng: &mut SplitMix64) -> impl Iterator<Item = (f64, f64)> + '_ {
     (0..nx).flat_map(move |i| (0..ny).map(move |j| (i, j))).map(move |(i, j)| {
         ((i as f64 + rng.next_f64()) / nx as f64, (j as f64 + rng.next_f64()) / ny as f64)
     })
@@ -149,14 +149,14 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
 }
 
 /// The ray tracer of the baseline: Embree when it was found at build time, else the BVH.
-enum Tracer<'a> {
+pub(crate) enum Tracer<'a> {
     Bvh(&'a SceneBvh),
     #[cfg(linespace_embree)]
     Embree(crate::embree::EmbreeScene),
 }
 
 impl<'a> Tracer<'a> {
-    fn new(scene: &Scene, bvh: &'a SceneBvh) -> Tracer<'a> {
+    pub(crate) fn new(scene: &Scene, bvh: &'a SceneBvh) -> Tracer<'a> {
         #[cfg(linespace_embree)]
         if let Some(e) = crate::embree::EmbreeScene::new(&scene.triangles()) {
             return Tracer::Embree(e);
@@ -165,7 +165,7 @@ impl<'a> Tracer<'a> {
         Tracer::Bvh(bvh)
     }
 
-    fn name(&self) -> &'static str {
+    pub(crate) fn name(&self) -> &'static str {
         match self {
             Tracer::Bvh(_) => "obvhs-cwbvh",
             #[cfg(linespace_embree)]
@@ -176,7 +176,7 @@ impl<'a> Tracer<'a> {
     /// Whether the shadow segment from `x` along `d` (t in (eps, 1 − eps)) is blocked. The
     /// BVH also skips the point's own triangle; Embree relies on the offset alone.
     #[inline]
-    fn occluded(&self, x: Vec3A, d: Vec3A, skip: u32) -> bool {
+    pub(crate) fn occluded(&self, x: Vec3A, d: Vec3A, skip: u32) -> bool {
         match self {
             Tracer::Bvh(b) => b.occluded(x, d, RAY_END_EPS, 1.0 - RAY_END_EPS, skip),
             #[cfg(linespace_embree)]

@@ -19,4 +19,4 @@ pub mod scene;
 
 pub use error::SceneError;
 pub use mesh::Mesh;
-pub use scene::{AoSettings, Camera, Light, Scene};
+pub use scene::{AoSettings, Camera, Light, Scene, DEFAULT_HEMISPHERE_RINGS};

@@ -13,9 +13,11 @@
 //! fov_y = 60.0                        # vertical, degrees
 //! width = 1280
 //! height = 720
-//! [ao]
-//! delta = 2.0
-//! falloff = false
+//! [ao]                                # ambient occlusion (render/shade --mode ao)
+//! delta = 2.0                         # occlusion distance δ, scene units
+//! falloff = false                     # weight fragments by 1 − √(d/δ)
+//! hemisphere = 2                      # elevation bands of the polygonal hemisphere (1–64)
+//! depth_limit = "sphere"              # "sphere" (exact δ ball) or "polygon" (the faces)
 //! ```
 
 use crate::error::SceneError;
@@ -59,6 +61,10 @@ struct AoSpec {
     delta: f64,
     #[serde(default)]
     falloff: bool,
+    /// Elevation bands of the polygonal hemisphere.
+    hemisphere: Option<i64>,
+    /// "sphere" (default) or "polygon".
+    depth_limit: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -96,7 +102,14 @@ pub struct Camera {
 pub struct AoSettings {
     pub delta: f64,
     pub falloff: bool,
+    /// Elevation bands of the polygonal hemisphere (4·hemisphere² faces), 1 to 64.
+    pub hemisphere: u32,
+    /// Limit depth by the hemisphere's faces (the thesis) instead of the true sphere.
+    pub polygon_depth: bool,
 }
+
+/// The default hemisphere tessellation (see the measurement in ARCHITECTURE.md).
+pub const DEFAULT_HEMISPHERE_RINGS: u32 = 2;
 
 /// A loaded scene: all meshes concatenated, lights, optional camera and AO settings.
 #[derive(Clone, Debug)]
@@ -144,7 +157,18 @@ impl Scene {
             Some(a) if !(a.delta > 0.0 && a.delta.is_finite()) => {
                 return Err(SceneError::invalid(path, format!("[ao] delta must be positive and finite, got {}", a.delta)))
             }
-            Some(a) => Some(AoSettings { delta: a.delta, falloff: a.falloff }),
+            Some(a) => {
+                let rings = a.hemisphere.unwrap_or(DEFAULT_HEMISPHERE_RINGS as i64);
+                if !(1..=64).contains(&rings) {
+                    return Err(SceneError::invalid(path, format!("[ao] hemisphere must be between 1 and 64 (elevation bands), got {rings}")));
+                }
+                let polygon_depth = match a.depth_limit.as_deref() {
+                    None | Some("sphere") => false,
+                    Some("polygon") => true,
+                    Some(o) => return Err(SceneError::invalid(path, format!("[ao] depth_limit must be \"sphere\" or \"polygon\", got \"{o}\""))),
+                };
+                Some(AoSettings { delta: a.delta, falloff: a.falloff, hemisphere: rings as u32, polygon_depth })
+            }
             None => None,
         };
         // Diffuse colours: the TOML's `mtl` files, then the OBJ's `mtllib` files (first wins).

@@ -93,6 +93,12 @@ impl Polytope {
         }
     }
 
+    /// A sphere holding O's (clipped) vertices: (centre, radius).
+    #[inline]
+    pub fn bounding_sphere(&self) -> (DVec3, f64) {
+        (self.center, self.radius)
+    }
+
     /// The V-representation: the lines from each vertex of the light part to each vertex of O.
     pub fn vrep(&self, light: &[DVec3]) -> Vec<PluckerLine> {
         let part: &[DVec3] = self.part.as_deref().unwrap_or(light);

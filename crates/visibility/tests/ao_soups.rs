@@ -139,7 +139,7 @@ fn random_soups_match_monte_carlo() {
             // With falloff, the weights depend on how the visible polygons are cut (one
             // barycentre per piece), and the chords of the δ-disc arcs by where fragments end:
             // the two trees cut them differently.
-            let same = if falloff { 2e-4 } else { 1e-6 };
+            let same = 1e-6;
             assert!((ao - again).abs() < same, "case {case} point {k}: reuse {ao} vs no reuse {again}");
             let mc = monte_carlo(&tris, x, delta, falloff, 160, &mut rng);
             let tol = if falloff { 0.01 } else { 0.006 };

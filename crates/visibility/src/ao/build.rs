@@ -33,7 +33,7 @@ impl VisibilityTree {
     /// tile of it) whose points look to the side of normal `up`, for ambient occlusion within
     /// `reach` (δ, or the farthest point of the polygonal hemisphere), with the candidate
     /// occluders (scene index, triangle). Each occluder is clipped to the source's upper side
-    /// (lifted by the coplanar tolerance), below the plane parallel to it at `reach` and to the
+    /// (and dropped if it lies within the coplanar band of the source's plane), below the plane parallel to it at `reach` and to the
     /// box around the ball that holds every point within `reach` of the source (what is cut is
     /// farther than `reach` from every point of S, so it can neither count nor hide what
     /// counts); the source is split by each occluder's plane when that plane crosses it.
@@ -54,7 +54,7 @@ impl VisibilityTree {
         let t = n.any_orthonormal_vector();
         let b = n.cross(t);
         let clips = [
-            Plane { n, d: -COPLANAR_REL_EPS * scale },
+            up_plane,
             Plane { n: -n, d: reach * (1.0 + 1e-9) },
             Plane { n: t, d: big },
             Plane { n: -t, d: big },
@@ -77,7 +77,11 @@ impl VisibilityTree {
                     }
                 }
             }
-            if !kept {
+            // What lies within the coplanar band of the source's plane is part of it (a
+            // z-fighting twin of the receiver): dropped. Clipping by the plane itself, not by the
+            // band's top, leaves no slit under walls standing on the source for the points next
+            // to them to see through.
+            if !kept || o.v.iter().all(|v| n.dot(*v) <= COPLANAR_REL_EPS * scale) {
                 continue;
             }
             let av = o.area_vector();
@@ -110,6 +114,7 @@ impl VisibilityTree {
             source: src,
             up: up_plane,
             scale,
+            reach,
             stats: TreeStats { occluders: count, polytopes: polytopes.len(), ..Default::default() },
             polytopes,
             planes,
@@ -234,20 +239,38 @@ impl VisibilityTree {
         out
     }
 
-    /// The occluder that replaces a leaf: one that every ray of the queried fragment hits, when
-    /// there is one (from a random start), else a random one.
+    /// Whether occluder `o` may come within the reach of `x` (its bounding sphere does).
+    #[inline]
+    pub(super) fn near(&self, o: u32, x: DVec3) -> bool {
+        let (c, r) = self.polytopes[o as usize].bounding_sphere();
+        (c - x).length() - r <= self.reach
+    }
+
+    /// Whether every occluder of undefined leaf `leaf` is out of reach of `x`. Then what the
+    /// leaf's rays see within reach from x is settled without growing the tree: a listed
+    /// occluder that comes first is out of reach, and the part of the inherited hit that lies
+    /// within reach cannot be hidden by one (what hides a point is nearer than it).
+    pub(super) fn all_far(&self, leaf: usize, x: DVec3) -> bool {
+        !self.leaves[leaf].list.iter().any(|&o| self.near(o, x))
+    }
+
+    /// The occluder that replaces a leaf, among those within reach of `x` (all of them when
+    /// none is): one that every ray of the queried fragment hits, when there is one (from a
+    /// random start), else a random one.
     fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
-        let start = self.rng.below(list.len());
+        let near: Vec<u32> = list.iter().copied().filter(|&o| self.near(o, x)).collect();
+        let pool: &[u32] = if near.is_empty() { list } else { &near };
+        let start = self.rng.below(pool.len());
         if self.cover_first {
-            for k in 0..list.len() {
-                let o = list[(start + k) % list.len()];
+            for k in 0..pool.len() {
+                let o = pool[(start + k) % pool.len()];
                 self.stats.cover_tests += 1;
                 if self.polytopes[o as usize].covers_outward(x, frag) {
                     return o;
                 }
             }
         }
-        list[start]
+        pool[start]
     }
 
     /// Grow undefined leaf `leaf` (at `slot`) for the fragment `frag` seen from `x`: depth-cull

@@ -10,10 +10,10 @@
 //!
 //! Falloff (Eqs. 3.14–3.15, Section 3.5): the obscurance weight of the thesis is `ρ(d) = √(d/δ)`
 //! of the light that comes through; as an *occlusion* a fragment at distance d therefore counts
-//! `1 − ρ(d) = 1 − √(d/δ)` (near geometry occludes fully, geometry at δ not at all), `d` the
-//! distance to the barycentre of the visible polygon. Polygons wider than
-//! [`FALLOFF_PIECE`]·δ or [`FALLOFF_NEAR`]·d are halved until they are not (the subdivision Section 3.5 suggests), so
-//! the result follows the per-ray integral closely.
+//! `1 − ρ(d) = 1 − √(d/δ)` (near geometry occludes fully, geometry at δ not at all). The thesis
+//! weights a whole visible polygon by `d` at its barycentre and subdivides large ones; here the
+//! per-ray integral itself is taken (see [`falloff_occlusion`]), which is what the stochastic
+//! estimate converges to and does not depend on how the tree cut the fragments.
 
 use super::{AoParams, DepthLimit};
 use linespace_geom::ball::clip_to_ball;
@@ -24,12 +24,8 @@ use linespace_geom::tolerance::PLANE_REL_EPS;
 use linespace_geom::DVec3;
 use std::f64::consts::PI;
 
-/// Largest extent (relative to δ) of a polygon weighted by one falloff value.
-pub const FALLOFF_PIECE: f64 = 0.1;
-/// Largest extent of a weighted piece relative to its distance to the point.
-pub const FALLOFF_NEAR: f64 = 0.5;
-/// Subdivision depth limit of the falloff (2^12 pieces at most per fragment).
-const FALLOFF_MAX_DEPTH: u32 = 12;
+/// Nodes of the falloff quadrature (see [`falloff_occlusion`]).
+pub const FALLOFF_NODES: usize = 24;
 /// Rays whose hit on H lies farther than this many δ are cut from a fragment before projecting
 /// (they cannot count, and projecting them would lose precision).
 const FAR_CUT: f64 = 1e3;
@@ -63,10 +59,12 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
     // FAR_CUT·δ (|hx| / (s n_H · (p − x)) · |p − x| with |p − x| ≈ δ): s n_H · (p − x) ≥ |hx| / FAR_CUT.
     let s = -hx.signum();
     let towards = Plane { n: hit.n * s, d: -(hit.n * s).dot(x) - hx.abs() / FAR_CUT };
+    // Exact clip (no snapping tolerance: a vertex kept "on" this plane could project to
+    // infinity when x is very near H's plane).
     let frag = if face.frag.v.iter().all(|p| towards.eval(*p) > 0.0) {
         face.frag.clone()
     } else {
-        face.frag.clip_above(&towards, scale)?
+        face.frag.clip_above_within(&towards, 0.0)?
     };
     let q = Polygon {
         v: frag
@@ -78,6 +76,9 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
             })
             .collect(),
     };
+    if !q.v.iter().all(|p| p.is_finite()) {
+        return None;
+    }
     match params.depth {
         DepthLimit::Sphere => clip_to_ball(&q, x, params.delta),
         DepthLimit::Polygon => {
@@ -95,33 +96,38 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
 pub fn occlusion(x: DVec3, face: &Face, hit: Plane, n: DVec3, params: &AoParams, scale: f64) -> f64 {
     let Some(p) = visible_part(x, face, hit, params, scale) else { return 0.0 };
     if params.falloff {
-        falloff_weighted(&p, x, n, params.delta, scale, 0)
+        falloff_occlusion(&p, x, n, params.delta)
     } else {
         irradiance_factor(&p, x, n) / PI
     }
 }
 
-fn falloff_weighted(p: &Polygon, x: DVec3, n: DVec3, delta: f64, scale: f64, depth: u32) -> f64 {
-    let (lo, hi) = p.v.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
-    let ext = hi - lo;
-    let widest = ext.max_element();
-    let c = area_centroid(p);
-    let d = (c - x).length();
-    // √ is steep near 0: pieces near the point are also kept small relative to their distance.
-    if (widest <= FALLOFF_PIECE * delta && widest <= FALLOFF_NEAR * d) || depth >= FALLOFF_MAX_DEPTH {
-        let w = 1.0 - (d / delta).min(1.0).sqrt();
-        return w * irradiance_factor(p, x, n) / PI;
+/// `∫ (1 − √(d/δ)) cos θ dω / π` over the directions from `x` through polygon `p` (on one
+/// plane, within δ of `x`), `d` the distance to the point seen. With `A(r)` the occlusion of
+/// the part of `p` within `r` of `x`, integration by parts gives `∫₀¹ A(δ s²) ds` (the weight
+/// vanishes at δ and `A(0) = 0`): a one-dimensional integral of a monotone function, taken by
+/// the midpoint rule on [`FALLOFF_NODES`] nodes, each `A` an exact disc clip and Lambert.
+pub fn falloff_occlusion(p: &Polygon, x: DVec3, n: DVec3, delta: f64) -> f64 {
+    let full = irradiance_factor(p, x, n) / PI;
+    if !(full > 0.0) {
+        return 0.0;
     }
-    let axis = if ext.x == widest {
-        DVec3::X
-    } else if ext.y == widest {
-        DVec3::Y
-    } else {
-        DVec3::Z
-    };
-    let cut = Plane::from_point_normal((lo + hi) * 0.5, axis);
-    let (a, b) = p.split_plane(&cut, scale);
-    [a, b].iter().flatten().map(|h| falloff_weighted(h, x, n, delta, scale, depth + 1)).sum()
+    let far = p.v.iter().map(|v| (*v - x).length()).fold(0.0, f64::max);
+    let nrm = p.area_vector().normalize_or_zero();
+    let near = nrm.dot(p.v[0] - x).abs();
+    let mut sum = 0.0;
+    for k in 0..FALLOFF_NODES {
+        let s = (k as f64 + 0.5) / FALLOFF_NODES as f64;
+        let r = delta * s * s;
+        sum += if r >= far {
+            full
+        } else if r <= near {
+            0.0
+        } else {
+            clip_to_ball(p, x, r).map_or(0.0, |c| irradiance_factor(&c, x, n) / PI)
+        };
+    }
+    sum / FALLOFF_NODES as f64
 }
 
 /// The barycentre of a convex polygon's area (its vertex mean when it has no area).

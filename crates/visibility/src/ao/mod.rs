@@ -149,6 +149,8 @@ pub struct VisibilityTree {
     /// Radius of the ball (local frame, centred on the origin) that holds every point within
     /// the reach of the source: the configuration's scale.
     scale: f64,
+    /// The depth limit's reach (δ): geometry farther from a point cannot count for it.
+    reach: f64,
     polytopes: Vec<Polytope>,
     /// Support plane of each polytope's occluder, positive on its part of the source.
     planes: Vec<Plane>,

@@ -9,8 +9,9 @@ use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
-/// A point closer than this (relative to the scale) to a node's line is on it.
-const ON_LINE_REL_EPS: f64 = 1e-9;
+/// A point closer than this (relative to the scale) to a node's line is on it: its side is
+/// then decided by the lifted point (see the query).
+const ON_LINE_REL_EPS: f64 = 1e-12;
 
 impl VisibilityTree {
     /// Push `face` (local frame) from `x` (local, on the source) down the tree, appending each
@@ -30,6 +31,17 @@ impl VisibilityTree {
                         break;
                     }
                     Kind::Leaf(leaf) => {
+                        // Distance culling (beyond the thesis): nothing left to sort is within
+                        // reach of x, so the inherited hit answers for x as it stands.
+                        if self.all_far(leaf, x) {
+                            self.stats.far_cutoffs += 1;
+                            let h = self.leaves[leaf].hit;
+                            if h != super::NO_HIT {
+                                self.stats.fragments += 1;
+                                hits.push((frag, h));
+                            }
+                            break;
+                        }
                         r = self.expand(leaf, slot, x, &frag);
                         continue;
                     }
@@ -38,13 +50,30 @@ impl VisibilityTree {
                 let node = self.nodes[i];
                 self.stats.plane_tests += 1;
                 let (w, c) = node.line.side_plane_through(x);
-                // x on the node's line: that occluder's plane holds x, it is seen edge on, and
-                // every ray from x misses it (the negative side).
                 let wl = w.length();
                 let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
                 // Side of x → p: p · w − c, the split function c' − p · w' with (w', c') = −(w, c).
-                let side = if on_line { (Side::Negative, None) } else { frag.split_affine(-w, -c, tol) };
+                let mut side = if on_line { None } else { Some(frag.split_affine(-w, -c, tol)) };
+                if let Some((Side::Positive, _)) = side {
+                    if !frag.v.iter().any(|p| p.dot(w) - c > tol) {
+                        side = None;
+                    }
+                }
+                // x on the node's line, or every vertex within tolerance of its plane: decide as
+                // for x lifted by an infinitesimal ε along the normal (the limit from the open
+                // side): the side gains ε (p · (d × n) − m · n). An occluder standing on the
+                // source then covers half the hemisphere of a point at its foot, as it does for
+                // every point near it; seen exactly edge on (both terms zero), it is missed.
+                let side = side.unwrap_or_else(|| {
+                    let w2 = node.line.d.cross(self.up.n);
+                    let c2 = node.line.m.dot(self.up.n);
+                    let tol2 = SIDE_REL_EPS * (c2.abs() + w2.length() * reach);
+                    match frag.split_affine(-w2, -c2, tol2) {
+                        (Side::Positive, _) if !frag.v.iter().any(|p| p.dot(w2) - c2 > tol2) => (Side::Negative, None),
+                        other => other,
+                    }
+                });
                 match side {
                     (Side::Positive, _) => {
                         slot = Slot::Child { node: i as u32, side: 1 };

@@ -78,6 +78,8 @@ pub struct TreeStats {
     /// Visibility trees: depth-order tests, and occluder pieces made by depth culling.
     pub depth_tests: u64,
     pub depth_pieces: u64,
+    /// Visibility trees: fragments settled by distance culling without growing the tree.
+    pub far_cutoffs: u64,
     pub peak_bytes: usize,
 }
 

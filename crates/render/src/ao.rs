@@ -1,0 +1,336 @@
+//! Ambient occlusion at point queries (thesis Section 3.6, Algorithm 10): exact (one visibility
+//! tree per receiving triangle side, or per tile of it), and the two baselines of the thesis —
+//! stochastic rays limited to δ, and Ambient Occlusion Volumes (per-polygon analytic occlusion
+//! without visibility, McGuire 2010).
+//!
+//! Receivers as for soft shadows: a query's upper side is the side of its triangle's plane its
+//! normal points to, the hemisphere is that of the triangle's geometric normal on that side, and
+//! the point is projected onto the plane. A zero-area triangle gets, per query, a tiny square
+//! source normal to the query's normal.
+//!
+//! Occluder selection (Section 3.4.1, Fig. 3.16): the bounding sphere of the receiver grown by
+//! δ, found through the BVH; geometry entirely below the receiver's plane, or entirely beyond the
+//! plane parallel to it at δ, is dropped; triangles whose back faces the whole receiver too, when
+//! back-face culling is asked. Receivers with more candidates than the tiling threshold are
+//! tiled as for soft shadows.
+
+use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, tile_points, tri_normal, Method, Query, ShadeOptions};
+use crate::stats::ShadeStats;
+use crate::stochastic::{grid, jittered, Tracer};
+use linespace_geom::ball::clip_to_ball;
+use linespace_geom::bvh::SceneBvh;
+use linespace_geom::lambert::irradiance_factor;
+use linespace_geom::plane::Plane;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::rng::SplitMix64;
+use linespace_geom::tolerance::COPLANAR_REL_EPS;
+use linespace_geom::DVec3;
+use linespace_scene::{AoSettings, Scene};
+use linespace_visibility::ao::hemisphere::Hemisphere;
+use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// What ambient occlusion to compute.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AoOptions {
+    pub delta: f64,
+    pub falloff: bool,
+    /// Elevation bands of the polygonal hemisphere (4·rings² faces).
+    pub rings: u32,
+    pub depth: DepthLimit,
+}
+
+impl From<&AoSettings> for AoOptions {
+    fn from(a: &AoSettings) -> Self {
+        AoOptions {
+            delta: a.delta,
+            falloff: a.falloff,
+            rings: a.hemisphere,
+            depth: if a.polygon_depth { DepthLimit::Polygon } else { DepthLimit::Sphere },
+        }
+    }
+}
+
+/// Ambient occlusion of every query (0 open … 1 occluded), and the statistics of the run. The
+/// result does not depend on the number of threads.
+pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
+    let start = Instant::now();
+    let mut out = vec![0f32; queries.len()];
+    let mut stats = match opts.method {
+        Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),
+        Method::Stochastic { samples } => stochastic(scene, bvh, queries, ao, samples, opts, &mut out),
+    };
+    stats.queries = queries.len();
+    stats.threads = rayon::current_num_threads();
+    stats.reuse = opts.reuse;
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    (out, stats)
+}
+
+/// One tree's points: the receiver region (source polygon) and its candidates.
+struct AoTile {
+    triangle: u32,
+    index: u32,
+    side: u64,
+    points: Vec<u32>,
+    cands: Vec<u32>,
+    region: Vec<DVec3>,
+    plane: Plane,
+    degenerate: bool,
+    select_seconds: f64,
+}
+
+/// The candidate occluders of a receiver region (Fig. 3.16): every triangle that comes within
+/// `reach` of the region's bounding sphere, not entirely below the region's plane nor beyond
+/// the plane parallel to it at `reach`; minus the receiver itself and triangles without a
+/// plane; minus back faces when asked.
+fn select(scene: &Scene, bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32, backface: bool) -> (Vec<u32>, f64) {
+    let c = region.iter().fold(DVec3::ZERO, |a, v| a + *v) / region.len() as f64;
+    let r = region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + reach;
+    let scale = r;
+    let tol = COPLANAR_REL_EPS * scale;
+    let mut planes = vec![
+        Plane { n: plane.n, d: plane.d },
+        Plane { n: -plane.n, d: -plane.d + reach * (1.0 + 1e-9) },
+    ];
+    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+        planes.push(Plane::from_point_normal(c - axis * r, axis));
+        planes.push(Plane::from_point_normal(c + axis * r, -axis));
+    }
+    let mut cands = Vec::new();
+    bvh.query_convex(&planes, tol, &mut cands);
+    cands.retain(|&i| {
+        let t = scene.triangle(i as usize);
+        i != own
+            && has_plane(&t)
+            && triangle_distance2(&t, c) <= r * r * (1.0 + 1e-9)
+            && !(backface && region.iter().all(|y| tri_normal(&t).dot(*y - t[0]) <= 0.0))
+    });
+    cands.sort_unstable();
+    (cands, scale)
+}
+
+/// Squared distance from `p` to triangle `t` (Ericson, Real-Time Collision Detection 5.1.5).
+fn triangle_distance2(t: &[DVec3; 3], p: DVec3) -> f64 {
+    let (a, b, c) = (t[0], t[1], t[2]);
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length_squared();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length_squared();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (p - (a + ab * v)).length_squared();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length_squared();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (p - (a + ac * w)).length_squared();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (p - (b + (c - b) * w)).length_squared();
+    }
+    let denom = va + vb + vc;
+    if !(denom.abs() > 0.0) {
+        // Degenerate triangle: the nearest vertex.
+        return ap.length_squared().min(bp.length_squared()).min(cp.length_squared());
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    (p - (a + ab * v + ac * w)).length_squared()
+}
+
+/// Receiver tiling for ambient occlusion: a receiver wider than this many δ has its points
+/// split into tiles no wider (as well as by the candidate count, as for soft shadows). Beyond
+/// the thesis: a tree only needs the geometry within δ of its own points, and a large wall
+/// otherwise drags every occluder within δ of any of its points into every query.
+pub const AO_TILE_EXTENT: f64 = 0.5;
+
+/// [`AO_TILE_EXTENT`], overridden by `LINESPACE_AO_TILE_EXTENT` (a tuning knob).
+fn ao_tile_extent() -> f64 {
+    std::env::var("LINESPACE_AO_TILE_EXTENT").ok().and_then(|v| v.parse().ok()).filter(|v: &f64| *v > 0.0).unwrap_or(AO_TILE_EXTENT)
+}
+
+/// A square of half-size `h` around `x` normal to `n`: the source of a receiver without plane.
+fn tiny_square(x: DVec3, n: DVec3, h: f64) -> Vec<DVec3> {
+    let t = n.any_orthonormal_vector();
+    let b = n.cross(t);
+    vec![x + (t + b) * h, x + (b - t) * h, x - (t + b) * h, x + (t - b) * h]
+}
+
+fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> Vec<AoTile> {
+    let t0 = Instant::now();
+    let q0 = &queries[group[0] as usize];
+    let tri = scene.triangle(q0.triangle as usize);
+    let (plane, degenerate) = receiver_plane(&tri, q0);
+    let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
+    let region = if degenerate {
+        tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta)
+    } else {
+        tri.to_vec()
+    };
+    let sel = |r: &[DVec3]| select(scene, bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling);
+    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, sel)
+        .into_iter()
+        .enumerate()
+        .map(|(k, t)| AoTile {
+            triangle: q0.triangle,
+            index: k as u32,
+            side,
+            points: t.points,
+            cands: t.cands,
+            region: t.region,
+            plane,
+            degenerate,
+            select_seconds: 0.0,
+        })
+        .collect();
+    let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
+    for t in &mut out {
+        t.select_seconds = dt;
+    }
+    out
+}
+
+fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    let groups = groups(scene, queries);
+    let mut all: Vec<AoTile> = groups.par_iter().flat_map_iter(|g| tiles(scene, bvh, queries, g, ao, opts)).collect();
+    all.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.triangle, t.side, t.index));
+    let hemi = Hemisphere::new(ao.rings);
+    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth };
+    let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
+    let method = if opts.method == Method::Aov { "aov" } else { "exact" };
+    let total = Mutex::new(ShadeStats { method: method.into(), lights: 0, ..Default::default() });
+    let results: Vec<Vec<(u32, f32)>> = all
+        .par_iter()
+        .with_max_len(1)
+        .map(|tile| {
+            let t1 = Instant::now();
+            let mut res = Vec::with_capacity(tile.points.len());
+            let point = |qi: u32| {
+                let q = &queries[qi as usize];
+                let tri = scene.triangle(tile.triangle as usize);
+                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
+                (plane_point(&p, q.position), p.n)
+            };
+            if opts.method == Method::Aov {
+                for &qi in &tile.points {
+                    let (x, n) = point(qi);
+                    res.push((qi, aov(scene, &tile.cands, x, n, ao) as f32));
+                }
+                if let Some(p) = &opts.progress {
+                    p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+                }
+                return res;
+            }
+            let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
+            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+            let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders, seed);
+            tree.set_reuse(opts.reuse);
+            let t2 = Instant::now();
+            let mut resets = 0u64;
+            for &qi in &tile.points {
+                let (x, _) = point(qi);
+                res.push((qi, tree.occlusion(x, &params, &hemi) as f32));
+                if tree.bytes() > opts.tree_budget_bytes {
+                    tree.reset();
+                    resets += 1;
+                }
+            }
+            let t3 = Instant::now();
+            if let Some(p) = &opts.progress {
+                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+                p.trees.fetch_add(1, Ordering::Relaxed);
+            }
+            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
+            record_tree(&total, &peaks, &tree.stats(), tree.node_count(), (0, tile.triangle, tile.points.len() as u32), times, resets);
+            res
+        })
+        .collect();
+    for r in results {
+        for (i, v) in r {
+            out[i as usize] = v;
+        }
+    }
+    let mut s = finish_stats(total, &peaks);
+    s.hemisphere_faces = hemi.len();
+    s
+}
+
+/// Ambient Occlusion Volumes (McGuire 2010), on the CPU: every candidate polygon's analytic
+/// occlusion at `x` — clipped to the upper side of the tangent plane and to the δ ball,
+/// Lambert's formula (with the falloff integral when asked) — summed without visibility and clamped to
+/// 1. Occluders hidden behind others still count: the over-occlusion the thesis shows
+/// (Fig. 3.26).
+fn aov(scene: &Scene, cands: &[u32], x: DVec3, n: DVec3, ao: &AoOptions) -> f64 {
+    let lift = COPLANAR_REL_EPS * ao.delta;
+    let up = Plane { n, d: -n.dot(x) - lift };
+    let mut sum = 0.0;
+    for &i in cands {
+        let t = scene.triangle(i as usize);
+        let Some(p) = Polygon::from_slice(&t).clip_above(&up, ao.delta) else { continue };
+        let Some(p) = clip_to_ball(&p, x, ao.delta) else { continue };
+        sum += if ao.falloff {
+            linespace_visibility::ao::fragment::falloff_occlusion(&p, x, n, ao.delta)
+        } else {
+            irradiance_factor(&p, x, n) / std::f64::consts::PI
+        };
+    }
+    sum.min(1.0)
+}
+
+/// The stochastic baseline: per point, `samples` cosine-weighted directions (an `nx × ny`
+/// jittered grid mapped by `r = √u, φ = 2πv`), each a ray of length δ through the same
+/// ray tracer as the soft-shadow baseline; AO = the fraction that hits (weighted by the falloff
+/// at the hit distance when asked, which needs the nearest hit: the BVH's closest-hit query).
+fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, samples: u32, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    let (nx, ny) = grid(samples);
+    let tracer = Tracer::new(scene, bvh);
+    let rays = AtomicU64::new(0);
+    out.par_iter_mut().enumerate().for_each(|(qi, o)| {
+        let q = &queries[qi];
+        let tri = scene.triangle(q.triangle as usize);
+        let (plane, _) = receiver_plane(&tri, q);
+        let x = plane_point(&plane, q.position);
+        let n = plane.n;
+        let t = n.any_orthonormal_vector();
+        let b = n.cross(t);
+        let xf = x.as_vec3a();
+        let mut rng = SplitMix64::from_parts(&[opts.seed, qi as u64, 0xa05eed]);
+        let mut sum = 0.0;
+        for (u, v) in jittered(nx, ny, &mut rng) {
+            let r = u.sqrt();
+            let phi = std::f64::consts::TAU * v;
+            let d = (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u).max(0.0).sqrt()) * ao.delta;
+            if ao.falloff {
+                if let Some(h) = bvh.closest_hit(xf, d.as_vec3a(), 1e-5, 1.0) {
+                    sum += 1.0 - (h.t as f64).min(1.0).sqrt();
+                }
+            } else if tracer.occluded(xf, d.as_vec3a(), q.triangle) {
+                sum += 1.0;
+            }
+        }
+        rays.fetch_add((nx * ny) as u64, Ordering::Relaxed);
+        *o = (sum / (nx * ny) as f64) as f32;
+        if let Some(p) = &opts.progress {
+            p.points.fetch_add(1, Ordering::Relaxed);
+        }
+    });
+    let tracer_name = if ao.falloff { "obvhs-cwbvh" } else { tracer.name() };
+    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer_name.into(), ..Default::default() }
+}

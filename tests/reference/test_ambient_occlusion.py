@@ -1,0 +1,207 @@
+"""linespace's exact ambient occlusion against an independent Monte Carlo reference
+(ao_reference.py: 512 x 512 stratified cosine-weighted rays per point, brute-force ray casting in
+numpy), on image-like query sets of real scenes and on adversarial configurations, fixed seeds.
+
+Accuracy target (issue: exact ambient occlusion): mean absolute error <= 0.003 and maximum
+<= 0.02 per query set. The reference's own error (stratified, 262144 samples) is about 1e-3 at
+worst, so these bounds test the engine, not the sampler.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ao_reference as aoref
+import exact_reference as ref
+from conftest import ROOT, write_queries
+
+SCENES = ROOT.parent / "shared" / "scenes"
+SAMPLES_SIDE = 512
+
+
+def reference_ao(tris: np.ndarray, q, delta: float, falloff: bool, m: int = SAMPLES_SIDE) -> np.ndarray:
+    out = np.zeros(len(q["triangle"]))
+    for k, (t, x, n) in enumerate(zip(q["triangle"], q["position"], q["normal"])):
+        tri = tris[t]
+        ng = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+        ln = np.linalg.norm(ng)
+        if ln > 0:
+            ng = ng / ln
+            if ng @ n < 0:
+                ng = -ng
+            x = x - ng * ((x - tri[0]) @ ng)
+        else:
+            ng = n / np.linalg.norm(n)
+        out[k] = aoref.ambient_occlusion(tris, x, ng, delta, falloff=falloff, m=m, seed=1000 + k, skip=int(t))
+    return out
+
+
+def check(got: np.ndarray, want: np.ndarray, mae=0.003, worst=0.02):
+    got = got.astype(np.float64)
+    assert got.shape == want.shape
+    assert np.isfinite(got).all() and (got >= 0).all() and (got <= 1).all()
+    err = np.abs(got - want)
+    k = int(np.argmax(err))
+    assert err.max() <= worst, f"max error {err.max():.4f} at query {k}: got {got[k]:.5f}, want {want[k]:.5f}"
+    assert err.mean() <= mae, f"mean absolute error {err.mean():.5f}"
+    return float(err.mean()), float(err.max())
+
+
+def shade_ao(linespace, tmp_path, scene, q_path, *extra):
+    out = tmp_path / "ao.npy"
+    linespace("shade", scene, "--mode", "ao", "--queries", q_path, "--out", out, *extra)
+    return np.load(out)
+
+
+def image_queries(linespace, tmp_path, scene, width, height, stride):
+    q_path = tmp_path / "q.npz"
+    linespace("queries", scene, "--out", q_path, "--width", width, "--height", height, "--stride", stride)
+    return q_path, dict(np.load(q_path))
+
+
+@pytest.mark.parametrize("falloff", [False, True])
+def test_cornell_image_like(linespace, tmp_path, falloff):
+    scene = ROOT / "scenes" / "cornell" / "cornell.toml"
+    q_path, q = image_queries(linespace, tmp_path, scene, 48, 48, 37)
+    got = shade_ao(linespace, tmp_path, scene, q_path, "--falloff", str(falloff).lower())
+    tris, _ = ref.load_scene(scene)
+    check(got, reference_ao(tris, q, 0.5, falloff))
+
+
+@pytest.mark.parametrize(
+    "name,toml,delta,stride",
+    [
+        ("sibenik", "sibenik.toml", 2.0, 211),
+        ("sponza", "sponza.toml", 1.0, 211),
+        ("conference", "conference.toml", 100.0, 211),
+    ],
+)
+def test_real_scene_image_like(linespace, tmp_path, name, toml, delta, stride):
+    scene = ROOT / "scenes" / "bench" / toml
+    if not scene.exists():
+        pytest.skip(f"{toml} missing")
+    q_path, q = image_queries(linespace, tmp_path, scene, 96, 72, stride)
+    got = shade_ao(linespace, tmp_path, scene, q_path)
+    tris, _ = ref.load_scene(scene)
+    check(got, reference_ao(tris, q, delta, False))
+
+
+def test_no_reuse_and_hemisphere_agree(linespace, tmp_path):
+    """The answer does not depend on tree reuse, seeds or the hemisphere tessellation."""
+    scene = ROOT / "scenes" / "cornell" / "cornell.toml"
+    q_path, _ = image_queries(linespace, tmp_path, scene, 64, 64, 5)
+    base = shade_ao(linespace, tmp_path, scene, q_path)
+    for extra in (["--no-reuse"], ["--seed", "7"], ["--hemisphere", "3"], ["--threads", "1"]):
+        other = shade_ao(linespace, tmp_path, scene, q_path, *extra)
+        assert np.abs(other - base).max() < 1e-5, extra
+
+
+# --- adversarial configurations -------------------------------------------------------------
+
+FLOOR = [[-2, 0, -2], [2, 0, -2], [2, 0, 2], [-2, 0, 2]]
+
+
+def write_scene(tmp_path: Path, quads_and_tris, delta: float, scale: float = 1.0, shift=(0.0, 0.0, 0.0)):
+    """An OBJ of the floor (two triangles, indices 0 and 1) and the given polygons (fans), and
+    its TOML. Returns (toml path, triangles as loaded)."""
+    polys = [FLOOR] + list(quads_and_tris)
+    lines, k = [], 1
+    for p in polys:
+        for v in p:
+            lines.append("v %.17g %.17g %.17g" % tuple(np.asarray(v, dtype=np.float64) * scale + np.asarray(shift)))
+        lines.append("f " + " ".join(str(k + i) for i in range(len(p))))
+        k += len(p)
+    (tmp_path / "adv.obj").write_text("\n".join(lines) + "\n")
+    light = (np.array([[-0.2, 3, -0.2], [0.2, 3, -0.2], [0.2, 3, 0.2], [-0.2, 3, 0.2]]) * scale + np.asarray(shift)).tolist()
+    (tmp_path / "adv.toml").write_text(
+        'mesh = "adv.obj"\n[[light]]\nvertices = %s\nradiance = 1.0\n[ao]\ndelta = %.17g\n' % (light, delta * scale)
+    )
+    tris, _ = ref.load_scene(tmp_path / "adv.toml")
+    return tmp_path / "adv.toml", tris
+
+
+def floor_points(scale=1.0, shift=(0.0, 0.0, 0.0), extra=()):
+    rng = np.random.default_rng(11)
+    pts = [[u, 0.0, v] for u, v in rng.uniform(-1.2, 1.2, size=(14, 2))] + list(extra)
+    pos = np.array(pts) * scale + np.asarray(shift)
+    # The floor quad is fanned (0: v0 v1 v2, 1: v0 v2 v3): x > z lies in triangle 0.
+    tri = [0 if p[0] >= p[2] else 1 for p in pts]
+    return tri, pos, np.tile([0.0, 1.0, 0.0], (len(pts), 1))
+
+
+ADVERSARIAL = {
+    # Two large triangles crossing each other above the floor.
+    "interpenetrating": [
+        [[-1.5, 0.2, -1.5], [1.5, 0.2, -1.5], [0.0, 0.9, 1.5]],
+        [[-1.5, 0.8, -1.5], [1.5, 0.8, -1.5], [0.0, 0.15, 1.5]],
+    ],
+    # A wall standing on the floor (points right at its base), and one piercing the floor.
+    "walls_on_and_through_floor": [
+        [[0.3, 0.0, -2], [0.3, 0.0, 2], [0.3, 1.5, 2], [0.3, 1.5, -2]],
+        [[-0.6, -0.5, -1], [-0.6, 1.0, -1], [-0.6, 1.0, 1], [-0.6, -0.5, 1]],
+    ],
+    # A z-fighting twin of the floor 1e-8 above it (must not occlude) and a low lid.
+    "coplanar_twin_and_lid": [
+        [[-2, 1e-8, -2], [2, 1e-8, -2], [2, 1e-8, 2]],
+        [[-0.5, 0.05, -0.5], [0.5, 0.05, -0.5], [0.5, 0.05, 0.5], [-0.5, 0.05, 0.5]],
+    ],
+    # Duplicate and overlapping triangles, a needle, a sliver, a zero-area triangle.
+    "duplicates_needles_slivers": [
+        [[-1, 0.4, -1], [1, 0.4, -1], [0, 0.4, 1]],
+        [[-1, 0.4, -1], [1, 0.4, -1], [0, 0.4, 1]],
+        [[-0.8, 0.4, -0.9], [1.1, 0.4, -0.9], [0.1, 0.4, 1.2]],
+        [[-1.5, 0.3, 0.0], [1.5, 0.3, 0.001], [1.5, 0.31, 0.0]],
+        [[-1, 0.6, 0.2], [1, 0.6000001, 0.2], [0, 0.6, 0.2000001]],
+        [[0, 0.5, 0], [0.5, 0.5, 0], [1.0, 0.5, 0]],
+    ],
+    # Geometry straddling the delta sphere and parallel to the floor at exactly delta.
+    "at_the_sphere": [
+        [[-2, 0.999, -2], [2, 0.999, -2], [2, 1.0, 2], [-2, 1.0, 2]],
+        [[0.9, 0.0, -2], [0.9, 0.0, 2], [0.9, 2.0, 2], [0.9, 2.0, -2]],
+    ],
+    # A box corner: points in the corner itself.
+    "corner": [
+        [[1.0, 0.0, -2], [1.0, 0.0, 2], [1.0, 1.0, 2], [1.0, 1.0, -2]],
+        [[-2, 0.0, 1.0], [2, 0.0, 1.0], [2, 1.0, 1.0], [-2, 1.0, 1.0]],
+    ],
+}
+
+
+@pytest.mark.parametrize("name", sorted(ADVERSARIAL))
+def test_adversarial(linespace, tmp_path, name):
+    extra = [[0.3 - 1e-7, 0.0, 0.2], [0.3 + 1e-9, 0.0, -0.4], [1.0 - 1e-7, 0.0, 1.0 - 1e-7], [0.999999, 0.0, 0.5]]
+    scene, tris = write_scene(tmp_path, ADVERSARIAL[name], 1.0)
+    tri, pos, nrm = floor_points(extra=extra)
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, tri, pos, nrm)
+    q = dict(np.load(q_path))
+    for falloff in (False, True):
+        got = shade_ao(linespace, tmp_path, scene, q_path, "--falloff", str(falloff).lower())
+        check(got, reference_ao(tris, q, 1.0, falloff, m=256))
+
+
+@pytest.mark.parametrize("scale,shift", [(1e-4, (0, 0, 0)), (1e4, (0, 0, 0)), (1.0, (1e5, -3e4, 2e5))])
+def test_scaled_and_translated(linespace, tmp_path, scale, shift):
+    scene, tris = write_scene(tmp_path, ADVERSARIAL["interpenetrating"] + ADVERSARIAL["walls_on_and_through_floor"], 1.0, scale, shift)
+    tri, pos, nrm = floor_points(scale, shift)
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, tri, pos, nrm)
+    q = dict(np.load(q_path))
+    got = shade_ao(linespace, tmp_path, scene, q_path)
+    check(got, reference_ao(tris, q, 1.0 * scale, False, m=256))
+
+
+def test_aov_over_occludes_and_stochastic_converges(linespace, tmp_path):
+    """The baselines: AOV counts hidden geometry (never below exact, above it behind stacked
+    occluders); 4096 stochastic rays land within their noise of the exact answer."""
+    layers = [[[-1.5, h, -1.5], [1.5, h, -1.5], [1.5, h, 1.5], [-1.5, h, 1.5]] for h in (0.4, 0.6)]
+    scene, tris = write_scene(tmp_path, layers, 1.0)
+    tri, pos, nrm = floor_points()
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, tri, pos, nrm)
+    exact = shade_ao(linespace, tmp_path, scene, q_path)
+    aov = shade_ao(linespace, tmp_path, scene, q_path, "--method", "aov")
+    sto = shade_ao(linespace, tmp_path, scene, q_path, "--method", "stochastic", "--samples", "4096")
+    assert (aov >= exact - 1e-6).all() and (aov - exact).max() > 0.1
+    assert np.abs(sto - exact).max() < 0.03 and np.abs(sto - exact).mean() < 0.01
