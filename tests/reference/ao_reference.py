@@ -77,7 +77,7 @@ def ambient_occlusion(
             q = np.cross(s, e1)
             v = (d @ q) * inv
             t = np.full(len(d), q @ e2) * inv
-        hit = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t <= delta)
+            hit = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t <= delta)
         best = np.where(hit & (t < best), t, best)
     seen = np.isfinite(best)
     if falloff:

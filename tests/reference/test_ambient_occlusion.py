@@ -45,6 +45,7 @@ def check(got: np.ndarray, want: np.ndarray, mae=0.003, worst=0.02):
     k = int(np.argmax(err))
     assert err.max() <= worst, f"max error {err.max():.4f} at query {k}: got {got[k]:.5f}, want {want[k]:.5f}"
     assert err.mean() <= mae, f"mean absolute error {err.mean():.5f}"
+    print(f"{len(err)} points: mean |error| {err.mean():.2e}, max {err.max():.2e}")
     return float(err.mean()), float(err.max())
 
 

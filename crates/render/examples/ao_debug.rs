@@ -15,10 +15,10 @@ fn main() {
     let src = scene.triangle(tri);
     let occ: Vec<(u32, [DVec3; 3])> = (0..scene.triangle_count() as u32).filter(|&i| i as usize != tri).map(|i| (i, scene.triangle(i as usize))).collect();
     let mut t = VisibilityTree::new(&Polygon::from_slice(&src), n, delta, occ.into_iter(), 1);
-    t.set_validate_each_expansion(true);
+
     let p = AoParams { delta, falloff: false, depth: DepthLimit::Sphere };
     let h = Hemisphere::new(rings);
     println!("ao {}", t.occlusion(x, &p, &h));
-    for (poly, s, a) in t.visible_geometry(x, &p, &h) { println!("{s} {a:.6} {:?}", poly.v.iter().map(|v| ((v.x-x.x)*1e9, (v.y-x.y), v.z-x.z)).collect::<Vec<_>>()); }
+
     println!("{:?}", t.stats());
 }

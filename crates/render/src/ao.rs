@@ -14,7 +14,7 @@
 //! back-face culling is asked. Receivers with more candidates than the tiling threshold are
 //! tiled as for soft shadows.
 
-use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, tile_points, tri_normal, Method, Query, ShadeOptions};
+use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, Method, Query, ShadeOptions};
 use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
 use linespace_geom::ball::clip_to_ball;
@@ -179,12 +179,28 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
     let tri = scene.triangle(q0.triangle as usize);
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
-    let region = if degenerate {
-        tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta)
-    } else {
-        tri.to_vec()
-    };
     let sel = |r: &[DVec3]| select(scene, bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling);
+    // The source of each tree is the rectangle of its own points (not the whole triangle): the
+    // narrower the source, the fewer lines its polytopes hold and the better occluders are
+    // located. It is grown by a hair so that it has an area even for one point.
+    let e1 = (tri[1] - tri[0]).normalize_or_zero();
+    let e1 = if degenerate || e1 == DVec3::ZERO { plane.n.any_orthonormal_vector() } else { e1 };
+    let e2 = plane.n.cross(e1);
+    let rect_of = |points: &[u32]| {
+        let o = plane_point(&plane, queries[points[0] as usize].position);
+        let uv: Vec<(f64, f64)> = points
+            .iter()
+            .map(|&q| {
+                let d = plane_point(&plane, queries[q as usize].position) - o;
+                (d.dot(e1), d.dot(e2))
+            })
+            .collect();
+        let (lo, hi) = rect(&uv);
+        let m = 1e-7 * ao.delta;
+        let c = |u: f64, v: f64| o + e1 * u + e2 * v;
+        vec![c(lo.0 - m, lo.1 - m), c(hi.0 + m, lo.1 - m), c(hi.0 + m, hi.1 + m), c(lo.0 - m, hi.1 + m)]
+    };
+    let region = if degenerate { tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta) } else { rect_of(group) };
     let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, sel)
         .into_iter()
         .enumerate()
@@ -192,9 +208,9 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
             triangle: q0.triangle,
             index: k as u32,
             side,
+            region: if degenerate { t.region } else { rect_of(&t.points) },
             points: t.points,
             cands: t.cands,
-            region: t.region,
             plane,
             degenerate,
             select_seconds: 0.0,

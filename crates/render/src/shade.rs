@@ -231,8 +231,8 @@ pub(crate) struct PointTile {
 
 /// Receiver tiling: split the points of a group (receiver `tri` with `plane`) until each
 /// tile's candidates (`select(region)` → (candidates, scale)) number at most the tiling
-/// threshold and its points' rectangle is at most `max_extent` wide, or the tile is too small
-/// to split.
+/// threshold (or the tile holds fewer than the minimum of points) and its points' rectangle is
+/// at most `max_extent` wide (or it holds one point).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tile_points(
     queries: &[Query],
@@ -260,7 +260,8 @@ pub(crate) fn tile_points(
         let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
         let (lo, hi) = rect(&uv);
         let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
-        if degenerate || (tile.cands.len() <= max_occ && !wide) || tile.points.len() < min_pts {
+        // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS.
+        if degenerate || (tile.cands.len() <= max_occ && !wide) || (!wide && tile.points.len() < min_pts) || tile.points.len() < 2 {
             out.push(tile);
             continue;
         }

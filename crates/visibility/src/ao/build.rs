@@ -5,7 +5,7 @@
 use super::{Inner, Leaf, Ref, Slot, VisibilityTree, NO_HIT};
 use crate::occlusion::TreeStats;
 use crate::polytope::{Orientation, Polytope, SidePlanes};
-use linespace_geom::plane::Plane;
+use linespace_geom::plane::{hull_planes, Plane};
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
@@ -122,6 +122,7 @@ impl VisibilityTree {
             leaves: Vec::new(),
             root: Ref::FREE,
             pieces: HashMap::new(),
+            shafts: Vec::new(),
             rng: SplitMix64::new(seed),
             leaf_bytes: 0,
             stack: Vec::new(),
@@ -141,6 +142,7 @@ impl VisibilityTree {
         self.polytopes.truncate(base);
         self.planes.truncate(base);
         self.pieces = HashMap::new();
+        self.shafts.truncate(base);
         self.nodes = Vec::new();
         self.leaves = Vec::new();
         self.leaf_bytes = 0;
@@ -196,16 +198,52 @@ impl VisibilityTree {
         Depth::Straddle
     }
 
-    /// The part of Q in front of H's plane as a polytope of the tree (made once per pair).
-    fn front_piece(&mut self, q: u32, h: u32) -> Option<u32> {
+    /// The faces of the shaft of polytope `h`: the convex hull of its part of the source and
+    /// its occluder (made once per polytope). A ray of the source that reaches H passes, before
+    /// it, only through this hull.
+    fn shaft(&mut self, h: u32) -> &[Plane] {
+        let i = h as usize;
+        if self.shafts.len() <= i {
+            self.shafts.resize(self.polytopes.len().max(i + 1), None);
+        }
+        if self.shafts[i].is_none() {
+            let p = &self.polytopes[i];
+            let mut pts: Vec<DVec3> = p.part.as_deref().unwrap_or(&self.source.v).to_vec();
+            pts.extend_from_slice(&p.occ);
+            let tol = DEPTH_REL_EPS * self.scale;
+            // Pushed out by the depth tolerance: the shaft only ever grows (conservative).
+            let planes = hull_planes(&pts, self.scale).into_iter().map(|q| Plane { n: q.n, d: q.d + tol * q.n.length() }).collect();
+            self.shafts[i] = Some(planes);
+        }
+        self.shafts[i].as_deref().unwrap_or(&[])
+    }
+
+    /// What of Q can come before H for the rays that all hit H: Q clipped to H's shaft (and
+    /// so to the front of H's plane), as a polytope of the tree made once per pair: `Some(q)`
+    /// when all of Q can, `None` when none of it can.
+    fn front_piece(&mut self, q: u32, h: u32, straddle: bool) -> Option<u32> {
         if let Some(&p) = self.pieces.get(&(q, h)) {
             return (p != NO_HIT).then_some(p);
         }
-        let qp = &self.polytopes[q as usize];
-        let occ = Polygon::from_slice(&qp.occ);
-        let piece = occ.clip_above(&self.planes[h as usize], self.scale).filter(|p| p.area() > AREA_REL_EPS * self.scale * self.scale);
+        let occ = Polygon::from_slice(&self.polytopes[q as usize].occ);
+        let (scale, hp) = (self.scale, self.planes[h as usize]);
+        let shaft = self.shaft(h).to_vec();
+        let mut piece = Some(occ);
+        let mut cut = false;
+        for pl in shaft.iter().chain(straddle.then_some(&hp)) {
+            let Some(p) = piece.take() else { break };
+            if p.v.iter().all(|v| pl.eval(*v) >= 0.0) {
+                piece = Some(p);
+                continue;
+            }
+            cut = true;
+            piece = p.clip_above(pl, scale);
+        }
+        let piece = piece.filter(|p| p.area() > AREA_REL_EPS * scale * scale);
         let id = match piece {
+            Some(_) if !cut => q,
             Some(p) => {
+                let qp = &self.polytopes[q as usize];
                 let part = qp.part.as_ref().map(|v| Polygon::from_slice(v));
                 let poly = Polytope::new(part.as_ref().unwrap_or(&self.source), part.is_none(), &p, qp.source);
                 let plane = self.planes[q as usize];
@@ -220,17 +258,18 @@ impl VisibilityTree {
         (id != NO_HIT).then_some(id)
     }
 
-    /// Depth culling (Fig. 3.18, with the crossing case resolved): the occluders of a leaf
-    /// whose rays all hit `hit` that can come before it.
+    /// Depth culling (Fig. 3.18, beyond the thesis in two ways): the occluders of a leaf whose
+    /// rays all hit `hit` that can come before it, each restricted to what lies in front of
+    /// H's plane (crossing occluders are cut, not assumed away) and inside H's shaft (dense
+    /// neighbours whose planes all cross H's are dropped unless they reach into the shaft).
     fn cull(&mut self, list: Vec<u32>, hit: u32) -> Vec<u32> {
         let mut out = Vec::with_capacity(list.len());
         for q in list {
             self.stats.depth_tests += 1;
             match self.depth_order(q, hit) {
-                Depth::Before => out.push(q),
                 Depth::After => {}
-                Depth::Straddle => {
-                    if let Some(p) = self.front_piece(q, hit) {
+                d => {
+                    if let Some(p) = self.front_piece(q, hit, d == Depth::Straddle) {
                         out.push(p);
                     }
                 }
@@ -254,10 +293,32 @@ impl VisibilityTree {
         !self.leaves[leaf].list.iter().any(|&o| self.near(o, x))
     }
 
-    /// The occluder that replaces a leaf, among those within reach of `x` (all of them when
-    /// none is): one that every ray of the queried fragment hits, when there is one (from a
-    /// random start), else a random one.
+    /// The occluder that replaces a leaf (beyond the thesis's random choice, which Section
+    /// 3.4.3 notes has no optimal rule here): the first one hit by the ray from `x` through the
+    /// centre of the queried fragment, so that depth culling behind it clears the most; when
+    /// that ray hits none, one within reach of `x` that every ray of the fragment hits, else a
+    /// random one within reach (any one when none is). Every choice is exact.
     fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
+        let centre = frag.centroid();
+        let dir = centre - x;
+        let probe = Polygon::from_slice(&[centre]);
+        let mut best = (f64::INFINITY, u32::MAX);
+        for &o in list {
+            self.stats.cover_tests += 1;
+            if self.polytopes[o as usize].covers_outward(x, &probe) {
+                let pl = &self.planes[o as usize];
+                let den = pl.n.dot(dir);
+                if den != 0.0 {
+                    let t = -pl.eval(x) / den;
+                    if t > 0.0 && t < best.0 {
+                        best = (t, o);
+                    }
+                }
+            }
+        }
+        if best.1 != u32::MAX {
+            return best.1;
+        }
         let near: Vec<u32> = list.iter().copied().filter(|&o| self.near(o, x)).collect();
         let pool: &[u32] = if near.is_empty() { list } else { &near };
         let start = self.rng.below(pool.len());

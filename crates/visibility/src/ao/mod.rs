@@ -159,6 +159,8 @@ pub struct VisibilityTree {
     root: Ref,
     /// Front pieces made by depth culling: (occluder, hit) → piece (`NO_HIT`: nothing in front).
     pieces: HashMap<(u32, u32), u32>,
+    /// Face planes of each polytope's shaft (hull of its source part and occluder), on demand.
+    shafts: Vec<Option<Vec<Plane>>>,
     rng: SplitMix64,
     leaf_bytes: usize,
     stats: TreeStats,
@@ -185,6 +187,7 @@ impl VisibilityTree {
             + self.nodes.capacity() * std::mem::size_of::<Inner>()
             + self.leaves.capacity() * std::mem::size_of::<Leaf>()
             + self.pieces.capacity() * 12
+            + self.shafts.iter().flatten().map(|s| s.capacity() * std::mem::size_of::<Plane>()).sum::<usize>()
             + self.leaf_bytes
     }
 
