@@ -192,3 +192,27 @@ fn unwritable_output_is_an_error_not_a_panic() {
     // The output's folder would have to be inside a file.
     fails(&["shade", s(&scene), "--queries", s(&q), "--out", s(&d.path("m.obj/o.npy"))], &["o.npy"]);
 }
+
+#[test]
+fn bad_ambient_occlusion_settings() {
+    let d = Dir::new("ao");
+    d.file("m.obj", OBJ.as_bytes());
+    let out = d.path("o.npy");
+    let q = npz(&d, "q.npz", &[0], &[[0.0, 0.0, 0.0]], &[[0.0, 1.0, 0.0]], None);
+    let plain = d.file("s.toml", format!("mesh = \"m.obj\"\n{LIGHT}").as_bytes());
+    // --mode ao with neither an [ao] table nor --delta.
+    fails(&["shade", s(&plain), "--mode", "ao", "--queries", s(&q), "--out", s(&out)], &["s.toml", "--delta"]);
+    fails(&["shade", s(&plain), "--mode", "ao", "--delta", "0", "--queries", s(&q), "--out", s(&out)], &["--delta", "positive"]);
+    fails(&["shade", s(&plain), "--mode", "ao", "--delta", "1", "--hemisphere", "0", "--queries", s(&q), "--out", s(&out)], &["--hemisphere"]);
+    fails(&["shade", s(&plain), "--method", "aov", "--queries", s(&q), "--out", s(&out)], &["aov", "--mode ao"]);
+    for (table, needle) in [("delta = 1\nhemisphere = 0\n", "hemisphere"), ("delta = 1\ndepth_limit = \"cube\"\n", "depth_limit"), ("delta = inf\n", "delta"), ("delta = 1\nfalof = true\n", "falof")] {
+        let scene = d.file("a.toml", format!("mesh = \"m.obj\"\n{LIGHT}[ao]\n{table}").as_bytes());
+        fails(&["shade", s(&scene), "--mode", "ao", "--queries", s(&q), "--out", s(&out)], &["a.toml", needle]);
+    }
+    assert!(!out.exists());
+    // A good run: one value per query, in [0, 1].
+    let st = Command::new(bin()).args(["shade", s(&plain), "--mode", "ao", "--delta", "1", "--queries", s(&q), "--out", s(&out)]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let bytes = std::fs::read(&out).unwrap();
+    assert!(String::from_utf8_lossy(&bytes[..64]).contains("'shape': (1,)"));
+}

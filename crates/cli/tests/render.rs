@@ -56,3 +56,35 @@ fn exr_channels_match_raw_irradiance_with_layers_and_albedo() {
     assert!(coloured > 20, "{coloured} coloured pixels");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn ambient_occlusion_render_writes_one_minus_ao() {
+    let dir = std::env::temp_dir().join(format!("linespace-render-ao-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = repo().join("scenes/cornell/cornell.toml");
+    let (exr_path, raw, png) = (dir.join("a.exr"), dir.join("a.npy"), dir.join("a.png"));
+    let out = Command::new(env!("CARGO_BIN_EXE_linespace"))
+        .args(["render", scene.to_str().unwrap(), "--mode", "ao", "--width", "24", "--height", "20", "--quiet"])
+        .args(["--out", exr_path.to_str().unwrap(), "--raw", raw.to_str().unwrap(), "--png", png.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let ao = read_npy_f32(&raw);
+    assert_eq!(ao.len(), 24 * 20);
+    let img = exr::prelude::read_all_flat_layers_from_file(&exr_path).unwrap();
+    let r = channel(&img, "R");
+    let (mut corners, mut open) = (0, 0);
+    for k in 0..ao.len() {
+        assert!((0.0..=1.0).contains(&ao[k]), "AO {} at {k}", ao[k]);
+        // Hit pixels hold 1 − AO; the background (none in this view) would hold 0.
+        if r[k] > 0.0 {
+            assert!((r[k] - (1.0 - ao[k])).abs() < 1e-6);
+        }
+        corners += (ao[k] > 0.2) as usize;
+        open += (ao[k] < 0.05) as usize;
+    }
+    // The box's corners are occluded, the middle of its walls open (δ = 0.5 in a 2-unit box).
+    assert!(corners > 5 && open > 50, "{corners} occluded, {open} open pixels");
+    assert!(png.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -156,7 +156,9 @@ fn triangle_distance2(t: &[DVec3; 3], p: DVec3) -> f64 {
 }
 
 /// Receiver tiling for ambient occlusion: a receiver wider than this many δ has its points
-/// split into tiles no wider (as well as by the candidate count, as for soft shadows). Beyond
+/// split into tiles no wider, and one with more candidates than the soft-shadow threshold is
+/// split down to single points if need be (a from-segment tree through a dense balustrade
+/// grew to 2 GB for 4 points; from each point alone it is small). Beyond
 /// the thesis: a tree only needs the geometry within δ of its own points, and a large wall
 /// otherwise drags every occluder within δ of any of its points into every query.
 pub const AO_TILE_EXTENT: f64 = 0.5;
@@ -201,7 +203,7 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
         vec![c(lo.0 - m, lo.1 - m), c(hi.0 + m, lo.1 - m), c(hi.0 + m, hi.1 + m), c(lo.0 - m, hi.1 + m)]
     };
     let region = if degenerate { tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta) } else { rect_of(group) };
-    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, sel)
+    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), sel)
         .into_iter()
         .enumerate()
         .map(|(k, t)| AoTile {

@@ -208,7 +208,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         (cands, scale)
     };
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
-    let mut out: Vec<Tile> = tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, select)
+    let mut out: Vec<Tile> = tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, select)
         .into_iter()
         .enumerate()
         .map(|(k, t)| Tile { light: l, triangle: q0.triangle, index: k as u32, points: t.points, cands: t.cands, plane, degenerate, scale: t.scale, select_seconds: 0.0 })
@@ -231,8 +231,8 @@ pub(crate) struct PointTile {
 
 /// Receiver tiling: split the points of a group (receiver `tri` with `plane`) until each
 /// tile's candidates (`select(region)` → (candidates, scale)) number at most the tiling
-/// threshold (or the tile holds fewer than the minimum of points) and its points' rectangle is
-/// at most `max_extent` wide (or it holds one point).
+/// threshold (or the tile holds fewer than `min_points`, by default [`TILE_MIN_POINTS`]) and
+/// its points' rectangle is at most `max_extent` wide (or it holds one point).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tile_points(
     queries: &[Query],
@@ -242,6 +242,7 @@ pub(crate) fn tile_points(
     group: &[u32],
     region: Vec<DVec3>,
     max_extent: f64,
+    min_points: Option<usize>,
     select: impl Fn(&[DVec3]) -> (Vec<u32>, f64),
 ) -> Vec<PointTile> {
     // In-plane axes for the bounding rectangles of the points.
@@ -254,6 +255,7 @@ pub(crate) fn tile_points(
     let mut out = Vec::new();
     let (cands, scale) = select(&region);
     let (max_occ, min_pts) = tile_limits();
+    let min_pts = min_points.unwrap_or(min_pts);
     let mut stack = vec![PointTile { points: group.to_vec(), cands, scale, region }];
     while let Some(tile) = stack.pop() {
         let points = &tile.points;

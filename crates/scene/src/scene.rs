@@ -109,7 +109,7 @@ pub struct AoSettings {
 }
 
 /// The default hemisphere tessellation (see the measurement in ARCHITECTURE.md).
-pub const DEFAULT_HEMISPHERE_RINGS: u32 = 2;
+pub const DEFAULT_HEMISPHERE_RINGS: u32 = 1;
 
 /// A loaded scene: all meshes concatenated, lights, optional camera and AO settings.
 #[derive(Clone, Debug)]
