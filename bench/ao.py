@@ -16,7 +16,6 @@ Writes DIR/results.json, DIR/README.md and PNG images. Needs the `linespace` bin
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -26,25 +25,17 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import soft_shadows  # noqa: E402  (the shared runner and machine description)
 
 
 def run(cmd):
     """Run under GNU time; return (seconds, max RSS in bytes)."""
-    t = time.perf_counter()
-    p = subprocess.run(["/usr/bin/time", "-f", "%M", *map(str, cmd)], capture_output=True, text=True)
-    dt = time.perf_counter() - t
-    if p.returncode != 0:
-        sys.exit(f"failed: {' '.join(map(str, cmd))}\n{p.stderr}")
-    return dt, int(p.stderr.strip().splitlines()[-1]) * 1024
+    dt, rss, _ = soft_shadows.run(cmd)
+    return dt, rss
 
 
-def machine():
-    cpu = "unknown"
-    for line in open("/proc/cpuinfo"):
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "system": platform.platform()}
+machine = soft_shadows.machine
 
 
 def render(binary, scene, tmp, name, w, h, threads, *extra, png_dir=None):

@@ -8,8 +8,9 @@ Moller-Trumbore in numpy, float64). 512 x 512 = 262144 samples per point by defa
 stratification makes its error far smaller than that of as many independent samples.
 
 A triangle lying entirely within `band` of the tangent plane through x does not count (the
-coplanar band linespace documents: 1e-6 of the configuration's size; a z-fighting twin of the
-receiver), nor does the point's own triangle; any other hit at t > 0 does, however close.
+coplanar band linespace documents: 1e-6 of the configuration's size), nor does the part within
+the band of a triangle nearly parallel to that plane (within 1e-3 rad: a z-fighting twin of the
+receiver), nor the point's own triangle; any other hit at t > 0 does, however close.
 """
 
 from __future__ import annotations
@@ -78,6 +79,13 @@ def ambient_occlusion(
             v = (d @ q) * inv
             t = np.full(len(d), q @ e2) * inv
             hit = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t <= delta)
+        # A triangle within 1e-3 rad of parallel to the tangent plane: its part within the band
+        # lies in that plane (a z-fighting twin of the receiver) and does not count.
+        nt = np.cross(e1, e2)
+        lt = np.linalg.norm(nt)
+        if lt > 0 and np.linalg.norm(np.cross(n, nt / lt)) < 1e-3:
+            with np.errstate(invalid="ignore"):
+                hit &= t * (d @ n) > band
         best = np.where(hit & (t < best), t, best)
     seen = np.isfinite(best)
     if falloff:

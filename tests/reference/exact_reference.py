@@ -81,6 +81,18 @@ def clip(poly: np.ndarray, n: np.ndarray, d: float, tol: float) -> np.ndarray:
     return np.array(out) if len(out) >= 3 else np.zeros((0, 3))
 
 
+def band(t: np.ndarray, n: np.ndarray, coplanar: float, tol: float) -> float:
+    """The clipping offset of triangle t against a plane of unit normal n: the coplanar band for
+    triangles within 1e-3 rad of parallel to the plane (their part within the band lies in it),
+    the plain tolerance for steeper ones (a wall standing on the receiver is cut at the plane
+    itself, leaving no slit under it)."""
+    on = np.cross(t[1] - t[0], t[2] - t[0])
+    ln = np.linalg.norm(on)
+    if ln == 0:
+        return coplanar
+    return coplanar if np.linalg.norm(np.cross(n, on / ln)) < 1e-3 else tol
+
+
 def lambert_ring(ring3d: np.ndarray, x: np.ndarray, n: np.ndarray) -> float:
     """Signed 1/2 sum theta_i n.gamma_i over a closed ring (without repeated end point)."""
     u = ring3d - x
@@ -124,8 +136,9 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
         return 0.0
     scale = max(float(np.abs(light - x).max()), 1e-300)
     tol = 1e-10 * scale
-    # Geometry within 1e-6 of the configuration's size of the receiver's or the light's plane
-    # lies in it (single-precision meshes carry z-fighting twins of their surfaces that far apart).
+    # Nearly parallel geometry within 1e-6 of the configuration's size of the receiver's or the
+    # light's plane lies in it (single-precision meshes carry z-fighting twins of their surfaces
+    # that far apart); see band().
     coplanar = 1e-6 * scale
     lit = clip(light, n, -float(n @ x), 0.0)
     if len(lit) < 3:
@@ -148,10 +161,13 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
         cand &= ~(((tris - x) @ pn) < -1e-12 * np.linalg.norm(pn) * scale).all(axis=1)
     shadows = []
     for t in tris[cand]:
-        p = clip(t, fr.n, -float(fr.n @ fr.o), coplanar)  # in front of the light
+        p = clip(t, fr.n, -float(fr.n @ fr.o), band(t, fr.n, coplanar, tol))  # in front of the light
         p = clip(p, -fr.n, float(fr.n @ fr.o) + dx, tol)  # nearer to the light than x
-        p = clip(p, n, -float(n @ x), coplanar)  # above the receiver
+        p = clip(p, n, -float(n @ x), band(t, n, coplanar, tol))  # above the receiver
         if len(p) < 3:
+            continue
+        # What is left entirely within the band of either plane lies in it.
+        if (fr.dist(p) <= coplanar).all() or ((p - x) @ n <= coplanar).all():
             continue
         dp = fr.dist(p)
         proj = x + (p - x) * (dx / (dx - dp))[:, None]

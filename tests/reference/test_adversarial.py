@@ -155,3 +155,15 @@ def test_lid_hovering_within_the_coplanar_band_does_not_block(linespace, tmp_pat
     lid = [[(-2, 0, -2), (2, 1e-6, -2), (0, 2e-6, 2)]]
     (_, _), got, want = run_case(linespace, tmp_path, lid)
     assert (got > 0).all()
+
+
+def test_no_light_leaks_under_a_wall_standing_on_the_receiver(linespace, tmp_path):
+    """A wall standing on the floor between the light and points at its foot (1e-7 to 1e-9 from
+    it, on the dark side): no light may pass under it. Clipping every occluder by the receiver's
+    plane lifted by the coplanar band used to leave a slit there."""
+    wall = [[(0.3, 0.0, -2.0), (0.3, 0.0, 2.0), (0.3, 1.5, 2.0)], [(0.3, 0.0, -2.0), (0.3, 1.5, 2.0), (0.3, 1.5, -2.0)]]
+    light = [(-1.5, 1.0, -0.3), (-0.5, 1.0, -0.3), (-0.5, 1.0, 0.3), (-1.5, 1.0, 0.3)]
+    extra = [(0.3 + 1e-7, 0.0, 0.1), (0.3 + 1e-9, 0.0, -0.2), (0.3 + 1e-6, 0.0, 0.4), (0.3 - 1e-7, 0.0, 0.2)]
+    _, got, want = run_case(linespace, tmp_path, wall, light=light, n=20, extra=extra)
+    assert np.all(got[-4:-1] == 0.0), got[-4:]
+    assert got[-1] > 0.0

@@ -26,3 +26,22 @@ pub const AREA_REL_EPS: f64 = 1e-24;
 /// hovering over every point of the receiver would black it out. Ray tracers get the same
 /// effect from their ray offsets; the independent reference uses the same tolerance.
 pub const COPLANAR_REL_EPS: f64 = 1e-6;
+
+/// Occluders whose plane is within this angle (radians, as `|n_o × n|` of unit normals) of the
+/// receiver's or the light's plane are *nearly parallel* to it: their part within
+/// [`COPLANAR_REL_EPS`] of that plane is part of it (a z-fighting twin, or a large triangle
+/// lying over its neighbour). Steeper occluders are clipped by the plane itself, so that a wall
+/// standing on the receiver leaves no slit under it for the points at its foot to see through.
+pub const COPLANAR_ANGLE: f64 = 1e-3;
+
+/// The clipping plane of an occluder with unit-length normal direction `occ_normal` against
+/// `plane` (unit normal, positive side kept) with the coplanar band `band`: the plane lifted by
+/// the band for nearly parallel occluders, the plane itself otherwise.
+pub fn band_plane(plane: &crate::plane::Plane, occ_normal: glam::DVec3, band: f64) -> crate::plane::Plane {
+    let c = plane.n.normalize_or_zero().cross(occ_normal.normalize_or_zero()).length();
+    if c < COPLANAR_ANGLE {
+        crate::plane::Plane { n: plane.n, d: plane.d - band * plane.n.length() }
+    } else {
+        *plane
+    }
+}

@@ -9,7 +9,7 @@
 use linespace_geom::plane::Plane;
 use linespace_geom::plucker::PluckerLine;
 use linespace_geom::polygon::Polygon;
-use linespace_geom::tolerance::SIDE_REL_EPS;
+use linespace_geom::tolerance::{band_plane, SIDE_REL_EPS};
 use linespace_geom::DVec3;
 use smallvec::SmallVec;
 
@@ -177,10 +177,53 @@ impl Polytope {
     }
 }
 
+/// Algorithms 4 and 8 for one new BSP(RO): locate each polytope of `list` (except `pick`) along
+/// the chain of hyperplanes `chain` (RO's edges, in order), conservatively from its V-rep. A
+/// polytope goes to the left leaf of every hyperplane it is not entirely positive on, and stops
+/// at the first it is entirely negative on; one that passes the whole chain goes to the right
+/// leaf (the lines stabbing RO). `source` is the tree's whole source polygon (the light, or the
+/// receiver for visibility). Returns the left lists (one per hyperplane), the right list and the
+/// number of orientation tests.
+pub fn locate_in_chain(
+    polytopes: &[Polytope],
+    chain: &[PluckerLine],
+    source: &[DVec3],
+    scale: f64,
+    list: &[u32],
+    pick: u32,
+) -> (Vec<Vec<u32>>, Vec<u32>, u64) {
+    let planes: SmallVec<[SidePlanes; 6]> = chain.iter().map(|h| SidePlanes::new(h, source, scale)).collect();
+    let mut left: Vec<Vec<u32>> = vec![Vec::new(); chain.len()];
+    let mut right = Vec::new();
+    let mut tests = 0u64;
+    for &o in list {
+        if o == pick {
+            continue;
+        }
+        let poly = &polytopes[o as usize];
+        let mut through = true;
+        for (i, l) in left.iter_mut().enumerate() {
+            tests += 1;
+            let orient = poly.orientation(&chain[i], &planes[i], scale);
+            if orient != Orientation::Positive {
+                l.push(o);
+            }
+            if orient == Orientation::Negative {
+                through = false;
+                break;
+            }
+        }
+        if through {
+            right.push(o);
+        }
+    }
+    (left, right, tests)
+}
+
 /// The polytopes of one occluder against the light, with the degenerate cases handled:
 /// O is clipped to the emitting side of the light's plane and to the upper side of the
-/// receiver's plane (Fig. 2.14), geometry within `COPLANAR_REL_EPS` of either plane counting
-/// as in it, and the light is split by O's support plane when that plane
+/// receiver's plane (Fig. 2.14), nearly parallel geometry within `COPLANAR_REL_EPS` of either
+/// plane counting as in it (steeper geometry is clipped by the plane itself), and the light is split by O's support plane when that plane
 /// crosses it (Fig. 2.13). Returns nothing when no part of O can block a line from the light
 /// to the receiver.
 pub fn polytopes_for(
@@ -192,11 +235,17 @@ pub fn polytopes_for(
     scale: f64,
     out: &mut Vec<Polytope>,
 ) {
-    // The two planes lifted by the coplanar tolerance: what lies within it of either plane is
-    // part of that plane and cannot block (see `COPLANAR_REL_EPS`).
-    let lift = |p: &Plane| Plane { n: p.n, d: p.d - linespace_geom::tolerance::COPLANAR_REL_EPS * scale * p.n.length() };
-    let Some(o) = occluder.clip_above(&lift(light_plane), scale) else { return };
-    let Some(o) = o.clip_above(&lift(receiver_plane), scale) else { return };
+    // The coplanar band of both planes (see `COPLANAR_REL_EPS`, `COPLANAR_ANGLE`): nearly
+    // parallel occluders are clipped by the band's top, steeper ones by the plane itself.
+    let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
+    let on = occluder.area_vector();
+    let Some(o) = occluder.clip_above(&band_plane(light_plane, on, band), scale) else { return };
+    let Some(o) = o.clip_above(&band_plane(receiver_plane, on, band), scale) else { return };
+    // What is left entirely within the band of either plane is part of that plane.
+    let within = |p: &Plane| o.v.iter().all(|v| p.eval(*v) <= band * p.n.length());
+    if within(light_plane) || within(receiver_plane) {
+        return;
+    }
     let av = o.area_vector();
     let area = av.length();
     if !(area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale) {

@@ -4,11 +4,12 @@
 
 use super::{Inner, Leaf, Ref, Slot, VisibilityTree, NO_HIT};
 use crate::occlusion::TreeStats;
-use crate::polytope::{Orientation, Polytope, SidePlanes};
+use crate::polytope::{locate_in_chain, Polytope};
+use linespace_geom::plucker::PluckerLine;
 use linespace_geom::plane::{hull_planes, Plane};
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
-use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
+use linespace_geom::tolerance::{band_plane, AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
 use linespace_geom::DVec3;
 use smallvec::SmallVec;
 use std::collections::HashMap;
@@ -68,7 +69,8 @@ impl VisibilityTree {
             count += 1;
             let mut o = Polygon::from_slice(&[tri[0] - origin, tri[1] - origin, tri[2] - origin]);
             let mut kept = true;
-            for c in &clips {
+            let band = band_plane(&up_plane, (tri[1] - tri[0]).cross(tri[2] - tri[0]), COPLANAR_REL_EPS * scale);
+            for c in std::iter::once(&band).chain(&clips[1..]) {
                 match o.clip_above(c, scale) {
                     Some(p) => o = p,
                     None => {
@@ -77,10 +79,10 @@ impl VisibilityTree {
                     }
                 }
             }
-            // What lies within the coplanar band of the source's plane is part of it (a
-            // z-fighting twin of the receiver): dropped. Clipping by the plane itself, not by the
-            // band's top, leaves no slit under walls standing on the source for the points next
-            // to them to see through.
+            // What lies within the coplanar band of the source's plane is part of it: nearly
+            // parallel occluders are clipped by the band's top (a z-fighting twin of the
+            // receiver vanishes), steeper ones by the plane itself (no slit under a wall
+            // standing on the source), and anything left entirely within the band is dropped.
             if !kept || o.v.iter().all(|v| n.dot(*v) <= COPLANAR_REL_EPS * scale) {
                 continue;
             }
@@ -356,31 +358,9 @@ impl VisibilityTree {
             let next = if i + 1 == k { Ref::hit(pick) } else { Ref((first + i + 1) as u32) };
             self.nodes.push(Inner { line, child: [inherit, next] });
         }
-        let planes: SmallVec<[SidePlanes; 6]> =
-            (0..k).map(|i| SidePlanes::new(&self.nodes[first + i].line, &self.source.v, self.scale)).collect();
-        let mut left: Vec<Vec<u32>> = vec![Vec::new(); k];
-        let mut right = Vec::new();
-        for &o in &list {
-            if o == pick {
-                continue;
-            }
-            let poly = &self.polytopes[o as usize];
-            let mut through = true;
-            for (i, l) in left.iter_mut().enumerate() {
-                self.stats.locate_tests += 1;
-                let orient = poly.orientation(&self.nodes[first + i].line, &planes[i], self.scale);
-                if orient != Orientation::Positive {
-                    l.push(o);
-                }
-                if orient == Orientation::Negative {
-                    through = false;
-                    break;
-                }
-            }
-            if through {
-                right.push(o);
-            }
-        }
+        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
+        let (left, right, tests) = locate_in_chain(&self.polytopes, &chain, &self.source.v, self.scale, &list, pick);
+        self.stats.locate_tests += tests;
         for (i, l) in left.into_iter().enumerate() {
             if !l.is_empty() {
                 self.leaf_bytes += l.capacity() * 4;

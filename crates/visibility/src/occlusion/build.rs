@@ -2,7 +2,8 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
-use crate::polytope::{polytopes_for, Orientation, Polytope, SidePlanes};
+use crate::polytope::{locate_in_chain, polytopes_for, Polytope};
+use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
@@ -138,26 +139,11 @@ impl OcclusionTree {
             self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
         }
         // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
-        // mixed orientation, on down the chain on a positive or mixed one.
-        let planes: SmallVec<[SidePlanes; 6]> =
-            (0..k).map(|i| SidePlanes::new(&self.nodes[first + i].line, &self.light.v, self.scale)).collect();
-        let mut left_lists: Vec<Vec<u32>> = vec![Vec::new(); k];
-        for &o in &list {
-            if o == pick {
-                continue;
-            }
-            let poly = &self.polytopes[o as usize];
-            for (i, left) in left_lists.iter_mut().enumerate() {
-                self.stats.locate_tests += 1;
-                let orient = poly.orientation(&self.nodes[first + i].line, &planes[i], self.scale);
-                if orient != Orientation::Positive {
-                    left.push(o);
-                }
-                if orient == Orientation::Negative {
-                    break;
-                }
-            }
-        }
+        // mixed orientation, on down the chain on a positive or mixed one (the occluded end
+        // needs no list).
+        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
+        let (left_lists, _, tests) = locate_in_chain(&self.polytopes, &chain, &self.light.v, self.scale, &list, pick);
+        self.stats.locate_tests += tests;
         for (i, l) in left_lists.into_iter().enumerate() {
             if !l.is_empty() {
                 self.leaf_bytes += l.capacity() * 4;

@@ -10,7 +10,7 @@ use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
 /// A point closer than this (relative to the scale) to a node's line is on it.
-const ON_LINE_REL_EPS: f64 = 1e-9;
+const ON_LINE_REL_EPS: f64 = 1e-12;
 
 impl OcclusionTree {
     /// Visit each visible fragment of the light from `x` (local frame).
