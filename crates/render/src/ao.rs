@@ -315,7 +315,8 @@ fn aov(scene: &Scene, cands: &[u32], x: DVec3, n: DVec3, ao: &AoOptions) -> f64 
 /// The stochastic baseline: per point, `samples` cosine-weighted directions (an `nx × ny`
 /// jittered grid mapped by `r = √u, φ = 2πv`), each a ray of length δ through the same
 /// ray tracer as the soft-shadow baseline; AO = the fraction that hits (weighted by the falloff
-/// at the hit distance when asked, which needs the nearest hit: the BVH's closest-hit query).
+/// at the hit distance when asked, which needs the nearest hit: Embree's `rtcIntersect1` or the
+/// BVH's closest-hit query).
 fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, samples: u32, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     let (nx, ny) = grid(samples);
     let tracer = Tracer::new(scene, bvh);
@@ -336,8 +337,8 @@ fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, 
             let phi = std::f64::consts::TAU * v;
             let d = (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u).max(0.0).sqrt()) * ao.delta;
             if ao.falloff {
-                if let Some(h) = bvh.closest_hit(xf, d.as_vec3a(), 1e-5, 1.0) {
-                    sum += 1.0 - (h.t as f64).min(1.0).sqrt();
+                if let Some(t) = tracer.closest(xf, d.as_vec3a()) {
+                    sum += 1.0 - (t as f64).min(1.0).sqrt();
                 }
             } else if tracer.occluded(xf, d.as_vec3a(), q.triangle) {
                 sum += 1.0;
@@ -349,6 +350,5 @@ fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, 
             p.points.fetch_add(1, Ordering::Relaxed);
         }
     });
-    let tracer_name = if ao.falloff { "obvhs-cwbvh" } else { tracer.name() };
-    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer_name.into(), ..Default::default() }
+    ShadeStats { method: format!("stochastic-{}", nx * ny), rays: rays.into_inner(), tracer: tracer.name().into(), ..Default::default() }
 }

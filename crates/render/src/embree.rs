@@ -7,7 +7,8 @@
 use glam::DVec3;
 use std::ffi::c_void;
 
-#[repr(C)]
+#[repr(C, align(16))]
+#[derive(Clone, Copy)]
 struct RtcRay {
     org: [f32; 3],
     tnear: f32,
@@ -17,6 +18,23 @@ struct RtcRay {
     mask: u32,
     id: u32,
     flags: u32,
+}
+
+#[repr(C, align(16))]
+struct RtcHit {
+    ng: [f32; 3],
+    u: f32,
+    v: f32,
+    prim_id: u32,
+    geom_id: u32,
+    inst_id: [u32; 1],
+}
+
+/// Embree 3's `RTCRayHit` (80 bytes, 16-byte aligned).
+#[repr(C, align(16))]
+struct RtcRayHit {
+    ray: RtcRay,
+    hit: RtcHit,
 }
 
 #[repr(C)]
@@ -39,6 +57,7 @@ extern "C" {
     fn rtcReleaseGeometry(geom: *mut c_void);
     fn rtcCommitScene(scene: *mut c_void);
     fn rtcOccluded1(scene: *mut c_void, ctx: *mut RtcIntersectContext, ray: *mut RtcRay);
+    fn rtcIntersect1(scene: *mut c_void, ctx: *mut RtcIntersectContext, rayhit: *mut RtcRayHit);
 }
 
 const RTC_GEOMETRY_TYPE_TRIANGLE: u32 = 0;
@@ -109,6 +128,20 @@ impl EmbreeScene {
     }
 }
 
+impl EmbreeScene {
+    /// The nearest hit `t` of the segment `origin + t·dir`, `t ∈ (tmin, tmax)`.
+    #[inline]
+    pub fn closest(&self, origin: [f32; 3], dir: [f32; 3], tmin: f32, tmax: f32) -> Option<f32> {
+        let ray = RtcRay { org: origin, tnear: tmin, dir, time: 0.0, tfar: tmax, mask: u32::MAX, id: 0, flags: 0 };
+        let hit = RtcHit { ng: [0.0; 3], u: 0.0, v: 0.0, prim_id: RTC_INVALID_GEOMETRY_ID, geom_id: RTC_INVALID_GEOMETRY_ID, inst_id: [RTC_INVALID_GEOMETRY_ID] };
+        let mut rh = RtcRayHit { ray, hit };
+        let mut ctx = RtcIntersectContext { flags: 0, filter: std::ptr::null(), inst_id: [RTC_INVALID_GEOMETRY_ID] };
+        // SAFETY: valid scene handle; the aligned ray-hit and the context live for the call.
+        unsafe { rtcIntersect1(self.scene, &mut ctx, &mut rh) };
+        (rh.hit.geom_id != RTC_INVALID_GEOMETRY_ID).then_some(rh.ray.tfar)
+    }
+}
+
 impl Drop for EmbreeScene {
     fn drop(&mut self) {
         // SAFETY: handles created in `new`, released once.
@@ -144,7 +177,14 @@ mod tests {
             let (of, df) = (o.as_vec3(), d.as_vec3());
             let a = e.occluded(of.to_array(), df.to_array(), 1e-5, 1.0 - 1e-5);
             let c = b.occluded(of.into(), df.into(), 1e-5, 1.0 - 1e-5, u32::MAX);
-            same += (a == c) as usize;
+            let t_e = e.closest(of.to_array(), df.to_array(), 1e-5, 1.0 - 1e-5);
+            let t_b = b.closest_hit(of.into(), df.into(), 1e-5, 1.0 - 1e-5).map(|h| h.t);
+            let close = match (t_e, t_b) {
+                (Some(p), Some(q)) => (p - q).abs() < 1e-4,
+                (None, None) => true,
+                _ => false,
+            };
+            same += (a == c && close && a == t_e.is_some()) as usize;
             n += 1;
         }
         // Both are single precision; segments grazing an edge may differ.

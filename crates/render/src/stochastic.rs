@@ -173,6 +173,16 @@ impl<'a> Tracer<'a> {
         }
     }
 
+    /// The nearest hit along `x + t·d`, t in (eps, 1): its `t`.
+    #[inline]
+    pub(crate) fn closest(&self, x: Vec3A, d: Vec3A) -> Option<f32> {
+        match self {
+            Tracer::Bvh(b) => b.closest_hit(x, d, RAY_END_EPS, 1.0).map(|h| h.t),
+            #[cfg(linespace_embree)]
+            Tracer::Embree(e) => e.closest(x.to_array(), d.to_array(), RAY_END_EPS, 1.0),
+        }
+    }
+
     /// Whether the shadow segment from `x` along `d` (t in (eps, 1 − eps)) is blocked. The
     /// BVH also skips the point's own triangle; Embree relies on the offset alone.
     #[inline]
