@@ -397,6 +397,7 @@ pub(crate) fn record_tree(
     s.locate_tests += ts.locate_tests;
     s.depth_tests += ts.depth_tests;
     s.depth_pieces += ts.depth_pieces;
+    s.far_cutoffs += ts.far_cutoffs;
     s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
     s.per_tree.push(TreeRow {
         light: who.0,

@@ -30,6 +30,8 @@ pub struct ShadeStats {
     /// Ambient occlusion: depth-order tests and occluder pieces made by depth culling.
     pub depth_tests: u64,
     pub depth_pieces: u64,
+    /// Ambient occlusion: fragments answered by distance culling without growing the tree.
+    pub far_cutoffs: u64,
     /// Largest tree memory seen on each worker thread (bytes): with one live tree per thread,
     /// the engine's peak memory is about their sum.
     pub peak_tree_bytes_per_thread: Vec<usize>,
