@@ -368,6 +368,18 @@ fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBu
     Ok(())
 }
 
+/// `extra` (a JSON object) with the ambient-occlusion settings added, for `--stats`.
+fn with_ao_fields(a: &linespace_render::ao::AoOptions, mut extra: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = extra.as_object_mut() {
+        o.insert("mode".into(), "ao".into());
+        o.insert("delta".into(), a.delta.into());
+        o.insert("falloff".into(), a.falloff.into());
+        o.insert("hemisphere_rings".into(), a.rings.into());
+        o.insert("depth_limit".into(), format!("{:?}", a.depth).to_lowercase().into());
+    }
+    extra
+}
+
 /// The outputs of `render --mode ao`: 1 − AO as the image (times Kd with --albedo), AO raw.
 #[allow(clippy::too_many_arguments)]
 fn write_ao_render(
@@ -403,18 +415,13 @@ fn write_ao_render(
     if let Some(p) = raw {
         npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
     }
-    let extra = serde_json::json!({
-        "mode": "ao",
-        "delta": ao.delta,
-        "falloff": ao.falloff,
-        "hemisphere_rings": ao.rings,
-        "depth_limit": format!("{:?}", ao.depth).to_lowercase(),
+    let extra = with_ao_fields(ao, serde_json::json!({
         "bvh_build_seconds": bvh_seconds,
         "primary_rays_seconds": img.primary_seconds,
         "scene_triangles": scene.triangle_count(),
         "width": w,
         "height": h,
-    });
+    }));
     write_stats(&engine.stats, &img.stats, extra)?;
     if !look.quiet {
         eprintln!(
@@ -473,11 +480,7 @@ fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: 
             return Err(format!("internal error: non-finite result at query {bad} (please report)"));
         }
         npy::write_atomic(out, &npy::npy_f32_bytes(&[qs.len()], &values))?;
-        let extra = serde_json::json!({
-            "mode": "ao", "delta": a.delta, "falloff": a.falloff, "hemisphere_rings": a.rings,
-            "depth_limit": format!("{:?}", a.depth).to_lowercase(),
-            "bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(),
-        });
+        let extra = with_ao_fields(&a, serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count()}));
         write_stats(&engine.stats, &st, extra)?;
         eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {:.3} s ({}, {} trees)", qs.len(), a.delta, st.wall_seconds, st.method, st.trees);
         return Ok(());

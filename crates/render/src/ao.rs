@@ -270,13 +270,9 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
                     resets += 1;
                 }
             }
-            let t3 = Instant::now();
-            if let Some(p) = &opts.progress {
-                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
-                p.trees.fetch_add(1, Ordering::Relaxed);
-            }
-            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
-            record_tree(&total, &peaks, &tree.stats(), tree.node_count(), (0, tile.triangle, tile.points.len() as u32), times, resets);
+            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
+            let who = (0, tile.triangle, tile.points.len() as u32);
+            record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
             res
         })
         .collect();

@@ -346,14 +346,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
                     resets += 1;
                 }
             }
-            let t3 = Instant::now();
-            if let Some(p) = &opts.progress {
-                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
-                p.trees.fetch_add(1, Ordering::Relaxed);
-            }
-            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
+            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
             let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
-            record_tree(&total, &peaks, &tree.stats(), tree.node_count(), who, times, resets);
+            record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
             res
         })
         .collect();
@@ -365,17 +360,23 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     finish_stats(total, &peaks)
 }
 
-/// Add one tree's counters to the run's statistics: `who` = (light, triangle, points),
+/// Add one tree's counters to the run's statistics and the progress counters: `who` =
+/// (light, triangle, points),
 /// `times` = (selection, initialisation, queries) seconds.
 pub(crate) fn record_tree(
     total: &Mutex<ShadeStats>,
     peaks: &[AtomicUsize],
+    progress: Option<&Progress>,
     ts: &TreeStats,
     nodes: usize,
     who: (u32, u32, u32),
     times: [f64; 3],
     resets: u64,
 ) {
+    if let Some(p) = progress {
+        p.points.fetch_add(who.2 as u64, Ordering::Relaxed);
+        p.trees.fetch_add(1, Ordering::Relaxed);
+    }
     if let Some(i) = rayon::current_thread_index() {
         peaks[i.min(peaks.len() - 1)].fetch_max(ts.peak_bytes, Ordering::Relaxed);
     }
