@@ -355,15 +355,7 @@ fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBu
     });
     write_stats(&engine.stats, &img.stats, extra)?;
     if !quiet {
-        eprintln!(
-            "linespace: rendered {w}x{h}, {} lights, in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
-            scene.lights.len(),
-            start.elapsed().as_secs_f64(),
-            img.stats.method,
-            img.stats.trees,
-            img.primary_seconds,
-            out.display()
-        );
+        summary(&format!("{w}x{h}, {} lights", scene.lights.len()), &img, start, out);
     }
     Ok(())
 }
@@ -424,17 +416,21 @@ fn write_ao_render(
     }));
     write_stats(&engine.stats, &img.stats, extra)?;
     if !look.quiet {
-        eprintln!(
-            "linespace: rendered ambient occlusion {w}x{h} (δ = {}), in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
-            ao.delta,
-            start.elapsed().as_secs_f64(),
-            img.stats.method,
-            img.stats.trees,
-            img.primary_seconds,
-            out.display()
-        );
+        summary(&format!("ambient occlusion {w}x{h} (δ = {})", ao.delta), &img, start, out);
     }
     Ok(())
+}
+
+/// The closing line of `render`: what was rendered, how long it took, where it went.
+fn summary(what: &str, img: &linespace_render::image::Rendered, start: Instant, out: &Path) {
+    eprintln!(
+        "linespace: rendered {what}, in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
+        start.elapsed().as_secs_f64(),
+        img.stats.method,
+        img.stats.trees,
+        img.primary_seconds,
+        out.display()
+    );
 }
 
 fn cmd_queries(scene: &Path, out: &Path, size: SizeArgs, stride: usize, threads: Option<usize>) -> Result<(), String> {

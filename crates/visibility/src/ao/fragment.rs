@@ -94,11 +94,15 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
 /// The ambient occlusion a fragment contributes: Lambert's formula over its visible part, with
 /// the falloff weight when asked. `n` is the unit normal at `x`.
 pub fn occlusion(x: DVec3, face: &Face, hit: Plane, n: DVec3, params: &AoParams, scale: f64) -> f64 {
-    let Some(p) = visible_part(x, face, hit, params, scale) else { return 0.0 };
+    visible_part(x, face, hit, params, scale).map_or(0.0, |p| part_occlusion(&p, x, n, params))
+}
+
+/// The ambient occlusion of a visible part (from [`visible_part`]).
+pub fn part_occlusion(p: &Polygon, x: DVec3, n: DVec3, params: &AoParams) -> f64 {
     if params.falloff {
-        falloff_occlusion(&p, x, n, params.delta)
+        falloff_occlusion(p, x, n, params.delta)
     } else {
-        irradiance_factor(&p, x, n) / PI
+        irradiance_factor(p, x, n) / PI
     }
 }
 

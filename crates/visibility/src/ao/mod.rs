@@ -228,7 +228,7 @@ impl VisibilityTree {
         let (origin, n, scale) = (self.origin, self.up.n, self.scale);
         self.visit(x, params, hemi, |xl, face, hit, source| {
             if let Some(p) = fragment::visible_part(xl, face, hit, params, scale) {
-                let ao = fragment::occlusion(xl, face, hit, n, params, scale);
+                let ao = fragment::part_occlusion(&p, xl, n, params);
                 out.push((p.translated(origin), source, ao));
             }
         });
