@@ -282,6 +282,9 @@ fn run(cli: Cli) -> Result<(), String> {
 
 fn load(scene: &Path) -> Result<(Scene, SceneBvh, f64), String> {
     let scene = Scene::load(scene).map_err(|e| e.to_string())?;
+    for w in &scene.warnings {
+        eprintln!("linespace: warning: {w}");
+    }
     let t = Instant::now();
     let bvh = SceneBvh::build(&scene.triangles());
     Ok((scene, bvh, t.elapsed().as_secs_f64()))
@@ -303,6 +306,9 @@ fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBu
     let (scene, bvh, bvh_seconds) = load(scene)?;
     let (cam, w, h) = size.camera(&scene)?;
     let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
+    if ao_opts.is_none() {
+        need_lights(&scene)?;
+    }
     let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
     let per_pixel = if ao_opts.is_some() { 1 } else { scene.lights.len() as u64 };
     let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * per_pixel);
@@ -481,6 +487,7 @@ fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: 
         eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {:.3} s ({}, {} trees)", qs.len(), a.delta, st.wall_seconds, st.method, st.trees);
         return Ok(());
     }
+    need_lights(&scene)?;
     let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
     if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
         return Err(format!("internal error: non-finite result at query {} (please report)", bad / scene.lights.len()));
@@ -495,6 +502,17 @@ fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: 
         st.method,
         st.trees
     );
+    Ok(())
+}
+
+/// Soft shadows need a light.
+fn need_lights(scene: &Scene) -> Result<(), String> {
+    if scene.lights.is_empty() {
+        return Err(format!(
+            "{}: the scene has no light: soft shadows need one (a [[light]] in a TOML scene, an area emitter in Mitsuba XML); --mode ao needs none",
+            scene.path.display()
+        ));
+    }
     Ok(())
 }
 

@@ -238,6 +238,9 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
         .par_iter()
         .with_max_len(1)
         .map(|tile| {
+            if opts.cancelled() {
+                return Vec::new();
+            }
             let t1 = Instant::now();
             let mut res = Vec::with_capacity(tile.points.len());
             let point = |qi: u32| {
@@ -318,6 +321,9 @@ fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, 
     let tracer = Tracer::new(scene, bvh);
     let rays = AtomicU64::new(0);
     out.par_iter_mut().enumerate().for_each(|(qi, o)| {
+        if opts.cancelled() {
+            return;
+        }
         let q = &queries[qi];
         let tri = scene.triangle(q.triangle as usize);
         let (plane, _) = receiver_plane(&tri, q);

@@ -73,6 +73,16 @@ pub struct Progress {
     pub points: AtomicU64,
     /// Trees built and freed.
     pub trees: AtomicU64,
+    /// Set from outside (Ctrl-C in the Python bindings) to stop a run early: the remaining
+    /// trees are skipped and the partial result must be discarded by the caller.
+    pub cancel: std::sync::atomic::AtomicBool,
+}
+
+impl ShadeOptions {
+    /// Whether the run was asked to stop (see [`Progress::cancel`]).
+    pub fn cancelled(&self) -> bool {
+        self.progress.as_ref().is_some_and(|p| p.cancel.load(Ordering::Relaxed))
+    }
 }
 
 /// The default tree budget: an eighth of the machine's memory shared by the worker threads
@@ -322,6 +332,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         .par_iter()
         .with_max_len(1)
         .map(|tile| {
+            if opts.cancelled() {
+                return Vec::new();
+            }
             let light = &scene.lights[tile.light];
             let tri = scene.triangle(tile.triangle as usize);
             // Tree initialisation (Algorithm 3).
@@ -358,6 +371,51 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         }
     }
     finish_stats(total, &peaks)
+}
+
+/// The exact visible part of light `l` seen from the point `x` with normal `n` (which picks
+/// the upper side): convex polygons in world coordinates, in the light's plane, clipped to the
+/// point's upper half-space. With `triangle`, the point is a query on that scene triangle (the
+/// tree is the one [`shade`] grows, and the fragments' Lambert integral times the radiance is
+/// the irradiance `shade` returns); without, it is a free point whose receiver plane is the one
+/// through `x` normal to `n`, and every scene triangle may occlude.
+pub fn visible_light(
+    scene: &Scene,
+    bvh: &SceneBvh,
+    x: DVec3,
+    n: DVec3,
+    triangle: Option<u32>,
+    l: usize,
+    opts: &ShadeOptions,
+) -> Vec<linespace_geom::polygon::Polygon> {
+    let light = &scene.lights[l];
+    let mut out = Vec::new();
+    if let Some(t) = triangle {
+        let q = Query { triangle: t, position: x, normal: n };
+        let queries = std::slice::from_ref(&q);
+        for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
+            let tri = scene.triangle(tile.triangle as usize);
+            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+            let mut tree = OcclusionTree::new(&light.polygon, tile.plane, tile.scale, occluders, opts.seed);
+            let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
+            out.extend(tree.visible_fragments(plane_point(&p, x)));
+        }
+        return out;
+    }
+    let lp = &light.polygon;
+    let plane = Plane::from_point_normal(x, n.normalize_or_zero());
+    let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
+    let c = lp.centroid();
+    let scale = lp.v.iter().map(|p| (*p - c).length()).fold((x - c).length(), f64::max);
+    let mut cands = Vec::new();
+    select_occluders(bvh, &lp.v, &light_plane, &[x], &plane, scale, &mut cands);
+    cands.retain(|&i| {
+        let t = scene.triangle(i as usize);
+        has_plane(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
+    });
+    let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+    let mut tree = OcclusionTree::new(&light.polygon, plane, scale, occluders, opts.seed);
+    tree.visible_fragments(x)
 }
 
 /// Add one tree's counters to the run's statistics and the progress counters: `who` =

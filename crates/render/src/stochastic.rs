@@ -114,7 +114,10 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
     let (nx, ny) = grid(samples);
     let rays = AtomicU64::new(0);
     let tracer = Tracer::new(scene, bvh);
-    out.par_chunks_mut(nl).enumerate().for_each(|(qi, row)| {
+    out.par_chunks_mut(nl.max(1)).enumerate().for_each(|(qi, row)| {
+        if opts.cancelled() || nl == 0 {
+            return;
+        }
         let q = &queries[qi];
         let tri = scene.triangle(q.triangle as usize);
         let (plane, _) = receiver_plane(&tri, q);

@@ -11,7 +11,9 @@
 //! Every error names the file and the line (or element) it comes from.
 
 pub mod error;
+pub mod gltf;
 pub mod mesh;
+pub mod mitsuba;
 pub mod mtl;
 pub mod obj;
 pub mod ply;

@@ -1,9 +1,10 @@
 //! An indexed triangle mesh and the dispatch on file extensions (`.obj`, `.obj.gz`, `.ply`,
-//! `.ply.gz`).
+//! `.ply.gz`, `.gltf`, `.glb`).
 
 use crate::error::SceneError;
 use glam::DVec3;
 use std::io::{BufRead, BufReader, Read};
+use std::collections::HashMap;
 use std::path::Path;
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -15,6 +16,12 @@ pub struct Mesh {
     pub material_names: Vec<String>,
     /// Material libraries named by OBJ `mtllib` lines, relative to the OBJ's folder.
     pub mtllibs: Vec<std::path::PathBuf>,
+    /// Diffuse colours the mesh file itself gives, by material name (glTF base colour).
+    pub material_kd: HashMap<String, [f64; 3]>,
+    /// Emitted radiance (RGB) by material name (glTF emissive factor × strength).
+    pub material_emission: HashMap<String, [f64; 3]>,
+    /// Content of the file that was skipped (named), for the user to see.
+    pub warnings: Vec<String>,
 }
 
 impl Mesh {
@@ -29,10 +36,16 @@ impl Mesh {
             "obj"
         } else if base.ends_with(".ply") {
             "ply"
+        } else if !gz && (base.ends_with(".gltf") || base.ends_with(".glb")) {
+            let g = crate::gltf::load(path)?;
+            if g.mesh.triangles.is_empty() {
+                return Err(SceneError::invalid(path, "the default scene has no triangle primitives"));
+            }
+            return Ok(g.mesh);
         } else {
             return Err(SceneError::invalid(
                 path,
-                "unsupported mesh format (expected .obj, .obj.gz, .ply or .ply.gz)",
+                "unsupported mesh format (expected .obj, .obj.gz, .ply, .ply.gz, .gltf or .glb)",
             ));
         };
         let file = std::fs::File::open(path).map_err(|e| SceneError::io(path, e))?;
@@ -70,6 +83,13 @@ impl Mesh {
         let mats = if other.material.len() == other.triangles.len() { other.material } else { vec![u32::MAX; other.triangles.len()] };
         self.material.extend(mats.into_iter().map(|m| if m == u32::MAX { m } else { remap[m as usize] }));
         self.mtllibs.extend(other.mtllibs);
+        for (k, v) in other.material_kd {
+            self.material_kd.entry(k).or_insert(v);
+        }
+        for (k, v) in other.material_emission {
+            self.material_emission.entry(k).or_insert(v);
+        }
+        self.warnings.extend(other.warnings);
     }
 
     /// Fan-split a polygon `(v0, vk, vk+1)`.

@@ -1,11 +1,14 @@
 //! The TOML scene file (paths inside it are relative to the file):
 //!
 //! ```toml
-//! mesh = "meshes/room.obj.gz"        # .obj, .obj.gz, .ply (ascii and binary); one or a list
+//! mesh = "meshes/room.obj.gz"        # .obj(.gz), .ply(.gz) ascii/binary, .gltf, .glb; one or a list
 //! mtl = "meshes/room.mtl"             # optional: diffuse colours (Kd), besides OBJ mtllib lines
-//! [[light]]                           # one or more
+//! [[light]]                           # any number (soft shadows need one)
 //! vertices = [[0, 1, 0], [1, 1, 0], [1, 1, 1]]  # convex planar polygon, 3 or more vertices
 //! radiance = 1.0                      # uniform Lambertian emitter, one-sided
+//! [[light]]                           # or: the triangles of a material of the meshes
+//! material = "Lamp"                   # (a planar convex region, e.g. a glTF emissive primitive)
+//! # radiance defaults to the luminance of the material's emission (glTF emissiveFactor)
 //! [camera]
 //! eye = [0, 1, 3]
 //! target = [0, 1, 0]
@@ -40,8 +43,9 @@ enum MeshSpec {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct LightSpec {
-    vertices: Vec<[f64; 3]>,
-    radiance: f64,
+    vertices: Option<Vec<[f64; 3]>>,
+    material: Option<String>,
+    radiance: Option<f64>,
 }
 
 #[derive(Deserialize, Clone, Debug)]
@@ -121,11 +125,50 @@ pub struct Scene {
     pub ao: Option<AoSettings>,
     /// Diffuse colour (`Kd`) by material index of `mesh.material_names`; white when unknown.
     pub albedo: Vec<[f64; 3]>,
+    /// What the files held that linespace does not use (each names the file and element).
+    pub warnings: Vec<String>,
 }
 
 impl Scene {
-    /// Load a scene file and its meshes.
+    /// Load a scene: a TOML scene file, a Mitsuba 3 XML scene (`.xml`), or a bare mesh
+    /// (`.obj`, `.ply`, `.gltf`, `.glb`, optionally `.gz` for OBJ/PLY: no lights; a glTF's first
+    /// perspective camera is kept).
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+        let base = name.strip_suffix(".gz").unwrap_or(&name);
+        if name.ends_with(".xml") {
+            return crate::mitsuba::load(path);
+        }
+        if [".obj", ".ply", ".gltf", ".glb"].iter().any(|e| base.ends_with(e)) {
+            return Scene::load_mesh(path);
+        }
+        Scene::load_toml(path)
+    }
+
+    /// A bare mesh file as a scene without lights.
+    fn load_mesh(path: &Path) -> Result<Scene, SceneError> {
+        let lower = path.to_string_lossy().to_lowercase();
+        let (mesh, camera) = if lower.ends_with(".gltf") || lower.ends_with(".glb") {
+            let g = crate::gltf::load(path)?;
+            if g.mesh.triangles.is_empty() {
+                return Err(SceneError::invalid(path, "the default scene has no triangle primitives"));
+            }
+            let mut mesh = g.mesh;
+            mesh.warnings.extend(g.warnings);
+            (mesh, g.camera.map(|c| camera_from_gltf(&c)))
+        } else {
+            (Mesh::load(path)?, None)
+        };
+        let camera = camera.transpose().map_err(|m| SceneError::invalid(path, m))?;
+        let mut scene = Scene::from_parts(mesh, Vec::new(), camera);
+        scene.path = path.to_path_buf();
+        scene.albedo = scene.mesh.material_names.iter().map(|n| scene.mesh.material_kd.get(n).copied().unwrap_or([1.0; 3])).collect();
+        scene.warnings = std::mem::take(&mut scene.mesh.warnings);
+        Ok(scene)
+    }
+
+    /// Load a TOML scene file and its meshes.
+    fn load_toml(path: &Path) -> Result<Scene, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))?;
         let spec: SceneSpec = toml::from_str(&text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1).unwrap_or(0);
@@ -143,35 +186,19 @@ impl Scene {
         for f in &files {
             mesh.append(Mesh::load(&dir.join(f))?);
         }
-        if spec.light.is_empty() {
-            return Err(SceneError::invalid(path, "the scene has no [[light]]"));
-        }
         let lights = spec
             .light
             .iter()
             .enumerate()
-            .map(|(i, l)| make_light(l, i).map_err(|m| SceneError::invalid(path, m)))
+            .map(|(i, l)| make_light(l, i, &mesh).map_err(|m| SceneError::invalid(path, m)))
             .collect::<Result<Vec<_>, _>>()?;
         let camera = spec.camera.map(|c| make_camera(&c).map_err(|m| SceneError::invalid(path, m))).transpose()?;
         let ao = match spec.ao {
-            Some(a) if !(a.delta > 0.0 && a.delta.is_finite()) => {
-                return Err(SceneError::invalid(path, format!("[ao] delta must be positive and finite, got {}", a.delta)))
-            }
-            Some(a) => {
-                let rings = a.hemisphere.unwrap_or(DEFAULT_HEMISPHERE_RINGS as i64);
-                if !(1..=64).contains(&rings) {
-                    return Err(SceneError::invalid(path, format!("[ao] hemisphere must be between 1 and 64 (elevation bands), got {rings}")));
-                }
-                let polygon_depth = match a.depth_limit.as_deref() {
-                    None | Some("sphere") => false,
-                    Some("polygon") => true,
-                    Some(o) => return Err(SceneError::invalid(path, format!("[ao] depth_limit must be \"sphere\" or \"polygon\", got \"{o}\""))),
-                };
-                Some(AoSettings { delta: a.delta, falloff: a.falloff, hemisphere: rings as u32, polygon_depth })
-            }
+            Some(a) => Some(make_ao(a.delta, a.falloff, a.hemisphere, a.depth_limit.as_deref()).map_err(|m| SceneError::invalid(path, m))?),
             None => None,
         };
-        // Diffuse colours: the TOML's `mtl` files, then the OBJ's `mtllib` files (first wins).
+        // Diffuse colours: the TOML's `mtl` files, then the OBJ's `mtllib` files (first wins),
+        // then the colours the mesh files carry (glTF).
         let mut libs: Vec<PathBuf> = match spec.mtl {
             Some(MeshSpec::One(f)) => vec![dir.join(f)],
             Some(MeshSpec::Many(v)) => v.iter().map(|f| dir.join(f)).collect(),
@@ -184,8 +211,23 @@ impl Scene {
                 kd.entry(k).or_insert(v);
             }
         }
+        for (k, v) in &mesh.material_kd {
+            kd.entry(k.clone()).or_insert(*v);
+        }
         let albedo = mesh.material_names.iter().map(|n| kd.get(n).copied().unwrap_or([1.0; 3])).collect();
-        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo })
+        let warnings = std::mem::take(&mut mesh.warnings);
+        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo, warnings })
+    }
+
+    /// The triangles of the meshes' material `name` (empty when there is none).
+    pub fn material_triangles(mesh: &Mesh, name: &str) -> Vec<[DVec3; 3]> {
+        let Some(m) = mesh.material_names.iter().position(|n| n == name) else { return Vec::new() };
+        mesh.triangles
+            .iter()
+            .zip(&mesh.material)
+            .filter(|(_, &k)| k as usize == m)
+            .map(|(t, _)| t.map(|i| mesh.positions[i as usize]))
+            .collect()
     }
 
     /// The diffuse colour of triangle `i` (white without a material).
@@ -198,7 +240,7 @@ impl Scene {
 
     /// Build a scene from parts (tests, bindings).
     pub fn from_parts(mesh: Mesh, lights: Vec<Light>, camera: Option<Camera>) -> Scene {
-        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, ao: None, albedo: Vec::new() }
+        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, ao: None, albedo: Vec::new(), warnings: Vec::new() }
     }
 
     /// The three vertices of triangle `i`.
@@ -261,14 +303,130 @@ pub fn make_light_polygon(v: &[DVec3], what: &str) -> Result<Polygon, String> {
     Ok(poly)
 }
 
-fn make_light(l: &LightSpec, i: usize) -> Result<Light, String> {
+fn make_light(l: &LightSpec, i: usize, mesh: &Mesh) -> Result<Light, String> {
     let what = format!("light {i}");
-    let v: Vec<DVec3> = l.vertices.iter().map(|a| DVec3::from_array(*a)).collect();
-    let polygon = make_light_polygon(&v, &what)?;
-    if !(l.radiance >= 0.0 && l.radiance.is_finite()) {
-        return Err(format!("{what}: radiance must be finite and non-negative, got {}", l.radiance));
+    let (polygon, emission) = match (&l.vertices, &l.material) {
+        (Some(vs), None) => {
+            let v: Vec<DVec3> = vs.iter().map(|a| DVec3::from_array(*a)).collect();
+            (make_light_polygon(&v, &what)?, None)
+        }
+        (None, Some(name)) => {
+            let tris = Scene::material_triangles(mesh, name);
+            if tris.is_empty() {
+                return Err(format!("{what}: no triangle of the meshes has material \"{name}\""));
+            }
+            (light_from_triangles(&tris, &format!("{what} (material \"{name}\")"))?, mesh.material_emission.get(name).map(|e| luminance(*e)))
+        }
+        (Some(_), Some(_)) => return Err(format!("{what}: give either 'vertices' or 'material', not both")),
+        (None, None) => return Err(format!("{what}: needs 'vertices' (a polygon) or 'material' (the name of an emissive material)")),
+    };
+    let radiance = l.radiance.or(emission).ok_or_else(|| format!("{what}: needs 'radiance' (its material has no emission)"))?;
+    make_radiance(radiance, &what).map(|radiance| Light { polygon, radiance })
+}
+
+/// Check a radiance value.
+pub fn make_radiance(radiance: f64, what: &str) -> Result<f64, String> {
+    if !(radiance >= 0.0 && radiance.is_finite()) {
+        return Err(format!("{what}: radiance must be finite and non-negative, got {radiance}"));
     }
-    Ok(Light { polygon, radiance: l.radiance })
+    Ok(radiance)
+}
+
+/// The luminance of a linear-RGB colour (Rec. 709 weights, as Mitsuba's `luminance`).
+pub fn luminance(rgb: [f64; 3]) -> f64 {
+    0.212671 * rgb[0] + 0.715160 * rgb[1] + 0.072169 * rgb[2]
+}
+
+/// A light polygon from triangles that tile a planar convex region (a glTF emissive primitive,
+/// a Mitsuba area emitter on a mesh): their convex hull, emitting on the side of their summed
+/// normal; an error says how far from planar, convex or consistently oriented they are.
+pub fn light_from_triangles(tris: &[[DVec3; 3]], what: &str) -> Result<Polygon, String> {
+    let area_vec: DVec3 = tris.iter().map(|t| (t[1] - t[0]).cross(t[2] - t[0]) * 0.5).sum();
+    let area_abs: f64 = tris.iter().map(|t| (t[1] - t[0]).cross(t[2] - t[0]).length() * 0.5).sum();
+    let pts: Vec<DVec3> = tris.iter().flatten().copied().collect();
+    if let Some(k) = pts.iter().position(|p| !p.is_finite()) {
+        return Err(format!("{what}: vertex {k} is not finite"));
+    }
+    let diameter = pts.iter().map(|p| (*p - pts[0]).length()).fold(0.0, f64::max) * 2.0;
+    if !(area_vec.length() > 1e-12 * diameter * diameter) {
+        return Err(format!("{what} has zero area"));
+    }
+    if area_abs > area_vec.length() * (1.0 + 1e-6) {
+        return Err(format!(
+            "{what}: its triangles do not all face the same way (area {area_abs:.6e}, net {:.6e})",
+            area_vec.length()
+        ));
+    }
+    let n = area_vec.normalize();
+    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+    let far = pts.iter().map(|p| (*p - c).dot(n).abs()).fold(0.0, f64::max);
+    if far > LIGHT_PLANARITY_REL_TOL * diameter {
+        return Err(format!("{what} is not planar: a vertex is {far:.3e} from its best plane (size {diameter:.3e})"));
+    }
+    // Convex hull in the plane (Andrew's monotone chain, counter-clockwise about n).
+    let u = n.any_orthonormal_vector();
+    let v = n.cross(u);
+    let mut order: Vec<usize> = (0..pts.len()).collect();
+    let uv = |k: usize| ((pts[k] - c).dot(u), (pts[k] - c).dot(v));
+    order.sort_by(|&a, &b| uv(a).partial_cmp(&uv(b)).unwrap_or(std::cmp::Ordering::Equal));
+    let cross = |o: usize, a: usize, b: usize| {
+        let (o, a, b) = (uv(o), uv(a), uv(b));
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let eps = 1e-12 * diameter * diameter;
+    let mut hull: Vec<usize> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &usize>> = if pass == 0 { Box::new(order.iter()) } else { Box::new(order.iter().rev()) };
+        for &k in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], k) <= eps {
+                hull.pop();
+            }
+            hull.push(k);
+        }
+        hull.pop();
+    }
+    let hv: Vec<DVec3> = hull.iter().map(|&k| pts[k]).collect();
+    let hull_area = Polygon::from_slice(&hv).area_vector().length();
+    if hull_area > area_abs * (1.0 + 1e-6) {
+        return Err(format!(
+            "{what} is not convex: its triangles cover {area_abs:.6e} of their convex hull's {hull_area:.6e} (split it into convex lights)"
+        ));
+    }
+    if area_abs > hull_area * (1.0 + 1e-6) {
+        return Err(format!("{what}: its triangles overlap (area {area_abs:.6e} over a hull of {hull_area:.6e})"));
+    }
+    make_light_polygon(&hv, what)
+}
+
+/// Check ambient-occlusion settings (δ, falloff, hemisphere bands, depth limit).
+pub fn make_ao(delta: f64, falloff: bool, hemisphere: Option<i64>, depth_limit: Option<&str>) -> Result<AoSettings, String> {
+    if !(delta > 0.0 && delta.is_finite()) {
+        return Err(format!("[ao] delta must be positive and finite, got {delta}"));
+    }
+    let rings = hemisphere.unwrap_or(DEFAULT_HEMISPHERE_RINGS as i64);
+    if !(1..=64).contains(&rings) {
+        return Err(format!("[ao] hemisphere must be between 1 and 64 (elevation bands), got {rings}"));
+    }
+    let polygon_depth = match depth_limit {
+        None | Some("sphere") => false,
+        Some("polygon") => true,
+        Some(o) => return Err(format!("[ao] depth_limit must be \"sphere\" or \"polygon\", got \"{o}\"")),
+    };
+    Ok(AoSettings { delta, falloff, hemisphere: rings as u32, polygon_depth })
+}
+
+/// A camera from its parts, checked (eye ≠ target, up not parallel to the view, fov in (0, 180)).
+pub fn camera_from(eye: DVec3, target: DVec3, up: DVec3, fov_y: f64, width: u32, height: u32) -> Result<Camera, String> {
+    make_camera(&CameraSpec { eye: eye.to_array(), target: target.to_array(), up: up.to_array(), fov_y, width, height })
+}
+
+/// A glTF camera at 960 pixels wide (glTF gives no image size), its aspect ratio or 4:3.
+fn camera_from_gltf(c: &crate::gltf::GltfCamera) -> Result<Camera, String> {
+    let aspect = c.aspect.filter(|a| *a > 0.0 && a.is_finite()).unwrap_or(4.0 / 3.0);
+    let width = 960u32;
+    let height = ((width as f64 / aspect).round() as u32).max(1);
+    camera_from(c.eye, c.eye + c.dir, c.up, c.yfov.to_degrees(), width, height)
 }
 
 fn make_camera(c: &CameraSpec) -> Result<Camera, String> {

@@ -1,0 +1,700 @@
+//! Python bindings: a thin layer over the Rust crates (no logic of its own beyond checking
+//! arguments and converting arrays). Work runs with the GIL released on a thread pool of the
+//! size asked; the calling thread polls for signals so that Ctrl-C stops a long call (the
+//! engine skips its remaining trees and the call raises `KeyboardInterrupt`).
+
+use linespace_geom::bvh::SceneBvh;
+use linespace_geom::DVec3;
+use linespace_render::ao::AoOptions;
+use linespace_render::camera::CameraFrame;
+use linespace_render::{DepthLimit, Method, Progress, Query, ShadeOptions, ShadeStats};
+use linespace_scene::{Light, Mesh, Scene};
+use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+pyo3::create_exception!(
+    _linespace,
+    SceneError,
+    PyValueError,
+    "A scene or mesh file could not be read: the message names the file and the line or element."
+);
+
+fn scene_err(e: linespace_scene::SceneError) -> PyErr {
+    match &e {
+        linespace_scene::SceneError::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => PyFileNotFoundError::new_err(e.to_string()),
+        linespace_scene::SceneError::Io { .. } => PyOSError::new_err(e.to_string()),
+        _ => SceneError::new_err(e.to_string()),
+    }
+}
+
+fn value_err(msg: impl Into<String>) -> PyErr {
+    PyValueError::new_err(msg.into())
+}
+
+/// `numpy.asarray(obj, dtype)`, as a contiguous array.
+fn asarray<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, dtype: &str, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let np = py.import("numpy")?;
+    np.getattr("ascontiguousarray")?
+        .call1((obj, dtype))
+        .map_err(|e| value_err(format!("{name}: cannot be read as an array of {dtype}: {}", e.value(py))))
+}
+
+/// A float array of shape (N, 3) (a single (3,) row is read as N = 1), every value finite.
+fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<DVec3>> {
+    let a = asarray(py, obj, "float64", name)?;
+    let a = a.cast_into::<numpy::PyArrayDyn<f64>>().map_err(|_| value_err(format!("{name}: not a float64 array")))?;
+    let shape = a.shape().to_vec();
+    let n = match shape.as_slice() {
+        [3] => 1,
+        [n, 3] => *n,
+        _ => return Err(value_err(format!("{name} must have shape (N, 3), got {shape:?}"))),
+    };
+    let ro = a.readonly();
+    let data = ro.as_slice().map_err(|e| value_err(format!("{name}: {e}")))?;
+    let out: Vec<DVec3> = (0..n).map(|i| DVec3::new(data[3 * i], data[3 * i + 1], data[3 * i + 2])).collect();
+    if let Some(i) = out.iter().position(|p| !p.is_finite()) {
+        return Err(value_err(format!("{name}: row {i} is not finite")));
+    }
+    Ok(out)
+}
+
+/// An integer array (any integer dtype; a scalar is one element), flattened to the given shape.
+fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, cols: Option<usize>) -> PyResult<(Vec<i64>, Vec<usize>)> {
+    let np = py.import("numpy")?;
+    let a = np.getattr("asarray")?.call1((obj,)).map_err(|e| value_err(format!("{name}: not an array: {}", e.value(py))))?;
+    let kind: String = a.getattr("dtype")?.getattr("kind")?.extract()?;
+    if kind != "i" && kind != "u" {
+        let dt = a.getattr("dtype")?.str()?.to_string();
+        return Err(value_err(format!("{name} must hold integers, got dtype {dt}")));
+    }
+    let a = np.getattr("ascontiguousarray")?.call1((a, "int64"))?;
+    let a = a.cast_into::<numpy::PyArrayDyn<i64>>().map_err(|_| value_err(format!("{name}: not an int64 array")))?;
+    let shape = a.shape().to_vec();
+    let ok = match cols {
+        None => shape.len() <= 1,
+        Some(c) => shape.len() == 2 && shape[1] == c,
+    };
+    if !ok {
+        let want = cols.map(|c| format!("(N, {c})")).unwrap_or_else(|| "(N,)".into());
+        return Err(value_err(format!("{name} must have shape {want}, got {shape:?}")));
+    }
+    let ro = a.readonly();
+    let data = ro.as_slice().map_err(|e| value_err(format!("{name}: {e}")))?.to_vec();
+    Ok((data, shape))
+}
+
+/// Query rows: triangle indices (N,), positions and normals (N, 3); errors name the row.
+fn queries(py: Python<'_>, scene: &Scene, triangle: &Bound<'_, PyAny>, position: &Bound<'_, PyAny>, normal: &Bound<'_, PyAny>) -> PyResult<Vec<Query>> {
+    let (tri, _) = integers(py, triangle, "triangle", None)?;
+    let pos = points(py, position, "position")?;
+    let nrm = points(py, normal, "normal")?;
+    if pos.len() != tri.len() || nrm.len() != tri.len() {
+        return Err(value_err(format!(
+            "triangle, position and normal must have the same number of rows, got {}, {} and {}",
+            tri.len(),
+            pos.len(),
+            nrm.len()
+        )));
+    }
+    let nt = scene.triangle_count();
+    (0..tri.len())
+        .map(|i| {
+            let t = tri[i];
+            if !(t >= 0 && (t as usize) < nt) {
+                return Err(value_err(format!("row {i}: triangle {t} is out of range (the scene has {nt} triangles)")));
+            }
+            if nrm[i].length_squared() == 0.0 {
+                return Err(value_err(format!("row {i}: normal is zero")));
+            }
+            Ok(Query { triangle: t as u32, position: pos[i], normal: nrm[i] })
+        })
+        .collect()
+}
+
+/// Run `work` with the GIL released on a pool of `threads` workers (None: all cores), polling
+/// for Ctrl-C; a panic becomes a `RuntimeError`.
+fn run<T: Send>(py: Python<'_>, threads: Option<usize>, progress: &Arc<Progress>, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    if threads == Some(0) {
+        return Err(value_err("threads must be at least 1"));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("could not start the worker threads: {e}")))?;
+    let (result, interrupted) = py.detach(|| {
+        std::thread::scope(|s| {
+            let handle = s.spawn(|| pool.install(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))));
+            let mut interrupted = None;
+            while !handle.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if interrupted.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        progress.cancel.store(true, Ordering::Relaxed);
+                        interrupted = Some(e);
+                    }
+                }
+            }
+            (handle.join(), interrupted)
+        })
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    match result {
+        Ok(Ok(v)) => Ok(v),
+        _ => Err(PyRuntimeError::new_err("linespace: internal error (a bug; please report it with the input)")),
+    }
+}
+
+fn method(name: &str, samples: Option<u32>, ao: bool) -> PyResult<Method> {
+    match (name, samples) {
+        ("exact", None) => Ok(Method::Exact),
+        ("aov", None) if ao => Ok(Method::Aov),
+        ("stochastic", s) => match s.unwrap_or(256) {
+            0 => Err(value_err("samples must be at least 1")),
+            s => Ok(Method::Stochastic { samples: s }),
+        },
+        ("exact" | "aov", Some(_)) => Err(value_err("samples is only for method=\"stochastic\"")),
+        (m, _) => Err(value_err(format!(
+            "method must be {}, got \"{m}\"",
+            if ao { "\"exact\", \"stochastic\" or \"aov\"" } else { "\"exact\" or \"stochastic\"" }
+        ))),
+    }
+}
+
+/// Engine options shared by every call.
+struct Engine {
+    method: Method,
+    reuse: bool,
+    seed: u64,
+    backface_culling: bool,
+    tree_budget_mb: Option<usize>,
+}
+
+impl Engine {
+    fn options(&self, progress: &Arc<Progress>) -> ShadeOptions {
+        ShadeOptions {
+            method: self.method,
+            reuse: self.reuse,
+            backface_culling: self.backface_culling,
+            seed: self.seed,
+            tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
+            progress: Some(progress.clone()),
+        }
+    }
+}
+
+/// AO settings: the arguments over the scene's `ao` settings.
+fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>) -> PyResult<AoOptions> {
+    let base = scene.ao.clone();
+    let delta = delta
+        .or(base.as_ref().map(|a| a.delta))
+        .ok_or_else(|| value_err("ambient occlusion needs delta (the scene has no ao settings)"))?;
+    let rings = hemisphere.or(base.as_ref().map(|a| a.hemisphere as i64));
+    let depth = depth_limit.map(str::to_string).or(base.as_ref().map(|a| if a.polygon_depth { "polygon".into() } else { "sphere".into() }));
+    let falloff = falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false);
+    let a = linespace_scene::scene::make_ao(delta, falloff, rings, depth.as_deref()).map_err(|m| value_err(m.replace("[ao] ", "")))?;
+    Ok(AoOptions {
+        delta: a.delta,
+        falloff: a.falloff,
+        rings: a.hemisphere,
+        depth: if a.polygon_depth { DepthLimit::Polygon } else { DepthLimit::Sphere },
+    })
+}
+
+/// A scene ready to shade: triangles, lights, optional camera and AO settings, and its BVH.
+///
+/// Load one with `Scene.load(path)` or build one with `Scene.from_arrays(...)`.
+#[pyclass(module = "linespace", name = "Scene", frozen)]
+struct PyScene {
+    scene: Arc<Scene>,
+    bvh: Arc<SceneBvh>,
+    stats: Mutex<Option<String>>,
+}
+
+impl PyScene {
+    fn new(py: Python<'_>, scene: Scene) -> PyResult<PyScene> {
+        for w in &scene.warnings {
+            py.import("warnings")?.call_method1("warn", (w.as_str(),))?;
+        }
+        let scene = Arc::new(scene);
+        let s2 = scene.clone();
+        let bvh = py.detach(move || SceneBvh::build(&s2.triangles()));
+        Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None) })
+    }
+
+    fn record(&self, stats: &ShadeStats, extra: serde_json::Value) {
+        let mut v = serde_json::to_value(stats).unwrap_or(serde_json::Value::Null);
+        if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
+            o.extend(e.clone());
+        }
+        if let Ok(mut s) = self.stats.lock() {
+            *s = Some(v.to_string());
+        }
+    }
+
+    /// The scene restricted to one light (a cheap copy for `light=`).
+    fn one_light(&self, light: Option<i64>) -> PyResult<Arc<Scene>> {
+        let nl = self.scene.lights.len();
+        match light {
+            None => Ok(self.scene.clone()),
+            Some(l) if l >= 0 && (l as usize) < nl => {
+                let mut s = (*self.scene).clone();
+                s.lights = vec![self.scene.lights[l as usize].clone()];
+                Ok(Arc::new(s))
+            }
+            Some(l) => Err(value_err(format!("light {l} is out of range (the scene has {nl} lights)"))),
+        }
+    }
+
+    fn need_lights(&self) -> PyResult<()> {
+        if self.scene.lights.is_empty() {
+            return Err(value_err("the scene has no light: soft shadows need one (ambient occlusion needs none)"));
+        }
+        Ok(())
+    }
+
+    fn frame(&self, width: Option<u32>, height: Option<u32>) -> PyResult<CameraFrame> {
+        let cam = self.scene.camera.clone().ok_or_else(|| value_err("the scene has no camera"))?;
+        let (w, h) = (width.unwrap_or(cam.width), height.unwrap_or(cam.height));
+        if w == 0 || h == 0 {
+            return Err(value_err("width and height must be positive"));
+        }
+        Ok(CameraFrame::new(&cam, w, h))
+    }
+}
+
+fn vec3_list(py: Python<'_>, v: DVec3) -> PyResult<Bound<'_, PyList>> {
+    PyList::new(py, v.to_array())
+}
+
+fn rows<'py>(py: Python<'py>, v: &[DVec3]) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<f64> = v.iter().flat_map(|p| p.to_array()).collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([v.len(), 3])?.into_any())
+}
+
+#[pymethods]
+impl PyScene {
+    /// Load a scene file: TOML (`.toml`), Mitsuba 3 XML (`.xml`), or a bare mesh (`.obj`,
+    /// `.obj.gz`, `.ply`, `.ply.gz`, `.gltf`, `.glb`; no lights). Warnings on skipped content
+    /// are issued as `UserWarning`s.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyScene> {
+        let scene = py.detach(|| Scene::load(&path)).map_err(scene_err)?;
+        PyScene::new(py, scene)
+    }
+
+    /// Build a scene from arrays: `vertices` (V, 3) float, `faces` (F, 3) integer indices into
+    /// them; `lights` a list of `{"vertices": (k, 3), "radiance": float}` dicts (or bare (k, 3)
+    /// arrays, radiance 1); `camera` a dict with `eye`, `target`, and optionally `up` ((0, 1,
+    /// 0)), `fov_y` (vertical, degrees, 45), `width` (640), `height` (480); `ao` a dict with
+    /// `delta` and optionally `falloff`, `hemisphere`, `depth_limit`.
+    #[staticmethod]
+    #[pyo3(signature = (vertices, faces, lights=None, camera=None, ao=None))]
+    fn from_arrays(
+        py: Python<'_>,
+        vertices: &Bound<'_, PyAny>,
+        faces: &Bound<'_, PyAny>,
+        lights: Option<&Bound<'_, PyAny>>,
+        camera: Option<&Bound<'_, PyDict>>,
+        ao: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<PyScene> {
+        let positions = points(py, vertices, "vertices")?;
+        let (f, shape) = integers(py, faces, "faces", Some(3))?;
+        let nv = positions.len() as i64;
+        if shape[0] == 0 {
+            return Err(value_err("faces is empty: the scene has no triangles"));
+        }
+        if let Some(k) = f.iter().position(|&i| i < 0 || i >= nv) {
+            return Err(value_err(format!("faces: row {}: index {} is out of range (there are {nv} vertices)", k / 3, f[k])));
+        }
+        let triangles: Vec<[u32; 3]> = f.chunks_exact(3).map(|c| [c[0] as u32, c[1] as u32, c[2] as u32]).collect();
+        let material = vec![u32::MAX; triangles.len()];
+        let mesh = Mesh { positions, triangles, material, ..Default::default() };
+        let mut ls = Vec::new();
+        if let Some(lights) = lights {
+            for (i, item) in lights.try_iter()?.enumerate() {
+                let item = item?;
+                let what = format!("light {i}");
+                let (verts, radiance) = match item.cast::<PyDict>() {
+                    Ok(d) => {
+                        for k in d.keys() {
+                            let k: String = k.extract()?;
+                            if k != "vertices" && k != "radiance" {
+                                return Err(value_err(format!("{what}: unknown key \"{k}\" (vertices, radiance)")));
+                            }
+                        }
+                        let v = d.get_item("vertices")?.ok_or_else(|| value_err(format!("{what}: needs \"vertices\"")))?;
+                        let r: f64 = match d.get_item("radiance")? {
+                            Some(r) => r.extract().map_err(|_| value_err(format!("{what}: radiance must be a number")))?,
+                            None => 1.0,
+                        };
+                        (points(py, &v, &format!("{what} vertices"))?, r)
+                    }
+                    Err(_) => (points(py, &item, &format!("{what} vertices"))?, 1.0),
+                };
+                let polygon = linespace_scene::scene::make_light_polygon(&verts, &what).map_err(value_err)?;
+                let radiance = linespace_scene::scene::make_radiance(radiance, &what).map_err(value_err)?;
+                ls.push(Light { polygon, radiance });
+            }
+        }
+        let cam = match camera {
+            None => None,
+            Some(d) => {
+                let get = |k: &str| -> PyResult<Option<Bound<'_, PyAny>>> { d.get_item(k) };
+                for k in d.keys() {
+                    let k: String = k.extract()?;
+                    if !["eye", "target", "up", "fov_y", "width", "height"].contains(&k.as_str()) {
+                        return Err(value_err(format!("camera: unknown key \"{k}\" (eye, target, up, fov_y, width, height)")));
+                    }
+                }
+                let v3 = |o: Option<Bound<'_, PyAny>>, k: &str, def: Option<DVec3>| -> PyResult<DVec3> {
+                    match o {
+                        Some(o) => {
+                            let p = points(py, &o, &format!("camera {k}"))?;
+                            if p.len() != 1 {
+                                return Err(value_err(format!("camera {k} must be 3 numbers")));
+                            }
+                            Ok(p[0])
+                        }
+                        None => def.ok_or_else(|| value_err(format!("camera: needs \"{k}\""))),
+                    }
+                };
+                let eye = v3(get("eye")?, "eye", None)?;
+                let target = v3(get("target")?, "target", None)?;
+                let up = v3(get("up")?, "up", Some(DVec3::Y))?;
+                let fov: f64 = get("fov_y")?.map(|v| v.extract()).transpose().map_err(|_| value_err("camera fov_y must be a number"))?.unwrap_or(45.0);
+                let width: u32 = get("width")?.map(|v| v.extract()).transpose().map_err(|_| value_err("camera width must be a positive integer"))?.unwrap_or(640);
+                let height: u32 = get("height")?.map(|v| v.extract()).transpose().map_err(|_| value_err("camera height must be a positive integer"))?.unwrap_or(480);
+                Some(linespace_scene::scene::camera_from(eye, target, up, fov, width, height).map_err(|m| value_err(m.replace("[camera] ", "camera: ")))?)
+            }
+        };
+        let ao_settings = match ao {
+            None => None,
+            Some(d) => {
+                for k in d.keys() {
+                    let k: String = k.extract()?;
+                    if !["delta", "falloff", "hemisphere", "depth_limit"].contains(&k.as_str()) {
+                        return Err(value_err(format!("ao: unknown key \"{k}\" (delta, falloff, hemisphere, depth_limit)")));
+                    }
+                }
+                let delta: f64 = d.get_item("delta")?.ok_or_else(|| value_err("ao: needs \"delta\""))?.extract().map_err(|_| value_err("ao delta must be a number"))?;
+                let falloff: bool = d.get_item("falloff")?.map(|v| v.extract()).transpose()?.unwrap_or(false);
+                let hemi: Option<i64> = d.get_item("hemisphere")?.map(|v| v.extract()).transpose()?;
+                let depth: Option<String> = d.get_item("depth_limit")?.map(|v| v.extract()).transpose()?;
+                Some(linespace_scene::scene::make_ao(delta, falloff, hemi, depth.as_deref()).map_err(|m| value_err(m.replace("[ao] ", "ao: ")))?)
+            }
+        };
+        let mut scene = Scene::from_parts(mesh, ls, cam);
+        scene.ao = ao_settings;
+        PyScene::new(py, scene)
+    }
+
+    /// Irradiance at query points from each light: `triangle` (N,) integer indices, `position`
+    /// and `normal` (N, 3) (the normal picks the triangle's side). Returns float32 (N, L),
+    /// radiance × irradiance (W/m² for radiance in W/(m² sr)); L = 1 with `light=`.
+    /// `method` is "exact" or "stochastic" (`samples` shadow rays per point and light, 256).
+    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn irradiance<'py>(
+        &self,
+        py: Python<'py>,
+        triangle: &Bound<'py, PyAny>,
+        position: &Bound<'py, PyAny>,
+        normal: &Bound<'py, PyAny>,
+        light: Option<i64>,
+        method: &str,
+        samples: Option<u32>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+        tree_budget_mb: Option<usize>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.need_lights()?;
+        let m = self::method(method, samples, false)?;
+        let scene = self.one_light(light)?;
+        let qs = queries(py, &scene, triangle, position, normal)?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
+        let progress = Arc::new(Progress::default());
+        let opts = engine.options(&progress);
+        let bvh = self.bvh.clone();
+        let (values, stats) = run(py, threads, &progress, || linespace_render::shade(&scene, &bvh, &qs, &opts))?;
+        self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count()}));
+        let nl = scene.lights.len();
+        Ok(PyArray1::from_vec(py, values).reshape([qs.len(), nl])?.into_any())
+    }
+
+    /// Ambient occlusion at query points (0 open, 1 fully occluded within `delta`): float32
+    /// (N,). `delta`, `falloff` (weight by 1 − √(d/δ)), `hemisphere` (elevation bands, 1–64) and
+    /// `depth_limit` ("sphere" or "polygon") default to the scene's ao settings. `method` is
+    /// "exact", "stochastic" (`samples` cosine-weighted rays, 256) or "aov" (no visibility).
+    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn ambient_occlusion<'py>(
+        &self,
+        py: Python<'py>,
+        triangle: &Bound<'py, PyAny>,
+        position: &Bound<'py, PyAny>,
+        normal: &Bound<'py, PyAny>,
+        delta: Option<f64>,
+        falloff: Option<bool>,
+        method: &str,
+        samples: Option<u32>,
+        hemisphere: Option<i64>,
+        depth_limit: Option<&str>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let m = self::method(method, samples, true)?;
+        let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
+        let qs = queries(py, &self.scene, triangle, position, normal)?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: None };
+        let progress = Arc::new(Progress::default());
+        let opts = engine.options(&progress);
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let (values, stats) = run(py, threads, &progress, || linespace_render::ao::ambient_occlusion(&scene, &bvh, &qs, &a, &opts))?;
+        self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": "ao", "delta": a.delta, "falloff": a.falloff}));
+        Ok(PyArray1::from_vec(py, values).into_any())
+    }
+
+    /// The exact visible part of a light seen from one point: a list of convex polygons, each a
+    /// float64 (k, 3) array of world-space vertices in the light's plane, counter-clockwise
+    /// about the light's emitting normal. `normal` picks the upper side (the light is clipped
+    /// to it). With `triangle`, the point is a query on that triangle (as in `irradiance`);
+    /// without, a free point whose receiver plane passes through it normal to `normal`.
+    #[pyo3(signature = (point, normal, light=0, *, triangle=None, backface_culling=false))]
+    fn visible_light<'py>(
+        &self,
+        py: Python<'py>,
+        point: &Bound<'py, PyAny>,
+        normal: &Bound<'py, PyAny>,
+        light: i64,
+        triangle: Option<i64>,
+        backface_culling: bool,
+    ) -> PyResult<Bound<'py, PyList>> {
+        self.need_lights()?;
+        let nl = self.scene.lights.len();
+        if !(light >= 0 && (light as usize) < nl) {
+            return Err(value_err(format!("light {light} is out of range (the scene has {nl} lights)")));
+        }
+        let x = points(py, point, "point")?;
+        let n = points(py, normal, "normal")?;
+        if x.len() != 1 || n.len() != 1 {
+            return Err(value_err("point and normal must each be 3 numbers"));
+        }
+        if n[0].length_squared() == 0.0 {
+            return Err(value_err("normal is zero"));
+        }
+        let nt = self.scene.triangle_count();
+        let tri = match triangle {
+            None => None,
+            Some(t) if t >= 0 && (t as usize) < nt => Some(t as u32),
+            Some(t) => return Err(value_err(format!("triangle {t} is out of range (the scene has {nt} triangles)"))),
+        };
+        let opts = ShadeOptions { backface_culling, ..Default::default() };
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let frags = py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| linespace_render::visible_light(&scene, &bvh, x[0], n[0], tri, light as usize, &opts))))
+            .map_err(|_| PyRuntimeError::new_err("linespace: internal error (a bug; please report it with the input)"))?;
+        let out = PyList::empty(py);
+        for f in frags {
+            out.append(rows(py, &f.v)?)?;
+        }
+        Ok(out)
+    }
+
+    /// Render the scene's camera view (pixel-centre primary rays): float32 (H, W). Mode
+    /// "shadows": Σ radiance × irradiance over the lights (divide by π for the radiance leaving
+    /// a white Lambertian surface; 0 on the background). Mode "ao": the ambient occlusion (0 on
+    /// the background). Other options as in `irradiance` and `ambient_occlusion`.
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        mode: &str,
+        width: Option<u32>,
+        height: Option<u32>,
+        method: &str,
+        samples: Option<u32>,
+        delta: Option<f64>,
+        falloff: Option<bool>,
+        hemisphere: Option<i64>,
+        depth_limit: Option<&str>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+        tree_budget_mb: Option<usize>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let ao = match mode {
+            "shadows" => {
+                if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() {
+                    return Err(value_err("delta, falloff, hemisphere and depth_limit are for mode=\"ao\""));
+                }
+                self.need_lights()?;
+                None
+            }
+            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
+            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
+        };
+        let m = self::method(method, samples, ao.is_some())?;
+        let frame = self.frame(width, height)?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
+        let progress = Arc::new(Progress::default());
+        let opts = engine.options(&progress);
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let img = run(py, threads, &progress, || match &ao {
+            Some(a) => linespace_render::image::render_ao(&scene, &bvh, &frame, a, &opts),
+            None => linespace_render::image::render(&scene, &bvh, &frame, &opts),
+        })?;
+        self.record(&img.stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "width": img.width, "height": img.height, "primary_rays_seconds": img.primary_seconds, "mode": mode}));
+        Ok(PyArray1::from_vec(py, img.irradiance).reshape([img.height as usize, img.width as usize])?.into_any())
+    }
+
+    /// The camera's primary hits as queries (scan-line order, background pixels left out): a
+    /// dict of `triangle` (N,) int64, `position` and `normal` (N, 3) float64 and `pixel` (N, 2)
+    /// int64 (column, row) — the arrays `linespace queries` writes.
+    #[pyo3(signature = (*, width=None, height=None, threads=None))]
+    fn camera_queries<'py>(&self, py: Python<'py>, width: Option<u32>, height: Option<u32>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+        let frame = self.frame(width, height)?;
+        let progress = Arc::new(Progress::default());
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let hits = run(py, threads, &progress, || linespace_render::camera::primary_hits(&scene, &bvh, &frame))?;
+        let (mut tri, mut pos, mut nrm, mut pix) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (k, h) in hits.iter().enumerate() {
+            if let Some(h) = h {
+                tri.push(h.triangle as i64);
+                pos.push(h.position);
+                nrm.push(h.normal);
+                pix.extend([(k % frame.width as usize) as i64, (k / frame.width as usize) as i64]);
+            }
+        }
+        let d = PyDict::new(py);
+        let n = tri.len();
+        d.set_item("triangle", PyArray1::from_vec(py, tri))?;
+        d.set_item("position", rows(py, &pos)?)?;
+        d.set_item("normal", rows(py, &nrm)?)?;
+        d.set_item("pixel", PyArray1::from_vec(py, pix).reshape([n, 2])?)?;
+        Ok(d)
+    }
+
+    /// Statistics of the last call (a dict, as `--stats` writes), or None before any.
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let s = self.stats.lock().map_err(|_| PyRuntimeError::new_err("stats lock poisoned"))?.clone();
+        match s {
+            Some(text) => Ok(Some(py.import("json")?.call_method1("loads", (text,))?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Vertex positions, float64 (V, 3).
+    #[getter]
+    fn vertices<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        rows(py, &self.scene.mesh.positions)
+    }
+
+    /// Triangles as vertex indices, int64 (F, 3), in the scene's triangle order.
+    #[getter]
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let f: Vec<i64> = self.scene.mesh.triangles.iter().flat_map(|t| t.map(|i| i as i64)).collect();
+        Ok(PyArray1::from_vec(py, f).reshape([self.scene.triangle_count(), 3])?.into_any())
+    }
+
+    /// Number of triangles.
+    #[getter]
+    fn triangle_count(&self) -> usize {
+        self.scene.triangle_count()
+    }
+
+    /// The lights: a list of `{"vertices": (k, 3) array, "radiance": float}`; each emits
+    /// towards (v1 − v0) × (v2 − v0).
+    #[getter]
+    fn lights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for l in &self.scene.lights {
+            let d = PyDict::new(py);
+            d.set_item("vertices", rows(py, &l.polygon.v)?)?;
+            d.set_item("radiance", l.radiance)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
+    /// The camera as a dict (eye, target, up, fov_y, width, height), or None.
+    #[getter]
+    fn camera<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(c) = &self.scene.camera else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("eye", vec3_list(py, c.eye)?)?;
+        d.set_item("target", vec3_list(py, c.target)?)?;
+        d.set_item("up", vec3_list(py, c.up)?)?;
+        d.set_item("fov_y", c.fov_y)?;
+        d.set_item("width", c.width)?;
+        d.set_item("height", c.height)?;
+        Ok(Some(d))
+    }
+
+    /// The ambient-occlusion settings as a dict (delta, falloff, hemisphere, depth_limit), or None.
+    #[getter]
+    fn ao<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(a) = &self.scene.ao else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("delta", a.delta)?;
+        d.set_item("falloff", a.falloff)?;
+        d.set_item("hemisphere", a.hemisphere)?;
+        d.set_item("depth_limit", if a.polygon_depth { "polygon" } else { "sphere" })?;
+        Ok(Some(d))
+    }
+
+    /// What the scene files held that linespace skipped (as warned at load).
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.scene.warnings.clone()
+    }
+
+    /// The file the scene was loaded from ("<memory>" for `from_arrays`).
+    #[getter]
+    fn path(&self) -> String {
+        self.scene.path.display().to_string()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scene('{}', triangles={}, lights={}, camera={}, ao={})",
+            self.scene.path.display(),
+            self.scene.triangle_count(),
+            self.scene.lights.len(),
+            if self.scene.camera.is_some() { "yes" } else { "no" },
+            self.scene.ao.as_ref().map(|a| format!("delta={}", a.delta)).unwrap_or_else(|| "no".into())
+        )
+    }
+}
+
+/// Whether the stochastic baselines trace with Embree 3 (linked at build time) or the BVH.
+#[pyfunction]
+fn ray_tracer() -> &'static str {
+    if linespace_render::EMBREE {
+        "embree"
+    } else {
+        "bvh"
+    }
+}
+
+#[pymodule]
+fn _linespace(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyScene>()?;
+    m.add("SceneError", m.py().get_type::<SceneError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(ray_tracer, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,215 @@
+"""Type stubs of the native module (the Rust core through PyO3)."""
+
+import os
+from typing import Any, Dict, List, Literal, Optional, Sequence, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+ArrayLike = npt.ArrayLike
+PathLike = Union[str, "os.PathLike[str]"]
+
+class SceneError(ValueError):
+    """A scene or mesh file could not be read; the message names the file and the line or
+    element."""
+
+class LightDict(TypedDict):
+    vertices: npt.NDArray[np.float64]
+    radiance: float
+
+class CameraDict(TypedDict, total=False):
+    eye: Sequence[float]
+    target: Sequence[float]
+    up: Sequence[float]
+    fov_y: float
+    width: int
+    height: int
+
+class AoDict(TypedDict, total=False):
+    delta: float
+    falloff: bool
+    hemisphere: int
+    depth_limit: Literal["sphere", "polygon"]
+
+def ray_tracer() -> Literal["embree", "bvh"]:
+    """Which ray tracer the stochastic baselines use: Embree 3 when it was found at build time,
+    else the built-in BVH."""
+
+class Scene:
+    """A scene ready to shade: triangles, lights, an optional camera and AO settings, and a BVH
+    over the triangles (built once, at load).
+
+    Units are the scene's. Triangle indices follow the file order (see ``faces``). Every
+    computing method releases the GIL, runs on ``threads`` worker threads (default: all cores),
+    can be interrupted with Ctrl-C (``KeyboardInterrupt``), and gives the same result for any
+    thread count. Bad arguments raise ``ValueError`` naming the argument (and the row, for
+    query arrays).
+    """
+
+    @staticmethod
+    def load(path: PathLike) -> "Scene":
+        """Load a scene: TOML (``.toml``), Mitsuba 3 XML (``.xml``: obj/ply/rectangle/cube
+        shapes, area emitters, a perspective sensor), or a bare mesh (``.obj``, ``.obj.gz``,
+        ``.ply``, ``.ply.gz``, ``.gltf``, ``.glb``; no lights, a glTF camera if any).
+
+        Raises ``FileNotFoundError`` for a missing file and ``SceneError`` (a ``ValueError``)
+        naming the file and line or element for a malformed one. Content that is skipped
+        (unsupported elements) is reported as ``UserWarning``s and kept in ``warnings``.
+        """
+
+    @staticmethod
+    def from_arrays(
+        vertices: ArrayLike,
+        faces: ArrayLike,
+        lights: Optional[Sequence[Union[Dict[str, Any], ArrayLike]]] = None,
+        camera: Optional[CameraDict] = None,
+        ao: Optional[AoDict] = None,
+    ) -> "Scene":
+        """Build a scene from arrays.
+
+        Parameters
+        ----------
+        vertices : (V, 3) float array of positions.
+        faces : (F, 3) integer array of vertex indices (triangle i is row i).
+        lights : list of ``{"vertices": (k, 3), "radiance": float}`` (radiance defaults to 1)
+            or bare (k, 3) arrays: convex planar polygons emitting towards
+            ``(v1 - v0) x (v2 - v0)``.
+        camera : ``{"eye", "target", "up"=(0, 1, 0), "fov_y"=45 (vertical, degrees),
+            "width"=640, "height"=480}``.
+        ao : ``{"delta", "falloff"=False, "hemisphere"=1, "depth_limit"="sphere"}``.
+        """
+
+    def irradiance(
+        self,
+        triangle: ArrayLike,
+        position: ArrayLike,
+        normal: ArrayLike,
+        *,
+        light: Optional[int] = None,
+        method: Literal["exact", "stochastic"] = "exact",
+        samples: Optional[int] = None,
+        reuse: bool = True,
+        seed: int = 0,
+        threads: Optional[int] = None,
+        backface_culling: bool = False,
+        tree_budget_mb: Optional[int] = None,
+    ) -> npt.NDArray[np.float32]:
+        """Irradiance from each light at query points.
+
+        Parameters
+        ----------
+        triangle : (N,) integer triangle indices the points lie on.
+        position : (N, 3) points (projected onto their triangle's plane).
+        normal : (N, 3) normals; only their side of the triangle matters.
+        light : one light's index (the result then has L = 1), or None for all.
+        method : "exact" (line-space BSP trees) or "stochastic" (shadow rays).
+        samples : shadow rays per point and light for "stochastic" (default 256).
+        reuse : keep each tree between the points of its triangle (False: reset per point,
+            to measure what coherence buys; same result).
+        seed : seed of the trees' random choices and of the samples.
+        tree_budget_mb : memory budget per tree; past it the tree restarts (still exact).
+
+        Returns
+        -------
+        float32 (N, L): radiance x irradiance (divide by pi for the radiance leaving a white
+        Lambertian surface).
+        """
+
+    def ambient_occlusion(
+        self,
+        triangle: ArrayLike,
+        position: ArrayLike,
+        normal: ArrayLike,
+        *,
+        delta: Optional[float] = None,
+        falloff: Optional[bool] = None,
+        method: Literal["exact", "stochastic", "aov"] = "exact",
+        samples: Optional[int] = None,
+        hemisphere: Optional[int] = None,
+        depth_limit: Optional[Literal["sphere", "polygon"]] = None,
+        reuse: bool = True,
+        seed: int = 0,
+        threads: Optional[int] = None,
+        backface_culling: bool = False,
+    ) -> npt.NDArray[np.float32]:
+        """Ambient occlusion at query points: the cosine-weighted fraction of the hemisphere
+        whose first hit lies within ``delta`` (0 open, 1 occluded), weighted by
+        ``1 - sqrt(d / delta)`` with ``falloff``. Settings default to the scene's ``ao``.
+
+        Returns float32 (N,).
+        """
+
+    def visible_light(
+        self,
+        point: ArrayLike,
+        normal: ArrayLike,
+        light: int = 0,
+        *,
+        triangle: Optional[int] = None,
+        backface_culling: bool = False,
+    ) -> List[npt.NDArray[np.float64]]:
+        """The exact visible part of a light from one point: convex polygons, each a float64
+        (k, 3) array of vertices in the light's plane, counter-clockwise about its emitting
+        normal. The light is first clipped to the point's upper half-space (``normal``).
+
+        With ``triangle``, the point is a query on that triangle, as in ``irradiance`` (the
+        Lambert integral of the fragments times the radiance equals the irradiance returned);
+        without, a free point.
+        """
+
+    def render(
+        self,
+        mode: Literal["shadows", "ao"] = "shadows",
+        *,
+        width: Optional[int] = None,
+        height: Optional[int] = None,
+        method: Literal["exact", "stochastic", "aov"] = "exact",
+        samples: Optional[int] = None,
+        delta: Optional[float] = None,
+        falloff: Optional[bool] = None,
+        hemisphere: Optional[int] = None,
+        depth_limit: Optional[Literal["sphere", "polygon"]] = None,
+        reuse: bool = True,
+        seed: int = 0,
+        threads: Optional[int] = None,
+        backface_culling: bool = False,
+        tree_budget_mb: Optional[int] = None,
+    ) -> npt.NDArray[np.float32]:
+        """Render the camera's view with one primary ray per pixel centre: float32 (H, W).
+
+        "shadows": sum over lights of radiance x irradiance (0 on the background; /pi gives
+        the radiance of a white Lambertian surface, as the CLI's EXR). "ao": the ambient
+        occlusion (0 on the background). Same values as ``linespace render --raw``.
+        """
+
+    def camera_queries(
+        self, *, width: Optional[int] = None, height: Optional[int] = None, threads: Optional[int] = None
+    ) -> Dict[str, npt.NDArray[Any]]:
+        """The camera's primary hits as queries, in scan-line order without the background:
+        ``triangle`` (N,) int64, ``position`` (N, 3), ``normal`` (N, 3) float64, ``pixel``
+        (N, 2) int64 (column, row). The same arrays as ``linespace queries``."""
+
+    @property
+    def stats(self) -> Optional[Dict[str, Any]]:
+        """Statistics of the last call (trees, time split, memory, counters), as ``--stats``."""
+    @property
+    def vertices(self) -> npt.NDArray[np.float64]:
+        """(V, 3) vertex positions."""
+    @property
+    def faces(self) -> npt.NDArray[np.int64]:
+        """(F, 3) vertex indices, row i = triangle i."""
+    @property
+    def triangle_count(self) -> int: ...
+    @property
+    def lights(self) -> List[LightDict]: ...
+    @property
+    def camera(self) -> Optional[Dict[str, Any]]: ...
+    @property
+    def ao(self) -> Optional[Dict[str, Any]]: ...
+    @property
+    def warnings(self) -> List[str]:
+        """What the files held that was skipped (also issued as UserWarnings at load)."""
+    @property
+    def path(self) -> str: ...
