@@ -8,4 +8,6 @@ cargo build --release --locked -p linespace-cli
 cargo test --release --locked --workspace
 # Without Embree 3 the stochastic baseline falls back to the BVH (and its test is not built).
 [ -e /usr/lib/x86_64-linux-gnu/libembree3.so ] || echo "note: Embree 3 not installed; the stochastic baseline uses the BVH"
-LINESPACE_BIN="$PWD/target/release/linespace" python3 -m pytest -q tests/reference
+# The Python package (maturin builds it from crates/python), checked against the CLI.
+python3 -m pip install --quiet --disable-pip-version-check .
+LINESPACE_BIN="$PWD/target/release/linespace" python3 -m pytest -q tests/reference tests/python

@@ -351,17 +351,17 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]], what: &str) -> Result<Polygon, 
     if !(area_vec.length() > 1e-12 * diameter * diameter) {
         return Err(format!("{what} has zero area"));
     }
+    let n = area_vec.normalize();
+    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+    let far = pts.iter().map(|p| (*p - c).dot(n).abs()).fold(0.0, f64::max);
+    if far > LIGHT_PLANARITY_REL_TOL * diameter {
+        return Err(format!("{what} is not planar: a vertex is {far:.3e} from its mean plane (size {diameter:.3e}, tolerance {LIGHT_PLANARITY_REL_TOL:.0e} of it)"));
+    }
     if area_abs > area_vec.length() * (1.0 + 1e-6) {
         return Err(format!(
             "{what}: its triangles do not all face the same way (area {area_abs:.6e}, net {:.6e})",
             area_vec.length()
         ));
-    }
-    let n = area_vec.normalize();
-    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
-    let far = pts.iter().map(|p| (*p - c).dot(n).abs()).fold(0.0, f64::max);
-    if far > LIGHT_PLANARITY_REL_TOL * diameter {
-        return Err(format!("{what} is not planar: a vertex is {far:.3e} from its best plane (size {diameter:.3e})"));
     }
     // Convex hull in the plane (Andrew's monotone chain, counter-clockwise about n).
     let u = n.any_orthonormal_vector();
