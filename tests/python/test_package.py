@@ -14,14 +14,35 @@ import time
 import warnings
 from pathlib import Path
 
+import os
+
 import numpy as np
 import pytest
 
-import exact_reference as ref
 import linespace
-from conftest import ROOT
+
+ROOT = Path(__file__).resolve().parents[2]
+# The independent reference (no code shared with the engine) lives beside the CLI's tests.
+sys.path.insert(0, str(ROOT / "tests" / "reference"))
+import exact_reference as ref  # noqa: E402
 
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
+
+
+@pytest.fixture(scope="module")
+def cli():
+    """Run the CLI (LINESPACE_BIN, or the release build)."""
+    b = Path(os.environ.get("LINESPACE_BIN", ROOT / "target" / "release" / "linespace"))
+    if not b.exists():
+        subprocess.run(["cargo", "build", "--release", "-p", "linespace-cli"], cwd=ROOT, check=True)
+
+    def run(*args, check=True):
+        p = subprocess.run([str(b), *map(str, args)], capture_output=True, text=True)
+        if check and p.returncode != 0:
+            raise AssertionError(f"linespace {' '.join(map(str, args))} failed ({p.returncode}):\n{p.stderr}")
+        return p
+
+    return run
 
 
 @pytest.fixture(scope="module")
@@ -323,6 +344,10 @@ def test_gltf_mesh_and_emissive_light(tmp_path, cli, glb):
     for k in range(4):
         want = 5.0 * ref.irradiance_factor(tris, lv, x[k], nrm[k], skip=int(t[k]))
         assert s.irradiance(t[k:k + 1], x[k], nrm[k])[0, 0] == pytest.approx(want, rel=1e-6, abs=1e-9)
+    # Without a [camera], the TOML takes the glTF's.
+    (tmp_path / "nocam.toml").write_text(f'mesh = "{name}"\n[[light]]\nmaterial = "Lamp"\nradiance = 2.0\n')
+    nc = linespace.Scene.load(tmp_path / "nocam.toml")
+    assert nc.camera["eye"] == pytest.approx([1.0, 1.0, 6.0]) and nc.lights[0]["radiance"] == 2.0
     # The bare glTF: no light, its camera; the CLI renders its AO.
     bare = linespace.Scene.load(tmp_path / name)
     assert bare.lights == [] and bare.camera["eye"] == pytest.approx([1.0, 1.0, 6.0])
@@ -355,57 +380,32 @@ def test_gltf_errors(tmp_path):
         linespace.Scene.load(tmp_path / "s.toml")
 
 
-MITSUBA_CORNELL = """<scene version="3.0.0">
-    <default name="spp" value="256"/>
-    <integrator type="direct"><integer name="emitter_samples" value="$spp"/><integer name="bsdf_samples" value="0"/></integrator>
-    <sensor type="perspective">
-        <float name="fov" value="40"/>
-        <string name="fov_axis" value="y"/>
-        <transform name="to_world"><lookat origin="0, 1.25, 3.9" target="0, 0.9, 0" up="0, 1, 0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="64"/><integer name="height" value="64"/></film>
-    </sensor>
-    <bsdf type="diffuse" id="white"><rgb name="reflectance" value="1, 1, 1"/></bsdf>
-    <shape type="obj"><string name="filename" value="cornell-box.obj"/><ref id="white"/></shape>
-    <shape type="obj"><string name="filename" value="blockers.obj"/><ref id="white"/></shape>
-    <shape type="rectangle">
-        <transform name="to_world">
-            <scale x="0.235" y="0.19"/><rotate x="1" angle="90"/><translate x="-0.005" y="1.98" z="-0.03"/>
-        </transform>
-        <emitter type="area"><rgb name="radiance" value="10, 10, 10"/></emitter>
-    </shape>
-</scene>
-"""
 
 
 def test_mitsuba_xml_matches_the_toml_scene(tmp_path, cli, cornell, cornell_queries):
-    xml = ROOT / "scenes" / "cornell" / "_test_cornell.xml"
-    xml.write_text(MITSUBA_CORNELL)
-    try:
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            s = linespace.Scene.load(xml)
-        msgs = "\n".join(str(x.message) for x in w)
-        assert "integrator" in msgs and "sampler" in msgs, msgs
-        assert s.triangle_count == cornell.triangle_count + 2  # the emitter's rectangle
-        (l,) = s.lights
-        assert l["radiance"] == pytest.approx(10.0)
-        a = l["vertices"]
-        b = cornell.lights[0]["vertices"]
-        assert np.allclose(np.sort(a, axis=0), np.sort(b, axis=0), atol=1e-12)
-        assert np.allclose(np.cross(a[1] - a[0], a[2] - a[0]) / np.linalg.norm(np.cross(a[1] - a[0], a[2] - a[0])), [0, -1, 0])
-        assert s.camera["width"] == 64 and s.camera["fov_y"] == pytest.approx(40.0)
-        _, q = cornell_queries
-        e_xml = s.irradiance(q["triangle"], q["position"], q["normal"])
-        e_toml = cornell.irradiance(q["triangle"], q["position"], q["normal"])
-        assert np.allclose(e_xml, e_toml, rtol=1e-6, atol=1e-7 * e_toml.max())
-        # The CLI renders it too, and says what it skipped.
-        p = cli("render", xml, "--out", tmp_path / "x.exr", "--raw", tmp_path / "x.npy")
-        assert "warning" in p.stderr and "integrator" in p.stderr
-        img = np.load(tmp_path / "x.npy")
-        assert img.shape == (64, 64) and np.isfinite(img).all() and img.max() > 0
-    finally:
-        xml.unlink()
+    xml = ROOT / "scenes" / "cornell" / "cornell.xml"
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        s = linespace.Scene.load(xml)
+    msgs = "\n".join(str(x.message) for x in w)
+    assert "integrator" in msgs and "sampler" in msgs, msgs
+    assert s.triangle_count == cornell.triangle_count + 2  # the emitter's rectangle
+    (l,) = s.lights
+    assert l["radiance"] == pytest.approx(10.0)
+    a = l["vertices"]
+    b = cornell.lights[0]["vertices"]
+    assert np.allclose(np.sort(a, axis=0), np.sort(b, axis=0), atol=1e-12)
+    assert np.allclose(np.cross(a[1] - a[0], a[2] - a[0]) / np.linalg.norm(np.cross(a[1] - a[0], a[2] - a[0])), [0, -1, 0])
+    assert s.camera["width"] == 512 and s.camera["fov_y"] == pytest.approx(40.0)
+    _, q = cornell_queries
+    e_xml = s.irradiance(q["triangle"], q["position"], q["normal"])
+    e_toml = cornell.irradiance(q["triangle"], q["position"], q["normal"])
+    assert np.allclose(e_xml, e_toml, rtol=1e-6, atol=1e-7 * e_toml.max())
+    # The CLI renders it too, and says what it skipped.
+    p = cli("render", xml, "--out", tmp_path / "x.exr", "--raw", tmp_path / "x.npy", "--width", 64, "--height", 64)
+    assert "warning" in p.stderr and "integrator" in p.stderr
+    img = np.load(tmp_path / "x.npy")
+    assert img.shape == (64, 64) and np.isfinite(img).all() and img.max() > 0
 
 
 def test_mitsuba_errors(tmp_path):
@@ -420,3 +420,45 @@ def test_mitsuba_errors(tmp_path):
     )
     with pytest.raises(linespace.SceneError, match=r"c\.xml:3.*singular"):
         linespace.Scene.load(tmp_path / "c.xml")
+
+
+@pytest.mark.parametrize("script", ["cornell_soft_shadows.py", "visible_fragments.py"])
+def test_examples_run(script):
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / script)], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "wrote" in p.stdout
+    if script == "visible_fragments.py":
+        # "irradiance E = Σ fragments F": the two agree to the printed digits.
+        words = p.stdout.split()
+        e, f = float(words[words.index("irradiance") + 1]), float(words[words.index("fragments") + 1])
+        assert e == f and e > 0
+
+
+def test_ply_binary_ascii_and_several_files(tmp_path, cornell, cornell_queries):
+    """The Cornell triangles split over a binary PLY, an ASCII PLY and an OBJ (written here
+    from the formats' specifications), listed in one TOML: the same scene, the same values."""
+    tris = cornell.vertices[cornell.faces]
+    parts = np.array_split(np.arange(len(tris)), 3)
+
+    def header(fmt, nv, nf):
+        return (f"ply\nformat {fmt} 1.0\ncomment written by the test\nelement vertex {nv}\n"
+                "property double x\nproperty double y\nproperty double z\n"
+                f"element face {nf}\nproperty list uchar int vertex_indices\nend_header\n").encode()
+
+    t0 = tris[parts[0]].reshape(-1, 3)
+    body = t0.astype("<f8").tobytes() + b"".join(struct.pack("<B3i", 3, 3 * k, 3 * k + 1, 3 * k + 2) for k in range(len(parts[0])))
+    (tmp_path / "a.ply").write_bytes(header("binary_little_endian", len(t0), len(parts[0])) + body)
+    t1 = tris[parts[1]].reshape(-1, 3)
+    text = "".join(f"{float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in t1) + "".join(f"3 {3 * k} {3 * k + 1} {3 * k + 2}\n" for k in range(len(parts[1])))
+    (tmp_path / "b.ply").write_bytes(header("ascii", len(t1), len(parts[1])) + text.encode())
+    t2 = tris[parts[2]].reshape(-1, 3)
+    (tmp_path / "c.obj").write_text("".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in t2) + "".join(f"f {3 * k + 1} {3 * k + 2} {3 * k + 3}\n" for k in range(len(parts[2]))))
+    lv = cornell.lights[0]["vertices"].tolist()
+    (tmp_path / "s.toml").write_text(f'mesh = ["a.ply", "b.ply", "c.obj"]\n[[light]]\nvertices = {lv}\nradiance = 10.0\n')
+    s = linespace.Scene.load(tmp_path / "s.toml")
+    assert np.array_equal(s.vertices[s.faces], tris)
+    _, q = cornell_queries
+    assert np.array_equal(s.irradiance(q["triangle"], q["position"], q["normal"]), cornell.irradiance(q["triangle"], q["position"], q["normal"]))
+    (tmp_path / "t.ply").write_bytes(header("binary_little_endian", len(t0), len(parts[0])) + body[:-7])
+    with pytest.raises(linespace.SceneError, match=r"t\.ply"):
+        linespace.Scene.load(tmp_path / "t.ply")

@@ -39,6 +39,18 @@ pub fn load(path: &Path) -> Result<GltfScene, SceneError> {
     parse(&bytes, path)
 }
 
+/// Load a `.gltf` or `.glb` file as a mesh (its warnings inside) and its camera; a file
+/// without triangles is an error.
+pub fn load_mesh(path: &Path) -> Result<(Mesh, Option<GltfCamera>), SceneError> {
+    let g = load(path)?;
+    if g.mesh.triangles.is_empty() {
+        return Err(SceneError::invalid(path, "the default scene has no triangle primitives"));
+    }
+    let mut mesh = g.mesh;
+    mesh.warnings.extend(g.warnings);
+    Ok((mesh, g.camera))
+}
+
 /// Parse glTF bytes (JSON or binary); external buffers are read relative to `path`'s folder.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<GltfScene, SceneError> {
     let g = gltf::Gltf::from_slice(bytes).map_err(|e| SceneError::invalid(path, format!("not a valid glTF 2.0 file: {e}")))?;

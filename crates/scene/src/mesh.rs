@@ -37,11 +37,7 @@ impl Mesh {
         } else if base.ends_with(".ply") {
             "ply"
         } else if !gz && (base.ends_with(".gltf") || base.ends_with(".glb")) {
-            let g = crate::gltf::load(path)?;
-            if g.mesh.triangles.is_empty() {
-                return Err(SceneError::invalid(path, "the default scene has no triangle primitives"));
-            }
-            return Ok(g.mesh);
+            return crate::gltf::load_mesh(path).map(|(m, _)| m);
         } else {
             return Err(SceneError::invalid(
                 path,

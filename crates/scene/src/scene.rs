@@ -147,22 +147,11 @@ impl Scene {
 
     /// A bare mesh file as a scene without lights.
     fn load_mesh(path: &Path) -> Result<Scene, SceneError> {
-        let lower = path.to_string_lossy().to_lowercase();
-        let (mesh, camera) = if lower.ends_with(".gltf") || lower.ends_with(".glb") {
-            let g = crate::gltf::load(path)?;
-            if g.mesh.triangles.is_empty() {
-                return Err(SceneError::invalid(path, "the default scene has no triangle primitives"));
-            }
-            let mut mesh = g.mesh;
-            mesh.warnings.extend(g.warnings);
-            (mesh, g.camera.map(|c| camera_from_gltf(&c)))
-        } else {
-            (Mesh::load(path)?, None)
-        };
-        let camera = camera.transpose().map_err(|m| SceneError::invalid(path, m))?;
+        let (mesh, camera) = load_mesh_file(path)?;
+        let camera = camera.map(|c| camera_from_gltf(&c)).transpose().map_err(|m| SceneError::invalid(path, m))?;
         let mut scene = Scene::from_parts(mesh, Vec::new(), camera);
         scene.path = path.to_path_buf();
-        scene.albedo = scene.mesh.material_names.iter().map(|n| scene.mesh.material_kd.get(n).copied().unwrap_or([1.0; 3])).collect();
+        scene.albedo = albedo(&scene.mesh, &[])?;
         scene.warnings = std::mem::take(&mut scene.mesh.warnings);
         Ok(scene)
     }
@@ -183,8 +172,11 @@ impl Scene {
             return Err(SceneError::invalid(path, "'mesh' lists no file"));
         }
         let mut mesh = Mesh::default();
+        let mut file_camera = None;
         for f in &files {
-            mesh.append(Mesh::load(&dir.join(f))?);
+            let (m, c) = load_mesh_file(&dir.join(f))?;
+            mesh.append(m);
+            file_camera = file_camera.or(c);
         }
         let lights = spec
             .light
@@ -192,29 +184,21 @@ impl Scene {
             .enumerate()
             .map(|(i, l)| make_light(l, i, &mesh).map_err(|m| SceneError::invalid(path, m)))
             .collect::<Result<Vec<_>, _>>()?;
-        let camera = spec.camera.map(|c| make_camera(&c).map_err(|m| SceneError::invalid(path, m))).transpose()?;
+        // The TOML's [camera], else the first glTF camera of its meshes.
+        let camera = match spec.camera {
+            Some(c) => Some(make_camera(&c).map_err(|m| SceneError::invalid(path, m))?),
+            None => file_camera.map(|c| camera_from_gltf(&c)).transpose().map_err(|m| SceneError::invalid(path, m))?,
+        };
         let ao = match spec.ao {
             Some(a) => Some(make_ao(a.delta, a.falloff, a.hemisphere, a.depth_limit.as_deref()).map_err(|m| SceneError::invalid(path, m))?),
             None => None,
         };
-        // Diffuse colours: the TOML's `mtl` files, then the OBJ's `mtllib` files (first wins),
-        // then the colours the mesh files carry (glTF).
-        let mut libs: Vec<PathBuf> = match spec.mtl {
+        let libs: Vec<PathBuf> = match spec.mtl {
             Some(MeshSpec::One(f)) => vec![dir.join(f)],
             Some(MeshSpec::Many(v)) => v.iter().map(|f| dir.join(f)).collect(),
             None => Vec::new(),
         };
-        libs.extend(mesh.mtllibs.iter().filter(|p| p.exists()).cloned());
-        let mut kd = std::collections::HashMap::new();
-        for lib in &libs {
-            for (k, v) in crate::mtl::load(lib)? {
-                kd.entry(k).or_insert(v);
-            }
-        }
-        for (k, v) in &mesh.material_kd {
-            kd.entry(k.clone()).or_insert(*v);
-        }
-        let albedo = mesh.material_names.iter().map(|n| kd.get(n).copied().unwrap_or([1.0; 3])).collect();
+        let albedo = albedo(&mesh, &libs)?;
         let warnings = std::mem::take(&mut mesh.warnings);
         Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo, warnings })
     }
@@ -258,6 +242,32 @@ impl Scene {
     pub fn triangles(&self) -> Vec<[DVec3; 3]> {
         (0..self.triangle_count()).map(|i| self.triangle(i)).collect()
     }
+}
+
+/// A mesh file, with the first perspective camera when it is glTF.
+fn load_mesh_file(path: &Path) -> Result<(Mesh, Option<crate::gltf::GltfCamera>), SceneError> {
+    let lower = path.to_string_lossy().to_lowercase();
+    if lower.ends_with(".gltf") || lower.ends_with(".glb") {
+        return crate::gltf::load_mesh(path);
+    }
+    Ok((Mesh::load(path)?, None))
+}
+
+/// Diffuse colours by material: the given `mtl` files, then the OBJ's `mtllib` files (first
+/// wins), then the colours the mesh files carry (glTF base colour); white otherwise.
+fn albedo(mesh: &Mesh, libs: &[PathBuf]) -> Result<Vec<[f64; 3]>, SceneError> {
+    let mut all: Vec<PathBuf> = libs.to_vec();
+    all.extend(mesh.mtllibs.iter().filter(|p| p.exists()).cloned());
+    let mut kd = std::collections::HashMap::new();
+    for lib in &all {
+        for (k, v) in crate::mtl::load(lib)? {
+            kd.entry(k).or_insert(v);
+        }
+    }
+    for (k, v) in &mesh.material_kd {
+        kd.entry(k.clone()).or_insert(*v);
+    }
+    Ok(mesh.material_names.iter().map(|n| kd.get(n).copied().unwrap_or([1.0; 3])).collect())
 }
 
 /// Check a light polygon: finite, 3+ vertices, non-zero area, planar, convex.
