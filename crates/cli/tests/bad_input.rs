@@ -216,3 +216,41 @@ fn bad_ambient_occlusion_settings() {
     let bytes = std::fs::read(&out).unwrap();
     assert!(String::from_utf8_lossy(&bytes[..64]).contains("'shape': (1,)"));
 }
+
+#[test]
+fn bad_scene_formats() {
+    let d = Dir::new("formats");
+    let out = d.path("o.exr");
+    let o = out.to_str().unwrap();
+    // Mitsuba XML: malformed, unknown transform, missing mesh, non-planar emitter mesh.
+    let x = d.file("a.xml", b"<scene>\n  <shape type=\"obj\">\n</scene>\n");
+    fails(&["render", x.to_str().unwrap(), "--out", o], &["a.xml:3", "XML"]);
+    let x = d.file("b.xml", b"<scene>\n<shape type=\"rectangle\">\n<transform name=\"to_world\"><shear value=\"1\"/></transform>\n</shape>\n</scene>\n");
+    fails(&["render", x.to_str().unwrap(), "--out", o], &["b.xml:3", "shear"]);
+    let x = d.file("c.xml", b"<scene>\n<shape type=\"ply\"><string name=\"filename\" value=\"none.ply\"/></shape>\n</scene>\n");
+    fails(&["render", x.to_str().unwrap(), "--out", o], &["none.ply"]);
+    d.file("bent.obj", b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0.5\nf 1 2 3\nf 1 3 4\n");
+    let x = d.file("e.xml", b"<scene>\n<shape type=\"obj\"><string name=\"filename\" value=\"bent.obj\"/>\n<emitter type=\"area\"><float name=\"radiance\" value=\"1\"/></emitter>\n</shape>\n</scene>\n");
+    fails(&["render", x.to_str().unwrap(), "--out", o], &["e.xml:3", "not planar"]);
+    let x = d.file("f.xml", b"<scene>\n<sensor type=\"perspective\"><float name=\"fov\" value=\"200\"/></sensor>\n</scene>\n");
+    fails(&["render", x.to_str().unwrap(), "--out", o], &["f.xml:2", "fov"]);
+    // glTF: not JSON, truncated GLB.
+    let g = d.file("g.gltf", b"{\"asset\": ");
+    fails(&["render", g.to_str().unwrap(), "--mode", "ao", "--delta", "1", "--out", o], &["g.gltf", "not a valid glTF"]);
+    let g = d.file("h.glb", b"glTF\x02\x00\x00\x00\xff\x00\x00\x00");
+    fails(&["render", h_str(&g), "--mode", "ao", "--delta", "1", "--out", o], &["h.glb"]);
+    // TOML: a light naming a material no mesh has; a light with both vertices and material;
+    // soft shadows without any light.
+    d.file("m.obj", OBJ.as_bytes());
+    let t = d.file("t.toml", b"mesh = \"m.obj\"\n[[light]]\nmaterial = \"Lamp\"\nradiance = 1\n");
+    fails(&["render", t.to_str().unwrap(), "--out", o], &["t.toml", "light 0", "Lamp"]);
+    let t = d.file("u.toml", b"mesh = \"m.obj\"\n[[light]]\nmaterial = \"Lamp\"\nvertices = [[0, 1, 0], [1, 1, 0], [1, 1, 1]]\n");
+    fails(&["render", t.to_str().unwrap(), "--out", o], &["u.toml", "not both"]);
+    let t = d.file("v.toml", b"mesh = \"m.obj\"\n[camera]\neye = [0, 1, 3]\ntarget = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 40\nwidth = 8\nheight = 8\n");
+    fails(&["render", t.to_str().unwrap(), "--out", o], &["v.toml", "no light"]);
+    assert!(!out.exists());
+}
+
+fn h_str(p: &Path) -> &str {
+    p.to_str().unwrap()
+}

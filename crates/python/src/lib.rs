@@ -117,6 +117,15 @@ fn queries(py: Python<'_>, scene: &Scene, triangle: &Bound<'_, PyAny>, position:
         .collect()
 }
 
+/// Run `work` with the GIL released on the calling thread; a panic becomes a `RuntimeError`.
+fn guarded<T: Send>(py: Python<'_>, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+    py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(work))).map_err(|_| internal())
+}
+
+fn internal() -> PyErr {
+    PyRuntimeError::new_err("linespace: internal error (a bug; please report it with the input)")
+}
+
 /// Run `work` with the GIL released on a pool of `threads` workers (None: all cores), polling
 /// for Ctrl-C; a panic becomes a `RuntimeError`.
 fn run<T: Send>(py: Python<'_>, threads: Option<usize>, progress: &Arc<Progress>, work: impl FnOnce() -> T + Send) -> PyResult<T> {
@@ -148,7 +157,7 @@ fn run<T: Send>(py: Python<'_>, threads: Option<usize>, progress: &Arc<Progress>
     }
     match result {
         Ok(Ok(v)) => Ok(v),
-        _ => Err(PyRuntimeError::new_err("linespace: internal error (a bug; please report it with the input)")),
+        _ => Err(internal()),
     }
 }
 
@@ -225,7 +234,7 @@ impl PyScene {
         }
         let scene = Arc::new(scene);
         let s2 = scene.clone();
-        let bvh = py.detach(move || SceneBvh::build(&s2.triangles()));
+        let bvh = guarded(py, move || SceneBvh::build(&s2.triangles()))?;
         Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None) })
     }
 
@@ -286,7 +295,7 @@ impl PyScene {
     /// are issued as `UserWarning`s.
     #[staticmethod]
     fn load(py: Python<'_>, path: PathBuf) -> PyResult<PyScene> {
-        let scene = py.detach(|| Scene::load(&path)).map_err(scene_err)?;
+        let scene = guarded(py, || Scene::load(&path))?.map_err(scene_err)?;
         PyScene::new(py, scene)
     }
 
@@ -502,8 +511,7 @@ impl PyScene {
         };
         let opts = ShadeOptions { backface_culling, ..Default::default() };
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
-        let frags = py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| linespace_render::visible_light(&scene, &bvh, x[0], n[0], tri, light as usize, &opts))))
-            .map_err(|_| PyRuntimeError::new_err("linespace: internal error (a bug; please report it with the input)"))?;
+        let frags = guarded(py, || linespace_render::visible_light(&scene, &bvh, x[0], n[0], tri, light as usize, &opts))?;
         let out = PyList::empty(py);
         for f in frags {
             out.append(rows(py, &f.v)?)?;
