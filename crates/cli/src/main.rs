@@ -518,37 +518,6 @@ fn need_lights(scene: &Scene) -> Result<(), String> {
 
 /// Read and check the query arrays; errors name the row.
 fn load_queries(path: &Path, scene: &Scene) -> Result<Vec<Query>, String> {
-    let arrays = npy::read_npz(path, &["triangle", "position", "normal"])?;
-    let (tri, pos, nrm) = (&arrays[0], &arrays[1], &arrays[2]);
-    let file = path.display();
-    let n = tri.data.len();
-    if tri.shape.len() != 1 {
-        return Err(format!("{file}: 'triangle' must have shape (N,), got {:?}", tri.shape));
-    }
-    for (a, name) in [(pos, "position"), (nrm, "normal")] {
-        if a.shape != [n, 3] {
-            return Err(format!("{file}: '{name}' must have shape ({n}, 3), got {:?}", a.shape));
-        }
-    }
-    let nt = scene.triangle_count();
-    (0..n)
-        .map(|i| {
-            let t = tri.data[i];
-            if !(t >= 0.0 && t.fract() == 0.0 && (t as usize) < nt) {
-                return Err(format!("{file}: row {i}: triangle {t} is out of range (the scene has {nt} triangles)"));
-            }
-            let p = DVec3::new(pos.data[3 * i], pos.data[3 * i + 1], pos.data[3 * i + 2]);
-            let m = DVec3::new(nrm.data[3 * i], nrm.data[3 * i + 1], nrm.data[3 * i + 2]);
-            if !p.is_finite() {
-                return Err(format!("{file}: row {i}: position is not finite"));
-            }
-            if !m.is_finite() {
-                return Err(format!("{file}: row {i}: normal is not finite"));
-            }
-            if m.length_squared() == 0.0 {
-                return Err(format!("{file}: row {i}: normal is zero"));
-            }
-            Ok(Query { triangle: t as u32, position: p, normal: m })
-        })
-        .collect()
+    let rows = linespace_scene::npz::load_queries(path, scene.triangle_count())?;
+    Ok(rows.into_iter().map(|(triangle, position, normal)| Query { triangle, position, normal }).collect())
 }

@@ -1,55 +1,8 @@
-//! NumPy files: query arrays read from `.npz` (through `npyz`), float32 arrays written as
-//! `.npy` (format 1.0, written here: a 10-line header), always through a temporary file that is
+//! NumPy output: float32 arrays written as `.npy` (format 1.0, written here: a 10-line header), always through a temporary file that is
 //! renamed into place, so a failed run never leaves a partial output.
 
-use std::io::{Read, Seek, Write};
+use std::io::Write;
 use std::path::Path;
-
-/// An array read from an npz member, converted to f64, with its shape.
-pub struct Array {
-    pub shape: Vec<usize>,
-    pub data: Vec<f64>,
-}
-
-fn read_member<R: Read + Seek>(ar: &mut npyz::npz::NpzArchive<R>, path: &Path, name: &str) -> Result<Array, String> {
-    let file = path.display();
-    let npy = ar
-        .by_name(name)
-        .map_err(|e| format!("{file}: cannot read array '{name}': {e}"))?
-        .ok_or_else(|| format!("{file}: no array named '{name}' (expected 'triangle', 'position' and 'normal')"))?;
-    let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
-    let fortran = npy.order() == npyz::Order::Fortran;
-    let descr = npy.dtype().descr().replace('\'', "");
-    let bad = |e: std::io::Error| format!("{file}: array '{name}': {e}");
-    let data: Vec<f64> = match descr.trim_start_matches(['<', '|', '=']) {
-        "f8" => npy.into_vec::<f64>().map_err(bad)?,
-        "f4" => npy.into_vec::<f32>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "i8" => npy.into_vec::<i64>().map_err(bad)?.into_iter().map(|v| v as f64).collect(),
-        "i4" => npy.into_vec::<i32>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "i2" => npy.into_vec::<i16>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "i1" => npy.into_vec::<i8>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "u8" => npy.into_vec::<u64>().map_err(bad)?.into_iter().map(|v| v as f64).collect(),
-        "u4" => npy.into_vec::<u32>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "u2" => npy.into_vec::<u16>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        "u1" => npy.into_vec::<u8>().map_err(bad)?.into_iter().map(f64::from).collect(),
-        other => return Err(format!("{file}: array '{name}' has unsupported dtype '{other}' (expected integers or floats, little-endian)")),
-    };
-    let data = if fortran && shape.len() == 2 {
-        let (r, c) = (shape[0], shape[1]);
-        (0..r * c).map(|k| data[(k % c) * r + k / c]).collect()
-    } else {
-        data
-    };
-    Ok(Array { shape, data })
-}
-
-/// Read named arrays from an npz file.
-pub fn read_npz(path: &Path, names: &[&str]) -> Result<Vec<Array>, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut ar = npyz::npz::NpzArchive::new(std::io::BufReader::new(file))
-        .map_err(|e| format!("{}: not a valid .npz archive: {e}", path.display()))?;
-    names.iter().map(|n| read_member(&mut ar, path, n)).collect()
-}
 
 /// Write bytes to `path` through a temporary file in the same folder, renamed into place.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {

@@ -70,12 +70,19 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         }
     };
     let mut crossings = 0;
+    // Each vertex is inside or outside by one test, and every change along an edge makes one
+    // crossing (its root clamped to the edge): a vertex on the circle, which rounding may put
+    // on either side, can then neither lose nor duplicate a crossing (found by fuzzing: such a
+    // vertex used to drop the entry and with it part of the polygon).
+    let inside: SmallVec<[bool; 8]> = p2.iter().map(|a| a.length_squared() <= rd2).collect();
     for i in 0..k {
-        let a = p2[i];
-        let b = p2[(i + 1) % k];
-        let inside_a = a.length_squared() <= rd2;
-        if inside_a {
+        let (a, b) = (p2[i], p2[(i + 1) % k]);
+        let (ia, ib) = (inside[i], inside[(i + 1) % k]);
+        if ia {
             out.push(a);
+        }
+        if ia && ib {
+            continue;
         }
         let e = b - a;
         let qa = e.length_squared();
@@ -85,15 +92,17 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         let qb = a.dot(e);
         let qc = a.length_squared() - rd2;
         let disc = qb * qb - qa * qc;
-        if disc <= 0.0 {
+        if !ia && !ib && !(disc > 0.0) {
             continue;
         }
-        let sq = disc.sqrt();
-        let t1 = (-qb - sq) / qa;
-        let t2 = (-qb + sq) / qa;
-        // Entry at t1 (from outside), exit at t2, each when inside the edge.
-        if !inside_a && t1 > 0.0 && t1 < 1.0 {
-            let p = a + e * t1;
+        let sq = disc.max(0.0).sqrt();
+        let (r1, r2) = ((-qb - sq) / qa, (-qb + sq) / qa);
+        // Both ends outside: the edge passes through the disc only when both roots lie on it.
+        if !ia && !ib && !(r1 > 0.0 && r2 < 1.0) {
+            continue;
+        }
+        if !ia {
+            let p = a + e * r1.clamp(0.0, 1.0);
             let ang = p.y.atan2(p.x);
             match exit.take() {
                 Some(from) => arc(&mut out, from, ang),
@@ -106,8 +115,8 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
             out.push(p);
             crossings += 1;
         }
-        if t2 > 0.0 && t2 < 1.0 && (inside_a || t1 > 0.0) {
-            let p = a + e * t2;
+        if !ib {
+            let p = a + e * r2.clamp(0.0, 1.0);
             out.push(p);
             exit = Some(p.y.atan2(p.x));
             crossings += 1;
@@ -161,6 +170,45 @@ mod tests {
             DVec3::new(s, s, h),
             DVec3::new(-s, s, h),
         ])
+    }
+
+    /// A vertex on the circle (rounding puts it on either side): the area is continuous with
+    /// the same polygon nudged in and out (regression of a fuzzing find).
+    #[test]
+    fn vertex_on_the_circle() {
+        let mut worst: f64 = 0.0;
+        for k in 0..2000 {
+            let a = k as f64 * 0.0123;
+            let (c, s) = (a.cos(), a.sin());
+            let on = DVec3::new(c, s, 0.0);
+            let tri = |v0: DVec3| {
+                let t = DVec3::new(-s, c, 0.0);
+                Polygon::from_slice(&[v0, v0 * 0.3 + t * 0.4, v0 * 0.2 - t * 0.5])
+            };
+            let area = |p: Polygon| clip_to_ball(&p, DVec3::ZERO, 1.0).map_or(0.0, |q| q.area());
+            let (a0, a_in, a_out) = (area(tri(on)), area(tri(on * (1.0 - 1e-12))), area(tri(on * (1.0 + 1e-12))));
+            worst = worst.max((a0 - a_in).abs()).max((a0 - a_out).abs());
+        }
+        assert!(worst < 1e-9, "area jumps by {worst} at a vertex on the circle");
+    }
+
+    /// The case fuzzing found: a fragment of rays around the pole of the hemisphere, projected
+    /// onto an occluder whose vertex lies exactly at distance δ along the pole.
+    #[test]
+    fn projected_fragment_with_a_vertex_on_the_sphere() {
+        let n = DVec3::new(-0.19717428374801918, -0.3297012613491469, 0.9232656064715273);
+        let d = 3.297012613491469;
+        let frag = [
+            DVec3::new(0.0, 10.0, 0.0),
+            DVec3::new(0.0, 7.9475055485863155, -2.0524944514136845),
+            DVec3::new(-0.24393607108005938, 7.515656551188384, -2.2404073777315574),
+            DVec3::new(-1.7108305224727753, 7.9238013993644065, -0.36536807816281813),
+        ];
+        let q = Polygon { v: frag.iter().map(|p| *p * (-d / n.dot(*p))).collect() };
+        let got = clip_to_ball(&q, DVec3::ZERO, 10.0).map_or(0.0, |c| c.area());
+        let shrunk = Polygon { v: q.v.iter().map(|p| *p * (1.0 - 1e-9)).collect() };
+        let want = clip_to_ball(&shrunk, DVec3::ZERO, 10.0).map_or(0.0, |c| c.area());
+        assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
     }
 
     #[test]

@@ -53,7 +53,47 @@ pub fn load_mesh(path: &Path) -> Result<(Mesh, Option<GltfCamera>), SceneError> 
 
 /// Parse glTF bytes (JSON or binary); external buffers are read relative to `path`'s folder.
 pub fn parse(bytes: &[u8], path: &Path) -> Result<GltfScene, SceneError> {
-    let g = gltf::Gltf::from_slice(bytes).map_err(|e| SceneError::invalid(path, format!("not a valid glTF 2.0 file: {e}")))?;
+    parse_with(bytes, path, &|f: &Path| std::fs::read(f))
+}
+
+/// [`parse`] with external buffer files read by `read` (tests and fuzzing give a stand-in).
+pub fn parse_with(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> std::io::Result<Vec<u8>>) -> Result<GltfScene, SceneError> {
+    let bad = |e: gltf::Error| SceneError::invalid(path, format!("not a valid glTF 2.0 file: {e}"));
+    let raw = gltf::Gltf::from_slice_without_validation(bytes).map_err(bad)?;
+    // The gltf crate's validation indexes a primitive's POSITION accessor before checking it
+    // (it panics on an index out of range; found by fuzzing): check those first.
+    // Its accessor reader assumes the index and POSITION accessor types valid (unreachable!()
+    // otherwise; also found by fuzzing): check them too.
+    use gltf::json::accessor::{ComponentType, GenericComponentType, Type};
+    use gltf::json::validation::Checked;
+    let json = raw.document.as_json();
+    let n_acc = json.accessors.len();
+    for (m, mesh) in json.meshes.iter().enumerate() {
+        for (k, prim) in mesh.primitives.iter().enumerate() {
+            let what = format!("mesh {m} primitive {k}");
+            for (sem, acc) in &prim.attributes {
+                if acc.value() >= n_acc {
+                    return Err(SceneError::invalid(path, format!("{what}: attribute {sem:?} names accessor {}, but there are {n_acc}", acc.value())));
+                }
+                if matches!(sem, Checked::Valid(gltf::json::mesh::Semantic::Positions)) {
+                    let a = &json.accessors[acc.value()];
+                    if !matches!((&a.component_type, &a.type_), (Checked::Valid(GenericComponentType(ComponentType::F32)), Checked::Valid(Type::Vec3))) {
+                        return Err(SceneError::invalid(path, format!("{what}: POSITION must be a float VEC3 accessor")));
+                    }
+                }
+            }
+            if let Some(acc) = &prim.indices {
+                let ok = json.accessors.get(acc.value()).is_some_and(|a| {
+                    matches!(&a.type_, Checked::Valid(Type::Scalar))
+                        && matches!(&a.component_type, Checked::Valid(GenericComponentType(ComponentType::U8 | ComponentType::U16 | ComponentType::U32)))
+                });
+                if !ok {
+                    return Err(SceneError::invalid(path, format!("{what}: its indices must name an unsigned integer SCALAR accessor")));
+                }
+            }
+        }
+    }
+    let g = gltf::Gltf { document: gltf::Document::from_json(raw.document.into_json()).map_err(bad)?, blob: raw.blob };
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for b in g.document.buffers() {
@@ -62,7 +102,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<GltfScene, SceneError> {
                 .blob
                 .clone()
                 .ok_or_else(|| SceneError::invalid(path, format!("buffer {} refers to the GLB binary chunk, which is missing", b.index())))?,
-            gltf::buffer::Source::Uri(uri) => read_uri(uri, dir, path, b.index())?,
+            gltf::buffer::Source::Uri(uri) => read_uri(uri, dir, path, b.index(), read)?,
         };
         if data.len() < b.length() {
             return Err(SceneError::invalid(
@@ -202,7 +242,7 @@ fn add_primitive(
 }
 
 /// An external buffer: a `data:` URI (base64) or a file relative to the glTF's folder.
-fn read_uri(uri: &str, dir: &Path, path: &Path, index: usize) -> Result<Vec<u8>, SceneError> {
+fn read_uri(uri: &str, dir: &Path, path: &Path, index: usize, read: &dyn Fn(&Path) -> std::io::Result<Vec<u8>>) -> Result<Vec<u8>, SceneError> {
     use base64::Engine;
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, data) = rest
@@ -213,7 +253,7 @@ fn read_uri(uri: &str, dir: &Path, path: &Path, index: usize) -> Result<Vec<u8>,
             .map_err(|e| SceneError::invalid(path, format!("buffer {index}: bad base64 data: {e}")));
     }
     let file = dir.join(percent_decode(uri));
-    std::fs::read(&file).map_err(|e| SceneError::invalid(path, format!("buffer {index} ({}): {e}", file.display())))
+    read(&file).map_err(|e| SceneError::invalid(path, format!("buffer {index} ({}): {e}", file.display())))
 }
 
 /// `%20`-style escapes of a relative URI.

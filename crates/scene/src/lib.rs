@@ -15,6 +15,7 @@ pub mod gltf;
 pub mod mesh;
 pub mod mitsuba;
 pub mod mtl;
+pub mod npz;
 pub mod obj;
 pub mod ply;
 pub mod scene;

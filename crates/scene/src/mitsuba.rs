@@ -23,7 +23,7 @@
 
 use crate::error::SceneError;
 use crate::mesh::Mesh;
-use crate::scene::{camera_from, light_from_triangles, luminance, make_light_polygon, make_radiance, Light, Scene};
+use crate::scene::{camera_from, light_from_triangles, luminance, make_light_polygon, make_radiance, Files, Light, Scene};
 use glam::{DMat3, DMat4, DVec3};
 use std::collections::HashMap;
 use std::path::Path;
@@ -132,6 +132,11 @@ fn named<'a, 'i>(n: roxmltree::Node<'a, 'i>, name: &str) -> Option<roxmltree::No
 
 /// Parse Mitsuba XML text (`path` names it in errors and locates relative files).
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    parse_with(text, path, &Files::DISK)
+}
+
+/// [`parse`] with the shapes' files read by `files` (the fuzz target loads none).
+pub fn parse_with(text: &str, path: &Path, files: &Files) -> Result<Scene, SceneError> {
     let doc = roxmltree::Document::parse(text).map_err(|e| {
         let p = e.pos();
         SceneError::parse(path, p.row as usize, format!("not well-formed XML: {e}"))
@@ -161,7 +166,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
             }
             "shape" => {
                 let k = mesh.material_names.len();
-                let (part, light) = shape(&mut cx, n, dir, k)?;
+                let (part, light) = shape(&mut cx, n, dir, k, files)?;
                 if let Some(l) = light {
                     lights.push(l);
                 }
@@ -271,7 +276,7 @@ fn transform(cx: &Ctx, n: roxmltree::Node) -> Result<DMat4, SceneError> {
 }
 
 /// One `<shape>`: its triangles (material `shape<k>` or its BSDF's id) and its light, if any.
-fn shape(cx: &mut Ctx, n: roxmltree::Node, dir: &Path, k: usize) -> Result<(Mesh, Option<Light>), SceneError> {
+fn shape(cx: &mut Ctx, n: roxmltree::Node, dir: &Path, k: usize, files: &Files) -> Result<(Mesh, Option<Light>), SceneError> {
     let t = cx.attr(n, "type").unwrap_or_default();
     let line = cx.line(n);
     let what = format!("shape at line {line}");
@@ -287,7 +292,7 @@ fn shape(cx: &mut Ctx, n: roxmltree::Node, dir: &Path, k: usize) -> Result<(Mesh
         "obj" | "ply" => {
             let f = named(n, "filename").ok_or_else(|| cx.err(n, format!("<shape type=\"{t}\"> needs a <string name=\"filename\">")))?;
             let file = dir.join(cx.need(f, "value")?);
-            let mut part = Mesh::load(&file)?;
+            let (mut part, _) = (files.mesh)(&file)?;
             for p in &mut part.positions {
                 *p = m.transform_point3(*p);
             }

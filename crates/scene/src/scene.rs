@@ -151,7 +151,7 @@ impl Scene {
         let camera = camera.map(|c| camera_from_gltf(&c)).transpose().map_err(|m| SceneError::invalid(path, m))?;
         let mut scene = Scene::from_parts(mesh, Vec::new(), camera);
         scene.path = path.to_path_buf();
-        scene.albedo = albedo(&scene.mesh, &[])?;
+        scene.albedo = albedo(&scene.mesh, &[], &Files::DISK)?;
         scene.warnings = std::mem::take(&mut scene.mesh.warnings);
         Ok(scene)
     }
@@ -159,22 +159,27 @@ impl Scene {
     /// Load a TOML scene file and its meshes.
     fn load_toml(path: &Path) -> Result<Scene, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))?;
+        Scene::parse_toml(&text, path, &Files::DISK)
+    }
+
+    /// A TOML scene from its text (`path` names it and locates its files, read by `files`).
+    pub fn parse_toml(text: &str, path: &Path, files: &Files) -> Result<Scene, SceneError> {
         let spec: SceneSpec = toml::from_str(&text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1).unwrap_or(0);
             SceneError::parse(path, line, e.message().to_string())
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
-        let files = match spec.mesh {
+        let mesh_files = match spec.mesh {
             MeshSpec::One(f) => vec![f],
             MeshSpec::Many(v) => v,
         };
-        if files.is_empty() {
+        if mesh_files.is_empty() {
             return Err(SceneError::invalid(path, "'mesh' lists no file"));
         }
         let mut mesh = Mesh::default();
         let mut file_camera = None;
-        for f in &files {
-            let (m, c) = load_mesh_file(&dir.join(f))?;
+        for f in &mesh_files {
+            let (m, c) = (files.mesh)(&dir.join(f))?;
             mesh.append(m);
             file_camera = file_camera.or(c);
         }
@@ -198,7 +203,7 @@ impl Scene {
             Some(MeshSpec::Many(v)) => v.iter().map(|f| dir.join(f)).collect(),
             None => Vec::new(),
         };
-        let albedo = albedo(&mesh, &libs)?;
+        let albedo = albedo(&mesh, &libs, files)?;
         let warnings = std::mem::take(&mut mesh.warnings);
         Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo, warnings })
     }
@@ -244,8 +249,22 @@ impl Scene {
     }
 }
 
+/// A mesh file and its first perspective camera (glTF).
+pub type MeshAndCamera = (Mesh, Option<crate::gltf::GltfCamera>);
+
+/// Where the files a scene names come from: the file system ([`Files::DISK`]), or a stand-in
+/// (the fuzz targets load no file).
+pub struct Files<'a> {
+    pub mesh: &'a dyn Fn(&Path) -> Result<MeshAndCamera, SceneError>,
+    pub mtl: &'a dyn Fn(&Path) -> Result<std::collections::HashMap<String, [f64; 3]>, SceneError>,
+}
+
+impl Files<'static> {
+    pub const DISK: Files<'static> = Files { mesh: &load_mesh_file, mtl: &crate::mtl::load };
+}
+
 /// A mesh file, with the first perspective camera when it is glTF.
-fn load_mesh_file(path: &Path) -> Result<(Mesh, Option<crate::gltf::GltfCamera>), SceneError> {
+pub fn load_mesh_file(path: &Path) -> Result<(Mesh, Option<crate::gltf::GltfCamera>), SceneError> {
     let lower = path.to_string_lossy().to_lowercase();
     if lower.ends_with(".gltf") || lower.ends_with(".glb") {
         return crate::gltf::load_mesh(path);
@@ -255,12 +274,12 @@ fn load_mesh_file(path: &Path) -> Result<(Mesh, Option<crate::gltf::GltfCamera>)
 
 /// Diffuse colours by material: the given `mtl` files, then the OBJ's `mtllib` files (first
 /// wins), then the colours the mesh files carry (glTF base colour); white otherwise.
-fn albedo(mesh: &Mesh, libs: &[PathBuf]) -> Result<Vec<[f64; 3]>, SceneError> {
+pub(crate) fn albedo(mesh: &Mesh, libs: &[PathBuf], files: &Files) -> Result<Vec<[f64; 3]>, SceneError> {
     let mut all: Vec<PathBuf> = libs.to_vec();
     all.extend(mesh.mtllibs.iter().filter(|p| p.exists()).cloned());
     let mut kd = std::collections::HashMap::new();
     for lib in &all {
-        for (k, v) in crate::mtl::load(lib)? {
+        for (k, v) in (files.mtl)(lib)? {
             kd.entry(k).or_insert(v);
         }
     }

@@ -1,0 +1,261 @@
+//! The bodies of the fuzz targets. `fuzz/fuzz_targets/<name>.rs` (cargo-fuzz, libFuzzer) call
+//! them with the fuzzer's bytes; `tests/corpus.rs` replays every file of `fuzz/corpus/<name>/`
+//! and `fuzz/regressions/<name>/` through them on stable Rust, so every input that once failed
+//! stays a test.
+//!
+//! Each target must never panic, and checks what a parser or the engine promises beyond not
+//! crashing: a parsed mesh has indices in range and finite positions; a parsed light is a valid
+//! light; the engine's results are finite, within their bounds, independent of the tree's
+//! random choices, and the trees pass their self-checks.
+
+use linespace_geom::plane::Plane;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::DVec3;
+use linespace_scene::scene::{Files, MeshAndCamera};
+use linespace_scene::{Mesh, Scene, SceneError};
+use std::io::Cursor;
+use std::path::Path;
+
+/// The targets by name (the names of `fuzz/fuzz_targets/*.rs` and of the corpus folders).
+pub const TARGETS: &[(&str, fn(&[u8]))] = &[
+    ("obj", obj),
+    ("ply", ply),
+    ("gltf", gltf),
+    ("toml", toml),
+    ("mitsuba", mitsuba),
+    ("npz", npz),
+    ("shadows", shadows),
+    ("ao", ao),
+];
+
+fn check_mesh(m: &Mesh) {
+    let nv = m.positions.len();
+    assert!(m.positions.iter().all(|p| p.is_finite()), "non-finite position accepted");
+    assert!(m.triangles.iter().flatten().all(|&i| (i as usize) < nv), "index out of range accepted");
+    assert_eq!(m.material.len(), m.triangles.len(), "one material entry per triangle");
+}
+
+fn check_scene(s: &Scene) {
+    check_mesh(&s.mesh);
+    for (i, l) in s.lights.iter().enumerate() {
+        assert!(l.radiance.is_finite() && l.radiance >= 0.0);
+        assert!(linespace_scene::scene::make_light_polygon(&l.polygon.v, &format!("light {i}")).is_ok(), "invalid light accepted");
+    }
+    if let Some(c) = &s.camera {
+        assert!(c.eye.is_finite() && c.target.is_finite() && c.fov_y > 0.0 && c.fov_y < 180.0 && c.width > 0 && c.height > 0);
+    }
+}
+
+pub fn obj(data: &[u8]) {
+    if let Ok(m) = linespace_scene::obj::parse(&mut &data[..], Path::new("fuzz.obj")) {
+        check_mesh(&m);
+    }
+}
+
+pub fn ply(data: &[u8]) {
+    let mut r: &[u8] = data;
+    if let Ok(m) = linespace_scene::ply::parse(&mut r as &mut dyn std::io::BufRead, Path::new("fuzz.ply")) {
+        check_mesh(&m);
+    }
+}
+
+fn no_file(p: &Path) -> std::io::Result<Vec<u8>> {
+    Err(std::io::Error::new(std::io::ErrorKind::NotFound, format!("{}: no files while fuzzing", p.display())))
+}
+
+pub fn gltf(data: &[u8]) {
+    if let Ok(g) = linespace_scene::gltf::parse_with(data, Path::new("fuzz.glb"), &no_file) {
+        check_mesh(&g.mesh);
+        if let Some(c) = g.camera {
+            let _ = linespace_scene::scene::camera_from(c.eye, c.eye + c.dir, c.up, c.yfov.to_degrees(), 64, 64);
+        }
+    }
+}
+
+/// A stand-in for every mesh a fuzzed scene names: a floor and a lamp-material quad above it.
+fn fake_mesh(_: &Path) -> Result<MeshAndCamera, SceneError> {
+    let p = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+    let mesh = Mesh {
+        positions: vec![p(-1.0, 0.0, -1.0), p(1.0, 0.0, -1.0), p(1.0, 0.0, 1.0), p(-1.0, 0.0, 1.0), p(-0.2, 1.0, -0.2), p(-0.2, 1.0, 0.2), p(0.2, 1.0, 0.2), p(0.2, 1.0, -0.2)],
+        triangles: vec![[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]],
+        material: vec![0, 0, 1, 1],
+        material_names: vec!["Floor".into(), "Lamp".into()],
+        ..Default::default()
+    };
+    Ok((mesh, None))
+}
+
+fn fake_mtl(_: &Path) -> Result<std::collections::HashMap<String, [f64; 3]>, SceneError> {
+    Ok(Default::default())
+}
+
+const FAKE: Files<'static> = Files { mesh: &fake_mesh, mtl: &fake_mtl };
+
+pub fn toml(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data) {
+        if let Ok(s) = Scene::parse_toml(text, Path::new("fuzz.toml"), &FAKE) {
+            check_scene(&s);
+        }
+    }
+}
+
+pub fn mitsuba(data: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(data) {
+        if let Ok(s) = linespace_scene::mitsuba::parse_with(text, Path::new("fuzz.xml"), &FAKE) {
+            check_scene(&s);
+        }
+    }
+}
+
+pub fn npz(data: &[u8]) {
+    let path = Path::new("fuzz.npz");
+    // A declared shape beyond what the bytes can hold must be refused, not allocated.
+    if let Ok(arrays) = linespace_scene::npz::read_npz_from(Cursor::new(data), path, &["triangle", "position", "normal"]) {
+        if let Ok(rows) = linespace_scene::npz::query_rows(path, &arrays, 16) {
+            assert!(rows.iter().all(|(t, p, n)| *t < 16 && p.is_finite() && n.is_finite() && n.length_squared() > 0.0));
+        }
+    }
+}
+
+/// Bytes as a stream of small numbers on a grid (exact coincidences and coplanarities are
+/// frequent, which is what the engine must survive).
+struct Bytes<'a>(&'a [u8], usize);
+
+impl Bytes<'_> {
+    fn u8(&mut self) -> Option<u8> {
+        let b = *self.0.get(self.1)?;
+        self.1 += 1;
+        Some(b)
+    }
+    /// A coordinate in [−4, 4) on a 1/32 grid.
+    fn coord(&mut self) -> Option<f64> {
+        Some((self.u8()? as i8) as f64 / 32.0)
+    }
+    fn point(&mut self) -> Option<DVec3> {
+        Some(DVec3::new(self.coord()?, self.coord()?, self.coord()?))
+    }
+}
+
+/// A fuzzed configuration: a scale, a light above the floor y = 0, occluders, query points.
+#[doc(hidden)]
+pub struct Config {
+    pub light: Polygon,
+    pub occluders: Vec<[DVec3; 3]>,
+    pub points: Vec<DVec3>,
+}
+
+#[doc(hidden)]
+pub fn config(data: &[u8], max_occluders: usize) -> Option<Config> {
+    let mut b = Bytes(data, 0);
+    let scale = 10f64.powi((b.u8()? % 9) as i32 - 4);
+    let shape = b.u8()?;
+    // The light: a rectangle, a triangle or a hexagon at height 1..5, facing down (or up, to
+    // test lights facing away), possibly tilted.
+    let h = 1.0 + (b.u8()? % 128) as f64 / 32.0;
+    let (w, d) = (0.05 + (b.u8()? % 64) as f64 / 16.0, 0.01 + (b.u8()? % 64) as f64 / 16.0);
+    let tilt = (b.u8()? as i8) as f64 / 256.0;
+    let c = DVec3::new(b.coord()?, h, b.coord()?);
+    let pt = |u: f64, v: f64| c + DVec3::new(u * w, tilt * u * w, v * d);
+    let mut v: Vec<DVec3> = match shape % 3 {
+        0 => vec![pt(-1.0, -1.0), pt(-1.0, 1.0), pt(1.0, 1.0), pt(1.0, -1.0)],
+        1 => vec![pt(-1.0, -1.0), pt(0.0, 1.0), pt(1.0, -1.0)],
+        _ => (0..6).map(|k| {
+            let a = -(k as f64) * std::f64::consts::TAU / 6.0;
+            pt(a.cos(), a.sin())
+        }).collect(),
+    };
+    if shape & 0x80 != 0 {
+        v.reverse();
+    }
+    let v: Vec<DVec3> = v.into_iter().map(|p| p * scale).collect();
+    let light = linespace_scene::scene::make_light_polygon(&v, "light").ok()?;
+    let mut occluders = Vec::new();
+    let npts = 1 + (b.u8()? % 8) as usize;
+    let mut points = Vec::new();
+    for _ in 0..npts {
+        let p = b.point()?;
+        points.push(DVec3::new(p.x, 0.0, p.z) * scale);
+    }
+    while occluders.len() < max_occluders {
+        let Some(t) = (|| Some([b.point()?, b.point()?, b.point()?]))() else { break };
+        occluders.push(t.map(|p| (p + DVec3::new(0.0, 2.0, 0.0)) * scale));
+    }
+    Some(Config { light, occluders, points })
+}
+
+fn has_plane(t: &[DVec3; 3]) -> bool {
+    let n = (t[1] - t[0]).cross(t[2] - t[0]);
+    let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
+    n.length() > 1e-14 * e2
+}
+
+/// Soft shadows: the occlusion tree of a fuzzed configuration, queried at its points by two
+/// trees grown with different random choices (and one without reuse): results finite, at most
+/// the unoccluded value, equal across the trees; the trees validate and classify probe lines
+/// conservatively.
+pub fn shadows(data: &[u8]) {
+    use linespace_visibility::occlusion::OcclusionTree;
+    let Some(cfg) = config(data, 24) else { return };
+    let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+    let occ: Vec<(u32, [DVec3; 3])> = cfg.occluders.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, *t)).collect();
+    let scale = cfg.points.iter().chain(cfg.light.v.iter()).map(|p| p.length()).fold(1e-300, f64::max) * 2.0;
+    let mut a = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 1);
+    let mut b = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 2);
+    let mut c = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 3);
+    c.set_reuse(false);
+    let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty(), 0);
+    for &x in &cfg.points {
+        let (ea, eb, ec) = (a.irradiance_factor(x, DVec3::Y), b.irradiance_factor(x, DVec3::Y), c.irradiance_factor(x, DVec3::Y));
+        let e0 = free.irradiance_factor(x, DVec3::Y);
+        assert!(ea.is_finite() && eb.is_finite() && ec.is_finite() && e0.is_finite(), "non-finite irradiance");
+        assert!(ea >= 0.0 && ea <= e0 * (1.0 + 1e-9) + 1e-300, "occluded {ea} above unoccluded {e0}");
+        let tol = 1e-6 * e0 + 1e-300;
+        assert!((ea - eb).abs() <= tol && (ea - ec).abs() <= tol, "trees disagree at {x}: {ea} {eb} {ec} (unoccluded {e0})");
+        // Probe lines from inside the light as clipped by the receiver's plane, to points in
+        // front of the light (other lines are not light-to-receiver lines).
+        let lit = a.clipped_light();
+        let ln = cfg.light.area_vector();
+        if lit.len() >= 3 && (x - cfg.light.centroid()).dot(ln) > 0.0 {
+            for y in lit.v.iter().map(|v| lit.centroid() * 0.25 + *v * 0.75) {
+                a.check_line(y, x).unwrap();
+            }
+        }
+    }
+    a.validate().unwrap();
+    b.validate().unwrap();
+}
+
+/// Ambient occlusion: the visibility tree of the same configurations (the floor under the
+/// occluders, δ from the bytes): AO in [0, 1], equal across trees with different random
+/// choices, validating trees.
+pub fn ao(data: &[u8]) {
+    use linespace_visibility::ao::hemisphere::Hemisphere;
+    use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
+    let Some(cfg) = config(data, 10) else { return };
+    let delta = cfg.light.v[0].y.abs().max(1e-300);
+    let falloff = data.first().is_some_and(|b| b & 1 == 1);
+    let span = cfg.points.iter().map(|p| p.length()).fold(delta * 1e-3, f64::max);
+    let source = Polygon::from_slice(&[DVec3::new(-span, 0.0, -span), DVec3::new(-span, 0.0, span), DVec3::new(span, 0.0, span), DVec3::new(span, 0.0, -span)]);
+    let occ: Vec<(u32, [DVec3; 3])> = cfg.occluders.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, t.map(|p| p - DVec3::Y * delta))).collect();
+    let params = AoParams { delta, falloff, depth: DepthLimit::Sphere };
+    let hemi = Hemisphere::new(1);
+    let mut a = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 1);
+    let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
+    for &x in &cfg.points {
+        let (oa, ob) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi));
+        assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
+        assert!((oa - ob).abs() <= 1e-6, "trees disagree at {x}: {oa} {ob}");
+    }
+    a.validate().unwrap();
+    b.validate().unwrap();
+}
+
+/// The configuration an engine target builds from `data`, as JSON (light, occluders, points),
+/// for reproducing a failure with the independent reference.
+pub fn describe(data: &[u8]) -> String {
+    let Some(c) = config(data, 24) else { return "null".into() };
+    let v = |p: &DVec3| format!("[{:?}, {:?}, {:?}]", p.x, p.y, p.z);
+    let list = |ps: &[DVec3]| ps.iter().map(v).collect::<Vec<_>>().join(", ");
+    let tris: Vec<String> = c.occluders.iter().map(|t| format!("[{}]", list(t))).collect();
+    format!("{{\"light\": [{}], \"occluders\": [{}], \"points\": [{}]}}", list(&c.light.v), tris.join(", "), list(&c.points))
+}
