@@ -133,6 +133,7 @@ class Scene:
         seed: int = 0,
         threads: Optional[int] = None,
         backface_culling: bool = False,
+        tree_budget_mb: Optional[int] = None,
     ) -> npt.NDArray[np.float32]:
         """Ambient occlusion at query points: the cosine-weighted fraction of the hemisphere
         whose first hit lies within ``delta`` (0 open, 1 occluded), weighted by

@@ -444,7 +444,7 @@ impl PyScene {
     /// (N,). `delta`, `falloff` (weight by 1 − √(d/δ)), `hemisphere` (elevation bands, 1–64) and
     /// `depth_limit` ("sphere" or "polygon") default to the scene's ao settings. `method` is
     /// "exact", "stochastic" (`samples` cosine-weighted rays, 256) or "aov" (no visibility).
-    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false))]
+    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
     #[allow(clippy::too_many_arguments)]
     fn ambient_occlusion<'py>(
         &self,
@@ -462,11 +462,12 @@ impl PyScene {
         seed: u64,
         threads: Option<usize>,
         backface_culling: bool,
+        tree_budget_mb: Option<usize>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let m = self::method(method, samples, true)?;
         let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: None };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());

@@ -59,7 +59,16 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<GltfScene, SceneError> {
 /// [`parse`] with external buffer files read by `read` (tests and fuzzing give a stand-in).
 pub fn parse_with(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> std::io::Result<Vec<u8>>) -> Result<GltfScene, SceneError> {
     let bad = |e: gltf::Error| SceneError::invalid(path, format!("not a valid glTF 2.0 file: {e}"));
-    let raw = gltf::Gltf::from_slice_without_validation(bytes).map_err(bad)?;
+    // The GLB container is split here (the gltf crate's splitter overflows on short headers):
+    // its JSON chunk goes to the crate, its BIN chunk is the blob.
+    let (json_bytes, bin) = if bytes.starts_with(b"glTF") {
+        let (j, b) = split_glb(bytes).map_err(|m| SceneError::invalid(path, format!("not a valid GLB file: {m}")))?;
+        (j, b.map(<[u8]>::to_vec))
+    } else {
+        (bytes, None)
+    };
+    let mut raw = gltf::Gltf::from_slice_without_validation(json_bytes).map_err(bad)?;
+    raw.blob = bin;
     // The gltf crate's validation indexes a primitive's POSITION accessor before checking it
     // (it panics on an index out of range; found by fuzzing): check those first.
     // Its accessor reader assumes the index and POSITION accessor types valid (unreachable!()
@@ -156,6 +165,33 @@ pub fn parse_with(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> std::io::Re
         out.warnings.push(format!("{}: only scene {} of {} is loaded", path.display(), scene.index(), g.document.scenes().count()));
     }
     Ok(out)
+}
+
+/// A GLB file's JSON chunk and optional BIN chunk (glTF 2.0 spec, "Binary glTF Layout").
+fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), String> {
+    let u32_at = |k: usize| -> Option<usize> { bytes.get(k..k + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize) };
+    let version = u32_at(4).ok_or("truncated header")?;
+    if version != 2 {
+        return Err(format!("version {version}, expected 2"));
+    }
+    let length = u32_at(8).ok_or("truncated header")?;
+    if length > bytes.len() {
+        return Err(format!("the header gives {length} bytes, the file has {}", bytes.len()));
+    }
+    let mut at = 12;
+    let mut chunks = Vec::new();
+    while at + 8 <= length {
+        let len = u32_at(at).ok_or("truncated chunk header")?;
+        let kind = u32_at(at + 4).ok_or("truncated chunk header")?;
+        let start = at + 8;
+        let end = start.checked_add(len).filter(|&e| e <= length).ok_or_else(|| format!("chunk at byte {at} runs past the end"))?;
+        chunks.push((kind, &bytes[start..end]));
+        at = end.checked_add(3).ok_or("chunk too long")? & !3;
+    }
+    match chunks.as_slice() {
+        [(0x4E4F534A, json), rest @ ..] => Ok((json, rest.iter().find(|(k, _)| *k == 0x004E4942).map(|(_, b)| *b))),
+        _ => Err("the first chunk is not JSON".into()),
+    }
 }
 
 fn mat(c: [[f32; 4]; 4]) -> DMat4 {

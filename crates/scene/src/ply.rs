@@ -192,6 +192,11 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
         let face_list = el.props.iter().position(|p| {
             matches!(p, Property::List { name, .. } if name == "vertex_indices" || name == "vertex_index")
         });
+        // An element without properties occupies no bytes, however many it declares (a fuzzed
+        // header with billions of them used to loop for minutes).
+        if el.props.is_empty() {
+            continue;
+        }
         for i in 0..el.count {
             let err = |m: String| SceneError::invalid(path, format!("{} {i}: {m}", el.name));
             let mut p = [0.0f64; 3];
