@@ -167,3 +167,36 @@ def test_no_light_leaks_under_a_wall_standing_on_the_receiver(linespace, tmp_pat
     _, got, want = run_case(linespace, tmp_path, wall, light=light, n=20, extra=extra)
     assert np.all(got[-4:-1] == 0.0), got[-4:]
     assert got[-1] > 0.0
+
+
+def test_t_junctions_and_cracks_between_neighbours(linespace, tmp_path):
+    """A square occluder meshed with a T-junction (one side split by a vertex that lies on the
+    neighbours' edge), and a second one cut along its diagonal with a crack of 1e-9 between the
+    halves: the union blocks like the whole squares (the reference subtracts the union), light
+    passes the crack only in proportion to its width; points under the junction and the crack."""
+    y = 1.0
+    t_junction = [
+        [(-0.9, y, -0.4), (-0.5, y, -0.4), (-0.5, y, 0.4)],  # big triangle: edge (-0.5,-0.4)-(-0.5,0.4)
+        [(-0.9, y, -0.4), (-0.5, y, 0.4), (-0.9, y, 0.4)],
+        [(-0.5, y, -0.4), (-0.1, y, -0.4), (-0.5, y, 0.0)],  # two on the right share the midpoint
+        [(-0.5, y, 0.0), (-0.1, y, -0.4), (-0.1, y, 0.4)],  # (-0.5, 0), which is a T-junction
+        [(-0.5, y, 0.0), (-0.1, y, 0.4), (-0.5, y, 0.4)],
+    ]
+    g = 1e-9
+    crack = [
+        [(0.1, y, -0.4), (0.9, y, -0.4), (0.9, y, 0.4)],
+        [(0.1, y + 0.0, -0.4 + g), (0.9 - g, y, 0.4), (0.1, y, 0.4)],
+    ]
+    extra = [(-0.5 * 2, 0.0, 0.0), (-1.0, 0.0, 0.4), (0.5 * 2 - 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, -0.3)]
+    (_, _), got, want = run_case(linespace, tmp_path, t_junction + crack, extra=extra)
+
+
+def test_occluder_parallel_to_the_light_just_below_it(linespace, tmp_path):
+    """Occluders parallel to the light, 1e-3 and 1e-5 below its plane and overlapping it, and one
+    exactly in its plane beside it: near-contact cases of the light's coplanar band."""
+    tris = [
+        [(-0.3, 2.0 - 1e-3, -0.2), (0.2, 2.0 - 1e-3, -0.2), (0.2, 2.0 - 1e-3, 0.25)],
+        [(0.1, 2.0 - 1e-5, 0.0), (0.6, 2.0 - 1e-5, 0.0), (0.6, 2.0 - 1e-5, 0.5)],
+        [(0.5, 2.0, -0.3), (1.0, 2.0, -0.3), (1.0, 2.0, 0.3)],
+    ]
+    run_case(linespace, tmp_path, tris)
