@@ -29,20 +29,13 @@ import exact_reference as ref  # noqa: E402
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
 
 
+from conftest import runner  # noqa: E402  (the reference tests' CLI runner)
+
+
 @pytest.fixture(scope="module")
 def cli():
     """Run the CLI (LINESPACE_BIN, or the release build)."""
-    b = Path(os.environ.get("LINESPACE_BIN", ROOT / "target" / "release" / "linespace"))
-    if not b.exists():
-        subprocess.run(["cargo", "build", "--release", "-p", "linespace-cli"], cwd=ROOT, check=True)
-
-    def run(*args, check=True):
-        p = subprocess.run([str(b), *map(str, args)], capture_output=True, text=True)
-        if check and p.returncode != 0:
-            raise AssertionError(f"linespace {' '.join(map(str, args))} failed ({p.returncode}):\n{p.stderr}")
-        return p
-
-    return run
+    return runner()
 
 
 @pytest.fixture(scope="module")

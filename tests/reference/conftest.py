@@ -19,6 +19,12 @@ def binary() -> Path:
 
 @pytest.fixture(scope="session")
 def linespace():
+    return runner()
+
+
+def runner():
+    """A function running the CLI with arguments (built first if missing); it raises with the
+    CLI's stderr on failure unless check=False."""
     b = binary()
     if not b.exists():
         subprocess.run(["cargo", "build", "--release", "-p", "linespace-cli"], cwd=ROOT, check=True)

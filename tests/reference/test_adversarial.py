@@ -200,3 +200,26 @@ def test_occluder_parallel_to_the_light_just_below_it(linespace, tmp_path):
         [(0.5, 2.0, -0.3), (1.0, 2.0, -0.3), (1.0, 2.0, 0.3)],
     ]
     run_case(linespace, tmp_path, tris)
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_light_split_into_parts_for_huge_shafts(linespace, tmp_path, seed, monkeypatch):
+    """With the tiling threshold forced down to 2 candidates, tiles split to single points and
+    the light is cut into up to 4096 parts per point (Section 2.5.3's route for shafts too big
+    for one tree): the sum over the parts must still equal the reference, and the default run."""
+    rng = np.random.default_rng(seed)
+    tris = soup(rng, 90, size=0.6)
+    scene = write_scene(tmp_path, tris, QUAD)
+    tri, pos, nrm = floor_points(rng, 40, extra=[(0.0, 0.0, 0.0), (0.5, 0.0, 0.3)])
+    write_queries(tmp_path / "q.npz", tri, pos, nrm)
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "default.npy")
+    monkeypatch.setenv("LINESPACE_TILE_MAX_OCCLUDERS", "2")
+    monkeypatch.setenv("LINESPACE_TILE_MIN_POINTS", "2")
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "split.npy", "--stats", tmp_path / "s.json")
+    got, base = np.load(tmp_path / "split.npy"), np.load(tmp_path / "default.npy")
+    import json
+    st = json.load(open(tmp_path / "s.json"))
+    assert st["trees"] > len(tri) + 10  # the light was split for many points
+    want = reference_values(scene, {"triangle": tri, "position": pos, "normal": nrm})
+    check(got, want)
+    assert np.allclose(got, base, atol=1e-6 * base.max())

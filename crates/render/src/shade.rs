@@ -12,6 +12,7 @@ use crate::stats::{ShadeStats, TreeRow};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
+use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
 use linespace_scene::Scene;
@@ -173,8 +174,13 @@ pub(crate) fn has_plane(t: &[DVec3; 3]) -> bool {
 /// otherwise grow trees of millions of nodes. Exactness is unaffected: each tree still gets
 /// every occluder that can meet a segment from the light to its points.
 pub const TILE_MAX_OCCLUDERS: usize = 1024;
-/// A tile of fewer points is not split further.
+/// A tile of fewer points is not split further ...
 pub const TILE_MIN_POINTS: usize = 64;
+/// ... unless its shaft holds more than this many times the tiling threshold: then it is split down to single
+/// points, whose shafts (light to point) are the narrowest there are. Dense scanned meshes
+/// (the dragon's 871k triangles over its ground) otherwise give trees of 10⁵ occluders whose
+/// every expansion locates them all.
+pub const TILE_HUGE_FACTOR: usize = 16;
 
 /// The tiling thresholds, `LINESPACE_TILE_MAX_OCCLUDERS` / `LINESPACE_TILE_MIN_POINTS` in the
 /// environment overriding the defaults (a tuning knob for experiments).
@@ -186,6 +192,9 @@ pub(crate) fn tile_limits() -> (usize, usize) {
 /// The points of one tree and its candidate occluders.
 struct Tile {
     light: usize,
+    /// The part of the light this tile's tree sees (the whole light, or a piece of it when the
+    /// light was split; see [`LIGHT_SPLIT_FACTOR`]).
+    light_part: Polygon,
     triangle: u32,
     /// Index of the tile among its triangle's (for the seed).
     index: u32,
@@ -207,27 +216,82 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
     let c = lp.centroid();
-    let select = |recv: &[DVec3]| {
+    let select_for = |part: &Polygon, recv: &[DVec3]| {
         let scale = lp.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
-        select_occluders(bvh, &lp.v, &light_plane, recv, &plane, scale, &mut cands);
+        select_occluders(bvh, &part.v, &light_plane, recv, &plane, scale, &mut cands);
         cands.retain(|&i| {
             let t = scene.triangle(i as usize);
-            i != q0.triangle && has_plane(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
+            i != q0.triangle && has_plane(&t) && !(opts.backface_culling && backfacing(&t, &part.v))
         });
         (cands, scale)
     };
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
-    let mut out: Vec<Tile> = tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, select)
-        .into_iter()
-        .enumerate()
-        .map(|(k, t)| Tile { light: l, triangle: q0.triangle, index: k as u32, points: t.points, cands: t.cands, plane, degenerate, scale: t.scale, select_seconds: 0.0 })
-        .collect();
+    let mut out: Vec<Tile> = Vec::new();
+    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, |r| select_for(lp, r)) {
+        let tile = |k: usize, part: Polygon, cands: Vec<u32>, scale: f64, points: Vec<u32>| Tile {
+            light: l,
+            light_part: part,
+            triangle: q0.triangle,
+            index: k as u32,
+            points,
+            cands,
+            plane,
+            degenerate,
+            scale,
+            select_seconds: 0.0,
+        };
+        let split_above = LIGHT_SPLIT_FACTOR * tile_limits().0;
+        if t.cands.len() <= split_above || t.points.len() > 1 {
+            out.push(tile(out.len(), lp.clone(), t.cands, t.scale, t.points));
+            continue;
+        }
+        // Light splitting (thesis Section 2.5.3): a single point whose shaft is still huge gets
+        // one tree per part of the light, halved across its longer extent until each part's
+        // shaft holds at most LIGHT_SPLIT_FACTOR × the tiling threshold (or the part is 1/4096 of the
+        // light). The parts tile the light, so the sum of their irradiances is exact.
+        let min_area = lp.area() / 4096.0;
+        let mut stack = vec![(lp.clone(), t.cands, t.scale)];
+        while let Some((part, cands, scale)) = stack.pop() {
+            if cands.len() <= split_above || part.area() < min_area {
+                out.push(tile(out.len(), part, cands, scale, t.points.clone()));
+                continue;
+            }
+            let (a, b) = halves(&part);
+            for h in [b, a].into_iter().flatten() {
+                let (cands, scale) = select_for(&h, &t.region);
+                stack.push((h, cands, scale));
+            }
+        }
+    }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
     for t in &mut out {
         t.select_seconds = dt;
     }
     out
+}
+
+/// A single point whose shaft holds more candidates than this many times the tiling threshold
+/// has the light split for it.
+pub const LIGHT_SPLIT_FACTOR: usize = 4;
+
+/// The two halves of a convex polygon cut through its centroid across its longest extent.
+fn halves(p: &Polygon) -> (Option<Polygon>, Option<Polygon>) {
+    let c = p.centroid();
+    let (mut best, mut dir) = (0.0, DVec3::X);
+    for a in &p.v {
+        for b in &p.v {
+            let d = (*b - *a).length_squared();
+            if d > best {
+                best = d;
+                dir = *b - *a;
+            }
+        }
+    }
+    let n = dir.normalize_or_zero();
+    let cut = Plane::from_point_normal(c, n);
+    let scale = best.sqrt().max(f64::MIN_POSITIVE);
+    p.split_plane(&cut, scale)
 }
 
 /// A set of points of one receiver with its candidate occluders and the region they lie in.
@@ -272,8 +336,10 @@ pub(crate) fn tile_points(
         let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
         let (lo, hi) = rect(&uv);
         let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
-        // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS.
-        if degenerate || (tile.cands.len() <= max_occ && !wide) || (!wide && tile.points.len() < min_pts) || tile.points.len() < 2 {
+        // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS
+        // (single points past TILE_HUGE_FACTOR times it).
+        let few = tile.points.len() < min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
+        if degenerate || (tile.cands.len() <= max_occ && !wide) || (!wide && few) || tile.points.len() < 2 {
             out.push(tile);
             continue;
         }
@@ -337,12 +403,12 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             }
             let light = &scene.lights[tile.light];
             let tri = scene.triangle(tile.triangle as usize);
-            // Tree initialisation (Algorithm 3).
+            // Tree initialisation (Algorithm 3), for the tile's part of the light.
             let t1 = Instant::now();
             let side = (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
             let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = OcclusionTree::new(&light.polygon, tile.plane, tile.scale, occluders, seed);
+            let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, seed);
             tree.set_reuse(opts.reuse);
             // Queries (Algorithm 5), in the order given.
             let t2 = Instant::now();
@@ -367,7 +433,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         .collect();
     for r in results {
         for (i, v) in r {
-            out[i as usize] = v;
+            out[i as usize] += v; // a point split over light parts gets one value per part
         }
     }
     finish_stats(total, &peaks)
@@ -396,7 +462,7 @@ pub fn visible_light(
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = OcclusionTree::new(&light.polygon, tile.plane, tile.scale, occluders, opts.seed);
+            let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, opts.seed);
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
             out.extend(tree.visible_fragments(plane_point(&p, x)));
         }
