@@ -33,17 +33,20 @@ def main():
     ap.add_argument("--binary", default=str(ROOT / "target" / "release" / "linespace"))
     ap.add_argument("--quick", action="store_true", help="320 x 180 instead of 1280 x 720")
     ap.add_argument("--budget-mb", type=int, default=64, help="the small tree budget to compare with")
+    ap.add_argument("--dragon", default=None, help="the dragon's image size WxH (default: as the others)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "memory"))
     args = ap.parse_args()
-    w, h = (320, 180) if args.quick else (1280, 720)
-    results = {"machine": machine(), "width": w, "height": h, "scenes": []}
+    results = {"machine": machine(), "scenes": []}
     for scene in SCENES:
+        w, h = (320, 180) if args.quick else (1280, 720)
+        if args.dragon and scene.stem == "dragon":
+            w, h = map(int, args.dragon.lower().split("x"))
         with tempfile.TemporaryDirectory() as d:
             tmp = Path(d)
             default, img = render(args.binary, scene, w, h, tmp)
             small, img2 = render(args.binary, scene, w, h, tmp, ["--tree-budget-mb", args.budget_mb])
             diff = float(np.abs(img.astype(np.float64) - img2).max())
-            results["scenes"].append({"scene": scene.name, "default": default, "small_budget": small, "budget_mb": args.budget_mb,
+            results["scenes"].append({"scene": scene.name, "width": w, "height": h, "default": default, "small_budget": small, "budget_mb": args.budget_mb,
                                       "max_abs_diff": diff, "max_value": float(img.max())})
             print(f"{scene.name}: {default['seconds']:.1f} s, peak RSS {default['max_rss_bytes'] / 2**20:.0f} MiB; "
                   f"budget {args.budget_mb} MiB: {small['seconds']:.1f} s, {small['max_rss_bytes'] / 2**20:.0f} MiB, max |diff| {diff:.2e}", flush=True)
@@ -54,12 +57,13 @@ def main():
     lines = [
         "# Peak memory of large renders",
         "",
-        f"`python3 bench/memory.py{' --quick' if args.quick else ''}` on {m['cpu']} ({m['cores']} cores), "
-        f"{w} x {h}, exact soft shadows, all threads; one run each. Peak RSS is the whole process "
-        "(scene, BVH, all live trees, image); peak tree is the largest single tree.",
+        f"`python3 bench/memory.py {' '.join(sys.argv[1:])}` on {m['cpu']} ({m['cores']} cores), "
+        "exact soft shadows, all threads; one run each. Peak RSS is the whole process "
+        "(scene, BVH, all live trees, image); peak tree is the largest single tree. The small "
+        "budget must give the same image (last column).",
         "",
-        "| scene | triangles | budget | time | peak RSS | peak tree | max occluders / tree | trees | tree restarts | max abs diff vs default |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | size | triangles | budget | time | peak RSS | peak tree | max occluders / tree | trees | tree restarts | max abs diff vs default |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results["scenes"]:
         for name, key in (("default", "default"), (f"{r['budget_mb']} MiB", "small_budget")):
@@ -67,7 +71,7 @@ def main():
             s = x["stats"]
             diff = "—" if key == "default" else f"{r['max_abs_diff']:.1e} (of max {r['max_value']:.3g})"
             lines.append(
-                f"| {r['scene']} | {s.get('scene_triangles', '?')} | {name} | {x['seconds']:.1f} s | {x['max_rss_bytes'] / 2**20:.0f} MiB | "
+                f"| {r['scene']} | {r['width']} x {r['height']} | {s.get('scene_triangles', '?')} | {name} | {x['seconds']:.1f} s | {x['max_rss_bytes'] / 2**20:.0f} MiB | "
                 f"{s['peak_tree_bytes'] / 2**20:.1f} MiB | {s['occluders_max']} | {s['trees']} | {s['tree_resets']} | {diff} |"
             )
     lines += ["", "The raw numbers, with every counter of `--stats`, are in `results.json`."]
