@@ -34,10 +34,11 @@ def main():
     ap.add_argument("--quick", action="store_true", help="320 x 180 instead of 1280 x 720")
     ap.add_argument("--budget-mb", type=int, default=64, help="the small tree budget to compare with")
     ap.add_argument("--dragon", default=None, help="the dragon's image size WxH (default: as the others)")
+    ap.add_argument("--scenes", default="dragon,conference", help="which of dragon, conference")
     ap.add_argument("--out", default=str(ROOT / "docs" / "results" / "memory"))
     args = ap.parse_args()
     results = {"machine": machine(), "scenes": []}
-    for scene in SCENES:
+    for scene in [p for p in SCENES if p.stem in args.scenes.split(",")]:
         w, h = (320, 180) if args.quick else (1280, 720)
         if args.dragon and scene.stem == "dragon":
             w, h = map(int, args.dragon.lower().split("x"))
