@@ -20,6 +20,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENES = [ROOT / "scenes" / "bench" / "dragon.toml", ROOT / "scenes" / "bench" / "conference.toml"]
 
 
+def shown_args():
+    """The command-line arguments worth repeating in the report (not the binary's location)."""
+    a, out, skip = sys.argv[1:], [], False
+    for x in a:
+        if skip:
+            skip = False
+        elif x == "--binary":
+            skip = True
+        elif not x.startswith("--binary="):
+            out.append(x)
+    return out
+
+
 def render(binary, scene, w, h, tmp, extra=()):
     raw, st = tmp / "raw.npy", tmp / "stats.json"
     dt, rss, _ = run([binary, "render", scene, "--out", tmp / "img.exr", "--raw", raw, "--stats", st, "--width", w, "--height", h, "--quiet", *extra])
@@ -58,7 +71,7 @@ def main():
     lines = [
         "# Peak memory of large renders",
         "",
-        f"`python3 bench/memory.py {' '.join(sys.argv[1:])}` on {m['cpu']} ({m['cores']} cores), "
+        f"`python3 bench/memory.py {' '.join(shown_args())}` on {m['cpu']} ({m['cores']} cores), "
         "exact soft shadows, all threads; one run each. Peak RSS is the whole process "
         "(scene, BVH, all live trees, image); peak tree is the largest single tree. The small "
         "budget must give the same image (last column).",
