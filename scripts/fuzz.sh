@@ -3,7 +3,8 @@
 #
 #   bash scripts/fuzz.sh smoke [SECONDS]   each target for SECONDS (default 10) on a copy of its
 #                                          corpus; fails on any crash (CI runs this)
-#   bash scripts/fuzz.sh run TARGET SECONDS  one target, growing fuzz/corpus/TARGET
+#   bash scripts/fuzz.sh run TARGET SECONDS  one target, growing fuzz/grown/TARGET (not committed;
+#                                          seeded from fuzz/corpus and fuzz/regressions)
 #
 # Crashes land in fuzz/artifacts/TARGET/; once fixed, copy the input to fuzz/regressions/TARGET/
 # (cargo test replays it on stable Rust) and note it in docs/fuzzing.md.
@@ -49,7 +50,9 @@ case "${1:-smoke}" in
     ;;
   run)
     t="$2"; secs="$3"
-    cargo $TC fuzz run "$t" -- $FLAGS -max_total_time="$secs" -print_final_stats=1
+    mkdir -p fuzz/grown/"$t"
+    cp -n fuzz/corpus/"$t"/* fuzz/regressions/"$t"/* fuzz/grown/"$t"/ 2>/dev/null || true
+    cargo $TC fuzz run "$t" fuzz/grown/"$t" -- $FLAGS -max_total_time="$secs" -print_final_stats=1
     ;;
   *)
     echo "usage: $0 smoke [SECONDS] | run TARGET SECONDS" >&2
