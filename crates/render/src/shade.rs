@@ -207,61 +207,78 @@ struct Tile {
 }
 
 /// Split a group of queries (one light, one triangle side) into tiles with their occluders.
-fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {
-    let t0 = Instant::now();
-    let light = &scene.lights[l];
-    let lp = &light.polygon;
-    let q0 = &queries[group[0] as usize];
-    let tri = scene.triangle(q0.triangle as usize);
-    let (plane, degenerate) = receiver_plane(&tri, q0);
-    let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
-    let c = lp.centroid();
-    let select_for = |part: &Polygon, recv: &[DVec3]| {
-        let scale = lp.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
+/// Occluder selection for one light and one receiver plane: the shaft of (a part of) the
+/// light and a receiver region, without the receiver's own triangle, degenerate triangles and
+/// (if asked) back faces.
+struct Selector<'a> {
+    scene: &'a Scene,
+    bvh: &'a SceneBvh,
+    light: &'a Polygon,
+    light_plane: Plane,
+    plane: Plane,
+    exclude: Option<u32>,
+    backface_culling: bool,
+}
+
+impl<'a> Selector<'a> {
+    fn new(scene: &'a Scene, bvh: &'a SceneBvh, l: usize, plane: Plane, exclude: Option<u32>, opts: &ShadeOptions) -> Self {
+        let light = &scene.lights[l].polygon;
+        let light_plane = Plane::from_point_normal(light.v[0], light.area_vector().normalize_or_zero());
+        Selector { scene, bvh, light, light_plane, plane, exclude, backface_culling: opts.backface_culling }
+    }
+
+    /// Candidates between `part` of the light and the receiver region `recv`, and the scale.
+    fn select(&self, part: &Polygon, recv: &[DVec3]) -> (Vec<u32>, f64) {
+        let c = self.light.centroid();
+        let scale = self.light.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
-        select_occluders(bvh, &part.v, &light_plane, recv, &plane, scale, &mut cands);
+        select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut cands);
         cands.retain(|&i| {
-            let t = scene.triangle(i as usize);
-            i != q0.triangle && has_plane(&t) && !(opts.backface_culling && backfacing(&t, &part.v))
+            let t = self.scene.triangle(i as usize);
+            Some(i) != self.exclude && has_plane(&t) && !(self.backface_culling && backfacing(&t, &part.v))
         });
         (cands, scale)
-    };
-    let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
-    let mut out: Vec<Tile> = Vec::new();
-    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, |r| select_for(lp, r)) {
-        let tile = |k: usize, part: Polygon, cands: Vec<u32>, scale: f64, points: Vec<u32>| Tile {
-            light: l,
-            light_part: part,
-            triangle: q0.triangle,
-            index: k as u32,
-            points,
-            cands,
-            plane,
-            degenerate,
-            scale,
-            select_seconds: 0.0,
-        };
+    }
+
+    /// Light splitting (thesis Section 2.5.3) for a single point whose shaft (`cands`, `scale`
+    /// for the whole light) holds more than LIGHT_SPLIT_FACTOR × the tiling threshold: the light
+    /// halved across its longer extent until each part's shaft holds at most that (or the part is
+    /// 1/4096 of the light). The parts tile the light, so their irradiances sum to the exact one.
+    /// Returns (part, candidates, scale) per tree.
+    fn light_parts(&self, cands: Vec<u32>, scale: f64, recv: &[DVec3]) -> Vec<(Polygon, Vec<u32>, f64)> {
         let split_above = LIGHT_SPLIT_FACTOR * tile_limits().0;
-        if t.cands.len() <= split_above || t.points.len() > 1 {
-            out.push(tile(out.len(), lp.clone(), t.cands, t.scale, t.points));
-            continue;
-        }
-        // Light splitting (thesis Section 2.5.3): a single point whose shaft is still huge gets
-        // one tree per part of the light, halved across its longer extent until each part's
-        // shaft holds at most LIGHT_SPLIT_FACTOR × the tiling threshold (or the part is 1/4096 of the
-        // light). The parts tile the light, so the sum of their irradiances is exact.
-        let min_area = lp.area() / 4096.0;
-        let mut stack = vec![(lp.clone(), t.cands, t.scale)];
+        let min_area = self.light.area() / 4096.0;
+        let mut out = Vec::new();
+        let mut stack = vec![(self.light.clone(), cands, scale)];
         while let Some((part, cands, scale)) = stack.pop() {
             if cands.len() <= split_above || part.area() < min_area {
-                out.push(tile(out.len(), part, cands, scale, t.points.clone()));
+                out.push((part, cands, scale));
                 continue;
             }
             let (a, b) = halves(&part);
             for h in [b, a].into_iter().flatten() {
-                let (cands, scale) = select_for(&h, &t.region);
+                let (cands, scale) = self.select(&h, recv);
                 stack.push((h, cands, scale));
             }
+        }
+        out
+    }
+}
+
+fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {
+    let t0 = Instant::now();
+    let q0 = &queries[group[0] as usize];
+    let tri = scene.triangle(q0.triangle as usize);
+    let (plane, degenerate) = receiver_plane(&tri, q0);
+    let sel = Selector::new(scene, bvh, l, plane, Some(q0.triangle), opts);
+    let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
+    let mut out: Vec<Tile> = Vec::new();
+    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, |r| sel.select(sel.light, r)) {
+        // Single points may have the light split for them; other tiles see the whole light.
+        let parts = if t.points.len() == 1 { sel.light_parts(t.cands, t.scale, &t.region) } else { vec![(sel.light.clone(), t.cands, t.scale)] };
+        for (part, cands, scale) in parts {
+            let index = out.len() as u32;
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0 });
         }
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -453,8 +470,7 @@ pub fn visible_light(
     triangle: Option<u32>,
     l: usize,
     opts: &ShadeOptions,
-) -> Vec<linespace_geom::polygon::Polygon> {
-    let light = &scene.lights[l];
+) -> Vec<Polygon> {
     let mut out = Vec::new();
     if let Some(t) = triangle {
         let q = Query { triangle: t, position: x, normal: n };
@@ -468,20 +484,15 @@ pub fn visible_light(
         }
         return out;
     }
-    let lp = &light.polygon;
-    let plane = Plane::from_point_normal(x, n.normalize_or_zero());
-    let light_plane = Plane::from_point_normal(lp.v[0], lp.area_vector().normalize_or_zero());
-    let c = lp.centroid();
-    let scale = lp.v.iter().map(|p| (*p - c).length()).fold((x - c).length(), f64::max);
-    let mut cands = Vec::new();
-    select_occluders(bvh, &lp.v, &light_plane, &[x], &plane, scale, &mut cands);
-    cands.retain(|&i| {
-        let t = scene.triangle(i as usize);
-        has_plane(&t) && !(opts.backface_culling && backfacing(&t, &lp.v))
-    });
-    let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-    let mut tree = OcclusionTree::new(&light.polygon, plane, scale, occluders, opts.seed);
-    tree.visible_fragments(x)
+    // A free point: its own receiver plane, every triangle a candidate, the light split as for
+    // a query when its shaft is huge.
+    let sel = Selector::new(scene, bvh, l, Plane::from_point_normal(x, n.normalize_or_zero()), None, opts);
+    let (cands, scale) = sel.select(sel.light, &[x]);
+    for (part, cands, scale) in sel.light_parts(cands, scale, &[x]) {
+        let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+        out.extend(OcclusionTree::new(&part, sel.plane, scale, occluders, opts.seed).visible_fragments(x));
+    }
+    out
 }
 
 /// Add one tree's counters to the run's statistics and the progress counters: `who` =
