@@ -26,16 +26,16 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import soft_shadows  # noqa: E402  (the shared runner and machine description)
+import harness  # noqa: E402  (the shared runner and machine description)
 
 
 def run(cmd):
     """Run under GNU time; return (seconds, max RSS in bytes)."""
-    dt, rss, _ = soft_shadows.run(cmd)
+    dt, rss, _ = harness.run(cmd)
     return dt, rss
 
 
-machine = soft_shadows.machine
+machine = harness.machine
 
 
 def render(binary, scene, tmp, name, w, h, threads, *extra, png_dir=None):

@@ -14,7 +14,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from soft_shadows import machine, run  # noqa: E402
+from harness import machine, run as _run  # noqa: E402
+
+
+def run(cmd):
+    """(seconds, max RSS bytes, stderr) of a command run under GNU time."""
+    dt, rss, p = _run(cmd)
+    return dt, rss, p.stderr
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = [ROOT / "scenes" / "bench" / "dragon.toml", ROOT / "scenes" / "bench" / "conference.toml"]

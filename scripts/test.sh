@@ -11,3 +11,5 @@ cargo test --release --locked --workspace
 # The Python package (maturin builds it from crates/python), checked against the CLI.
 python3 -m pip install --quiet --disable-pip-version-check .
 LINESPACE_BIN="$PWD/target/release/linespace" python3 -m pytest -q tests/reference tests/python
+# The experiments harness, small (`--quick`): every experiment and the Mitsuba peer end to end.
+python3 bench/harness.py bench/suite.toml --quick --report out/bench-quick --binary target/release/linespace

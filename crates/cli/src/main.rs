@@ -117,6 +117,10 @@ struct EngineArgs {
     /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
     #[arg(long)]
     tree_budget_mb: Option<usize>,
+    /// Record, in --stats, the time and memory after each query of the largest tree
+    /// (`tree_trace`; soft shadows, exact method).
+    #[arg(long)]
+    trace_tree: bool,
 }
 
 impl EngineArgs {
@@ -137,6 +141,7 @@ impl EngineArgs {
             seed: self.seed,
             tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
             progress,
+            trace_largest_tree: self.trace_tree,
         })
     }
 }

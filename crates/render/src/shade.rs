@@ -8,7 +8,7 @@
 //! query's normal.
 
 use crate::shaft::select_occluders;
-use crate::stats::{ShadeStats, TreeRow};
+use crate::stats::{ShadeStats, TreeRow, TreeTrace};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
@@ -52,6 +52,9 @@ pub struct ShadeOptions {
     pub tree_budget_bytes: usize,
     /// Counters of the work done, for progress bars.
     pub progress: Option<Arc<Progress>>,
+    /// Record the time and memory after each query of the largest tree, by points × candidate
+    /// occluders ([`ShadeStats::tree_trace`], thesis Fig. 2.22). Soft shadows, exact method.
+    pub trace_largest_tree: bool,
 }
 
 impl Default for ShadeOptions {
@@ -63,6 +66,7 @@ impl Default for ShadeOptions {
             seed: 0,
             tree_budget_bytes: default_tree_budget(),
             progress: None,
+            trace_largest_tree: false,
         }
     }
 }
@@ -411,10 +415,15 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     tiles.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.light, t.triangle, t.index));
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), ..Default::default() });
+    let trace = Mutex::new(None);
+    // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
+    // occluder would show nothing).
+    let traced = tiles.iter().enumerate().max_by_key(|(_, t)| t.points.len() * t.cands.len().max(1)).map(|(i, _)| i);
     let results: Vec<Vec<(u32, f32)>> = tiles
         .par_iter()
+        .enumerate()
         .with_max_len(1)
-        .map(|tile| {
+        .map(|(ti, tile)| {
             if opts.cancelled() {
                 return Vec::new();
             }
@@ -431,16 +440,30 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             let t2 = Instant::now();
             let mut res = Vec::with_capacity(tile.points.len());
             let mut resets = 0u64;
+            let mut row = (opts.trace_largest_tree && Some(ti) == traced).then(|| TreeTrace {
+                light: tile.light as u32,
+                triangle: tile.triangle,
+                ..Default::default()
+            });
             for &qi in &tile.points {
+                let tq = row.as_ref().map(|_| Instant::now());
                 let q = &queries[qi as usize];
                 let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
                 let x = plane_point(&p, q.position);
                 let e = light.radiance * tree.irradiance_factor(x, p.n);
                 res.push((qi * nl as u32 + tile.light as u32, e as f32));
+                if let (Some(r), Some(tq)) = (row.as_mut(), tq) {
+                    r.seconds.push(tq.elapsed().as_secs_f64());
+                    r.bytes.push(tree.bytes() as u64);
+                    r.nodes.push(tree.node_count() as u32);
+                }
                 if tree.bytes() > opts.tree_budget_bytes {
                     tree.reset();
                     resets += 1;
                 }
+            }
+            if let Some(r) = row {
+                *trace.lock().unwrap() = Some(r);
             }
             let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
             let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
@@ -453,7 +476,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             out[i as usize] += v; // a point split over light parts gets one value per part
         }
     }
-    finish_stats(total, &peaks)
+    let mut stats = finish_stats(total, &peaks);
+    stats.tree_trace = trace.into_inner().unwrap();
+    stats
 }
 
 /// The exact visible part of light `l` seen from the point `x` with normal `n` (which picks

@@ -44,6 +44,21 @@ pub struct ShadeStats {
     pub hemisphere_faces: usize,
     /// One row per tree (for plots of memory per tree, Fig. 3.23).
     pub per_tree: Vec<TreeRow>,
+    /// With [`crate::ShadeOptions::trace_largest_tree`]: the largest tree, query by query.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tree_trace: Option<TreeTrace>,
+}
+
+/// The largest tree of a run (most points × candidate occluders), query by query (thesis
+/// Fig. 2.22): the seconds each query took
+/// and the tree's memory and node count after it, in the order the queries were made.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TreeTrace {
+    pub light: u32,
+    pub triangle: u32,
+    pub seconds: Vec<f64>,
+    pub bytes: Vec<u64>,
+    pub nodes: Vec<u32>,
 }
 
 /// What one tree did.
