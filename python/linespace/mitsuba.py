@@ -7,7 +7,7 @@
     ao = lm.render(scene, spp=64, integrator="ao")     # 1 - AO, as `render --mode ao`
 
 `scene_dict` exports a linespace scene as a Mitsuba scene dictionary: every triangle white
-diffuse (reflectance 1), each light a polygon mesh with an `area` emitter on its emitting side
+two-sided diffuse (reflectance 1), each light a polygon mesh with an `area` emitter on its emitting side
 (the side `(v1 - v0) x (v2 - v0)` points to) and the light's radiance, the scene's camera as a
 `perspective` sensor (vertical field of view, box pixel filter). With the `direct` integrator
 limited to emitter samples, Mitsuba then estimates the radiance linespace writes to its EXR,
@@ -111,7 +111,9 @@ def scene_dict(
         raise ValueError(f"{scene.path}: the scene has no camera")
     w = int(width or cam["width"])
     h = int(height or cam["height"])
-    white = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}})
+    # Two-sided: linespace shades the side of a triangle its query faces (Mitsuba's diffuse BSDF
+    # alone is black from behind).
+    white = mi.load_dict({"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}})
     d: Dict[str, Any] = {"type": "scene"}
     faces = np.asarray(scene.faces)
     if integrator == "direct" and len(faces):

@@ -75,3 +75,30 @@ def test_power_fit():
     x = np.logspace(1, 4, 50)
     f = harness.power_fit(x, 3.0 * x ** 1.82)
     assert f["exponent"] == pytest.approx(1.82) and f["r2"] == pytest.approx(1.0)
+
+
+def test_trace_tree_records_the_largest_tree(tmp_path):
+    """`render --trace-tree` (Fig. 2.22): one row per query of the traced tree, which is the
+    tree with the most points × occluders, and its memory never exceeds the run's peak."""
+    import json
+
+    sys.path.insert(0, str(ROOT / "tests" / "reference"))
+    from conftest import runner
+
+    run = runner()
+    st = tmp_path / "s.json"
+    run("render", ROOT / "scenes" / "cornell" / "cornell.toml", "--out", tmp_path / "c.exr", "--stats", st,
+        "--width", 96, "--height", 96, "--trace-tree", "--quiet")
+    s = json.load(open(st))
+    tr = s["tree_trace"]
+    n = len(tr["seconds"])
+    assert n > 0 and len(tr["bytes"]) == n and len(tr["nodes"]) == n
+    rows = [t for t in s["per_tree"] if t["triangle"] == tr["triangle"] and t["light"] == tr["light"]]
+    assert any(t["points"] == n for t in rows)
+    best = max(t["points"] * max(t["occluders"], 1) for t in s["per_tree"])
+    assert any(t["points"] * max(t["occluders"], 1) == best and t["points"] == n for t in rows)
+    assert max(tr["bytes"]) <= s["peak_tree_bytes"] and sum(tr["seconds"]) <= s["time_query_seconds"] + 1e-9
+    # Without the flag there is no trace.
+    run("render", ROOT / "scenes" / "cornell" / "cornell.toml", "--out", tmp_path / "c.exr", "--stats", st,
+        "--width", 32, "--height", 32, "--quiet")
+    assert "tree_trace" not in json.load(open(st))

@@ -14,7 +14,7 @@ import linespace.mitsuba as lm  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
-W = H = 64
+W = H = 128
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +47,19 @@ def test_direct_matches_exact_radiance(scene):
     lit = m & (exact > np.median(exact[m]))
     rel = np.abs(img - exact)[lit] / exact[lit]
     assert np.median(rel) < 0.05, np.median(rel)
+    # Back faces too: the tilted plate under the light is seen from below its winding's side
+    # (triangles 36 and 37), lit from the camera's side.
+    q = scene.camera_queries(width=W, height=H)
+    on = np.zeros((H, W), bool)
+    sel = np.isin(q["triangle"], [36, 37])
+    on[q["pixel"][sel, 1], q["pixel"][sel, 0]] = True
+    pad = np.pad(on, 1)
+    plate = on & (exact > 0)
+    for dj in range(3):
+        for di in range(3):
+            plate &= pad[dj:dj + H, di:di + W]
+    assert plate.sum() >= 3
+    assert np.abs(img - exact)[plate].mean() < 0.05 * exact[plate].mean()
     # The blockers' shadows are in the compared pixels (a wrong occluder set would show).
     assert (exact[m] < 0.5 * np.median(exact[m])).any()
 
