@@ -321,7 +321,7 @@ def power_fit(x, y):
 # The harness
 
 class Harness:
-    def __init__(self, suite_path: Path, report: Path, quick: bool, binary: Path, tmp: Path):
+    def __init__(self, suite_path: Path, report: Path, quick: bool, binary: Path, tmp: Path, repeats=None):
         self.suite_path = suite_path
         suite = tomllib.loads(suite_path.read_text())
         self.settings = dict(suite.get("settings", {}))
@@ -333,7 +333,7 @@ class Harness:
         self.binary = binary
         self.tmp = tmp
         self.threads = int(self.settings.get("threads", os.cpu_count() or 1))
-        self.repeats = int(self.settings.get("repeats", 3))
+        self.repeats = int(repeats or self.settings.get("repeats", 3))
         self.scale = float(self.settings.get("scale", 1.0))
         self.quality = float(self.settings.get("quality", 0.01))
         self.results = {"machine": machine(), "suite": str(suite_path.relative_to(ROOT)) if suite_path.is_relative_to(ROOT) else suite_path.name,
@@ -676,6 +676,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--binary", type=Path)
     ap.add_argument("--keep-tmp", action="store_true")
+    ap.add_argument("--repeats", type=int, help="override the suite's repeats (timed runs per configuration)")
     ap.add_argument("--from-results", type=Path, help="rewrite the report from a results.json, running nothing")
     a = ap.parse_args()
     if a.from_results:
@@ -701,7 +702,7 @@ def main():
     staging.mkdir(parents=True)
     tmp = Path(tempfile.mkdtemp(prefix="linespace-bench-"))
     try:
-        hs = Harness(a.suite.resolve(), staging, a.quick, binary, tmp)
+        hs = Harness(a.suite.resolve(), staging, a.quick, binary, tmp, repeats=a.repeats)
         hs.run_all()
         save_results(hs.results, staging)
         import report as rep
