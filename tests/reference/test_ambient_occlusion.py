@@ -161,6 +161,13 @@ ADVERSARIAL = {
         [[-2, 0.999, -2], [2, 0.999, -2], [2, 1.0, 2], [-2, 1.0, 2]],
         [[0.9, 0.0, -2], [0.9, 0.0, 2], [0.9, 2.0, 2], [0.9, 2.0, -2]],
     ],
+    # Two occluders crossing the floor that share a vertex exactly at distance delta straight
+    # above a point (the origin): found by fuzzing, the disc clip lost or doubled fragments
+    # whose projection ends on the sphere, and two trees disagreed (0.311 vs 0.282 at delta 10).
+    "shared_vertex_on_the_sphere": [
+        [[-0.25, -1.53125, 1.21875], [3.78125, 1.0, 0.0], [0.0, 1.0, 0.0]],
+        [[0.0, 1.0, 0.0], [-3.3125, 2.5625, -1.25], [-2.15625, -0.75, 2.78125]],
+    ],
     # A box corner: points in the corner itself.
     "corner": [
         [[1.0, 0.0, -2], [1.0, 0.0, 2], [1.0, 1.0, 2], [1.0, 1.0, -2]],
@@ -171,7 +178,7 @@ ADVERSARIAL = {
 
 @pytest.mark.parametrize("name", sorted(ADVERSARIAL))
 def test_adversarial(linespace, tmp_path, name):
-    extra = [[0.3 - 1e-7, 0.0, 0.2], [0.3 + 1e-9, 0.0, -0.4], [1.0 - 1e-7, 0.0, 1.0 - 1e-7], [0.999999, 0.0, 0.5]]
+    extra = [[0.3 - 1e-7, 0.0, 0.2], [0.3 + 1e-9, 0.0, -0.4], [1.0 - 1e-7, 0.0, 1.0 - 1e-7], [0.999999, 0.0, 0.5], [0.0, 0.0, 0.0]]
     scene, tris = write_scene(tmp_path, ADVERSARIAL[name], 1.0)
     tri, pos, nrm = floor_points(extra=extra)
     q_path = tmp_path / "q.npz"

@@ -14,6 +14,9 @@ use std::f64::consts::TAU;
 
 /// Largest angle, seen from the disc's centre, between consecutive vertices on an arc.
 pub const ARC_STEP: f64 = 0.02;
+/// Chords shorter than this fraction of the disc's radius, and arcs within it of a full turn,
+/// are rounding artefacts at a vertex on the circle (see the edge loop).
+const PASS_REL: f64 = 1e-6;
 
 /// The part of `poly` (convex, planar) within distance `radius` of `center`. `None` when it is
 /// empty or degenerate.
@@ -52,7 +55,11 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
     let arc = |out: &mut SmallVec<[DVec2; 16]>, from: f64, to: f64| {
         let span = (to - from).rem_euclid(TAU);
         let steps = (span / ARC_STEP).ceil() as usize;
-        if steps < 2 {
+        // An entry at the point of the last exit (a vertex on the circle) makes no arc, even
+        // when rounding puts its angle just before the exit's (a span just under a full turn:
+        // a polygon that touches the circle from inside crosses it nowhere and is handled as
+        // a disc inside it).
+        if steps < 2 || span > TAU - PASS_REL {
             return;
         }
         // Intermediate vertices on the circle of radius ρ ≥ rd chosen so that the fan from the
@@ -97,8 +104,14 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         }
         let sq = disc.max(0.0).sqrt();
         let (r1, r2) = ((-qb - sq) / qa, (-qb + sq) / qa);
-        // Both ends outside: the edge passes through the disc only when both roots lie on it.
-        if !ia && !ib && !(r1 > 0.0 && r2 < 1.0) {
+        // Both ends outside: the edge passes through the disc where its chord [r1, r2] overlaps
+        // the edge by more than a sliver. Not "both roots on the edge": an end on the circle
+        // (classed outside by rounding) puts a root at 0 or 1 on either side, and an edge
+        // entering the disc and leaving it exactly at such an end would lose its chord (found
+        // by fuzzing). The sliver bound (PASS_REL of the radius) is above the √ε chord that
+        // rounding makes where an edge touches the circle at an end, and the circular segment
+        // it can drop is of area ~ PASS_REL³ r².
+        if !ia && !ib && !((r2.min(1.0) - r1.max(0.0)) * qa.sqrt() > PASS_REL * rd) {
             continue;
         }
         if !ia {
@@ -209,6 +222,84 @@ mod tests {
         let shrunk = Polygon { v: q.v.iter().map(|p| *p * (1.0 - 1e-9)).collect() };
         let want = clip_to_ball(&shrunk, DVec3::ZERO, 10.0).map_or(0.0, |c| c.area());
         assert!((got - want).abs() <= 1e-6 * want, "{got} vs {want}");
+    }
+
+    /// Area of `poly ∩ ball(0, r)` (`poly` convex, planar) by a midpoint grid over the disc
+    /// in the polygon's plane, independent of the clipper: `m × m` cells.
+    fn grid_area(poly: &Polygon, r: f64, m: usize) -> f64 {
+        let n = poly.area_vector().normalize();
+        let h = n.dot(poly.v[0]);
+        let rd = (r * r - h * h).sqrt();
+        let c0 = n * h;
+        let u = n.any_orthonormal_vector();
+        let w = n.cross(u);
+        let k = poly.v.len();
+        let cell = 2.0 * rd / m as f64;
+        let mut count = 0usize;
+        for i in 0..m {
+            for j in 0..m {
+                let (a, b) = (-rd + (i as f64 + 0.5) * cell, -rd + (j as f64 + 0.5) * cell);
+                if a * a + b * b > rd * rd {
+                    continue;
+                }
+                let p = c0 + u * a + w * b;
+                count += (0..k).all(|e| (poly.v[(e + 1) % k] - poly.v[e]).cross(p - poly.v[e]).dot(n) >= 0.0) as usize;
+            }
+        }
+        count as f64 * cell * cell
+    }
+
+    /// An edge that enters the disc and leaves it exactly at its end, a vertex on the circle
+    /// classed outside by rounding (fuzzing: two visibility trees disagreed on the AO below an
+    /// occluder vertex at distance δ straight above the point). The old clipper dropped the
+    /// edge's chord and followed the arc to that vertex instead (area 82.4 for 64.5).
+    #[test]
+    fn edge_leaving_the_disc_at_a_vertex_on_the_circle() {
+        let tri = |bx: f64| Polygon::from_slice(&[DVec3::new(-5.896447551450219e-16, 0.0, 4.814814814814815), DVec3::new(bx, 0.0, 4.814814814814815), DVec3::new(0.0, 10.0, 0.0)]);
+        for bx in [12.759259259259256, 12.759259259259261] {
+            let want = grid_area(&tri(bx), 10.0, 1500);
+            let got = clip_to_ball(&tri(bx), DVec3::ZERO, 10.0).map_or(0.0, |c| c.area());
+            assert!((got - want).abs() < 2e-3 * want, "{bx}: {got} vs grid {want}");
+        }
+        // The same with the edge tangent to the circle at that vertex (the second occluder of
+        // the case: its edge along y = 10 touches the sphere only there).
+        let quad = Polygon::from_slice(&[
+            DVec3::new(-24.180424528301874, 0.0, 18.685141509433958),
+            DVec3::new(-12.321428571428571, 0.0, 15.892857142857144),
+            DVec3::new(0.0, 10.000000000000002, 0.0),
+            DVec3::new(-27.670990566037734, 10.000000000000002, 6.515330188679243),
+        ]);
+        let want = grid_area(&quad, 10.0, 1500);
+        let got = clip_to_ball(&quad, DVec3::ZERO, 10.0).map_or(0.0, |c| c.area());
+        assert!(want > 1.0 && (got - want).abs() < 2e-3 * want, "{got} vs grid {want}");
+    }
+
+    /// Triangles with one vertex on the circle (up to rounding), the others inside, outside or
+    /// on it, at random: the area is the same with that vertex nudged in or out by 1e-12 of
+    /// the radius, and agrees with the grid.
+    #[test]
+    fn random_triangles_with_a_vertex_on_the_circle() {
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut worst: f64 = 0.0;
+        for case in 0..400 {
+            let a = rng.next_f64() * TAU;
+            let on = DVec3::new(a.cos(), a.sin(), 0.0) * 3.0;
+            let mut pick = || {
+                let (r, t) = (3.0 * (0.2 + 1.6 * rng.next_f64()), rng.next_f64() * TAU);
+                DVec3::new(r * t.cos(), r * t.sin(), 0.0)
+            };
+            let (b, c) = (pick(), pick());
+            let tri = |v: DVec3| Polygon::from_slice(&[v, b, c]);
+            let area = |p: Polygon| clip_to_ball(&p, DVec3::ZERO, 3.0).map_or(0.0, |q| q.area());
+            let a0 = area(tri(on));
+            let (a_in, a_out) = (area(tri(on * (1.0 - 1e-12))), area(tri(on * (1.0 + 1e-12))));
+            worst = worst.max((a0 - a_in).abs()).max((a0 - a_out).abs());
+            if case % 20 == 0 {
+                let g = grid_area(&tri(on), 3.0, 600);
+                assert!((a0 - g).abs() < 0.02 + 2e-3 * g, "case {case}: {a0} vs grid {g}");
+            }
+        }
+        assert!(worst < 1e-9, "area jumps by {worst} at a vertex on the circle");
     }
 
     #[test]
