@@ -27,14 +27,15 @@ SCENES = [ROOT / "scenes" / "bench" / "dragon.toml", ROOT / "scenes" / "bench" /
 
 
 def shown_args():
-    """The command-line arguments worth repeating in the report (not the binary's location)."""
+    """The command-line arguments worth repeating in the report (not the binary's or the
+    output's location)."""
     a, out, skip = sys.argv[1:], [], False
     for x in a:
         if skip:
             skip = False
-        elif x == "--binary":
+        elif x in ("--binary", "--out"):
             skip = True
-        elif not x.startswith("--binary="):
+        elif not x.startswith(("--binary=", "--out=")):
             out.append(x)
     return out
 

@@ -109,7 +109,8 @@ class Scene:
         reuse : keep each tree between the points of its triangle (False: reset per point,
             to measure what coherence buys; same result).
         seed : seed of the trees' random choices and of the samples.
-        tree_budget_mb : memory budget per tree; past it the tree restarts (still exact).
+        tree_budget_mb : memory budget per tree, within and between queries; past it the tree
+            restarts (still exact).
 
         Returns
         -------

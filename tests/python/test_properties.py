@@ -117,7 +117,8 @@ def test_ambient_occlusion_matches_monte_carlo(tris, pts, delta, falloff):
 @settings(PROFILE, max_examples=30)
 @given(tris=triangles, light=lights(), pts=points_on_floor, budget=st.sampled_from([0, 1]))
 def test_tree_budget_and_reuse_do_not_change_values(tris, light, pts, budget):
-    """Restarting trees under a memory budget (here 0 or 1 MiB: after every query) and
+    """Restarting trees under a memory budget (0 MiB: after every settled fragment, within
+    each query; 1 MiB: mostly between queries) and
     resetting them (no reuse) are other routes to the same exact values."""
     s = scene_of(tris, light)
     x = np.array([[px, 0.0, pz] for px, pz in pts])

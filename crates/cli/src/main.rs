@@ -114,7 +114,8 @@ struct EngineArgs {
     /// Seed of the random choices (tree growth, samples).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Memory budget per tree in MiB (default: 1/8 of the memory over the threads).
+    /// Memory budget per tree in MiB, within and between queries: past it the tree restarts,
+    /// exact either way (default: 1/8 of the machine's memory over its cores, at least 64).
     #[arg(long)]
     tree_budget_mb: Option<usize>,
     /// Record, in --stats, the time and memory after each query of the largest tree

@@ -263,6 +263,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
             let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders, seed);
             tree.set_reuse(opts.reuse);
+            tree.set_budget(opts.tree_budget_bytes);
             let t2 = Instant::now();
             let mut resets = 0u64;
             for &qi in &tile.points {

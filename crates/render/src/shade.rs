@@ -90,15 +90,18 @@ impl ShadeOptions {
     }
 }
 
-/// The default tree budget: an eighth of the machine's memory shared by the worker threads
-/// (one live tree per thread), at least 64 MiB; 1 GiB when the memory size is unknown.
+/// The default tree budget: an eighth of the machine's memory shared by its cores (one live
+/// tree per worker thread), at least 64 MiB; 1 GiB when the memory size is unknown. It depends
+/// on the machine, not on the thread count asked for, so that a render is bit-identical
+/// across thread counts (where a tree restarts changes how its fragments are cut, and so the
+/// last bits of the result).
 pub fn default_tree_budget() -> usize {
     let total = std::fs::read_to_string("/proc/meminfo")
         .ok()
         .and_then(|m| m.lines().find(|l| l.starts_with("MemTotal:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<usize>().ok()))
         .map(|kb| kb * 1024);
     match total {
-        Some(b) => (b / 8 / rayon::current_num_threads().max(1)).max(64 << 20),
+        Some(b) => (b / 8 / std::thread::available_parallelism().map_or(1, |n| n.get())).max(64 << 20),
         None => 1 << 30,
     }
 }
@@ -436,6 +439,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
             let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, seed);
             tree.set_reuse(opts.reuse);
+            tree.set_budget(opts.tree_budget_bytes);
             // Queries (Algorithm 5), in the order given.
             let t2 = Instant::now();
             let mut res = Vec::with_capacity(tile.points.len());
@@ -545,7 +549,7 @@ pub(crate) fn record_tree(
     s.time_init_seconds += times[1];
     s.time_query_seconds += times[2];
     s.trees += 1;
-    s.tree_resets += resets;
+    s.tree_resets += resets + ts.query_restarts;
     s.occluders_max = s.occluders_max.max(ts.occluders);
     s.occluders_mean += ts.occluders as f64;
     s.polytopes_total += ts.polytopes as u64;

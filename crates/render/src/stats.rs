@@ -15,7 +15,8 @@ pub struct ShadeStats {
     pub time_init_seconds: f64,
     pub time_query_seconds: f64,
     pub trees: usize,
-    /// Trees restarted because they outgrew the memory budget.
+    /// Tree restarts because a tree outgrew the memory budget: between queries, or within one
+    /// (the query then goes on from the new root).
     pub tree_resets: u64,
     pub occluders_max: usize,
     pub occluders_mean: f64,

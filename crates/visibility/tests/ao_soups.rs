@@ -177,3 +177,30 @@ fn interpenetrating_pair() {
     let _ = PI;
 }
 
+
+/// A budget below what one query grows: the same AO as the unbounded tree, restarts inside
+/// queries (depth pieces dropped with the tree), a lower peak.
+#[test]
+fn budget_within_a_query_restarts_and_stays_exact() {
+    let mut rng = SplitMix64::new(4243);
+    let hemi = Hemisphere::new(2);
+    let tris = soup(&mut rng, 24, 0.9);
+    let p = AoParams { delta: 1.0, falloff: false, depth: DepthLimit::Sphere };
+    let mut free = tree(&tris, 1.0, 1);
+    free.set_reuse(false);
+    let mut tight = tree(&tris, 1.0, 1);
+    tight.set_reuse(false);
+    tight.set_budget(tight.bytes() + 4096);
+    for k in 0..12 {
+        let x = DVec3::new(rng.next_f64() * 1.6 - 0.8, 0.0, rng.next_f64() * 1.6 - 0.8);
+        let x = if x.x < x.z { DVec3::new(x.z, 0.0, x.x) } else { x };
+        let (a, b) = (free.occlusion(x, &p, &hemi), tight.occlusion(x, &p, &hemi));
+        // Fragments cut differently end the δ-disc's arc chords elsewhere (as for reuse).
+        assert!((a - b).abs() < 1e-6, "point {k}: {a} unbounded vs {b} within budget");
+        tight.validate().unwrap();
+    }
+    let (fs, ts) = (free.stats(), tight.stats());
+    assert!(ts.query_restarts > 0, "no restart within a query: {ts:?}");
+    assert!(ts.peak_bytes < fs.peak_bytes, "peak {} within budget vs {} unbounded", ts.peak_bytes, fs.peak_bytes);
+    eprintln!("restarts {}, peak {} B vs {} B unbounded", ts.query_restarts, ts.peak_bytes, fs.peak_bytes);
+}

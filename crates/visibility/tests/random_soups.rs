@@ -157,3 +157,30 @@ fn point_behind_light_gets_nothing() {
     let mut tree = OcclusionTree::new(&light(), receiver, 3.0, std::iter::empty(), 1);
     assert_eq!(tree.irradiance_factor(DVec3::new(0.0, 3.0, 0.0), DVec3::Y), 0.0);
 }
+
+/// A budget below what one query grows (here a few KiB, a tree restart every few expansions
+/// within each query) gives the same irradiance as the unbounded tree, restarts the tree
+/// inside queries, and keeps its peak far below the unbounded one's.
+#[test]
+fn budget_within_a_query_restarts_and_stays_exact() {
+    let mut rng = SplitMix64::new(4242);
+    let tris = soup(&mut rng, 60);
+    let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+    let occ = || tris.iter().enumerate().map(|(i, t)| (i as u32, *t));
+    let mut free = OcclusionTree::new(&light(), receiver, 3.0, occ(), 1);
+    free.set_reuse(false);
+    let mut tight = OcclusionTree::new(&light(), receiver, 3.0, occ(), 1);
+    tight.set_reuse(false);
+    let floor = tight.bytes();
+    tight.set_budget(floor + 4096);
+    for k in 0..30 {
+        let x = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0);
+        let (a, b) = (free.irradiance_factor(x, DVec3::Y), tight.irradiance_factor(x, DVec3::Y));
+        assert!((a - b).abs() < 1e-9, "point {k}: {a} unbounded vs {b} within budget");
+        tight.validate().unwrap();
+    }
+    let (fs, ts) = (free.stats(), tight.stats());
+    assert!(ts.query_restarts > 0, "no restart within a query: {ts:?}");
+    assert!(ts.peak_bytes < fs.peak_bytes, "peak {} within budget vs {} unbounded", ts.peak_bytes, fs.peak_bytes);
+    eprintln!("restarts {}, peak {} B vs {} B unbounded", ts.query_restarts, ts.peak_bytes, fs.peak_bytes);
+}

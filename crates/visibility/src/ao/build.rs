@@ -132,6 +132,7 @@ impl VisibilityTree {
             reuse: true,
             cover_first: true,
             validate_each_expansion: false,
+            budget: usize::MAX,
         };
         tree.reset();
         tree

@@ -165,11 +165,13 @@ pub struct VisibilityTree {
     leaf_bytes: usize,
     stats: TreeStats,
     stack: Vec<(Slot, Polygon)>,
-    /// Reused list of (fragment, hit polytope) of one face query.
-    hits: Vec<(Polygon, u32)>,
+    /// Reused list of (fragment, hit occluder's plane, its scene index) of one face query.
+    hits: Vec<(Polygon, Plane, u32)>,
     reuse: bool,
     cover_first: bool,
     validate_each_expansion: bool,
+    /// Bytes past which a query restarts the tree (see [`VisibilityTree::set_budget`]).
+    budget: usize,
 }
 
 impl VisibilityTree {
@@ -204,6 +206,14 @@ impl VisibilityTree {
 
     pub fn set_cover_first(&mut self, on: bool) {
         self.cover_first = on;
+    }
+
+    /// Bound the tree's memory within a query, as [`crate::occlusion::OcclusionTree::set_budget`]
+    /// does: past `bytes`, once a fragment has been settled since the last restart, the tree
+    /// is reset (depth pieces included) and the face query goes on from the root with what is
+    /// left. `usize::MAX`: no bound (default).
+    pub fn set_budget(&mut self, bytes: usize) {
+        self.budget = bytes;
     }
 
     pub fn set_validate_each_expansion(&mut self, on: bool) {
@@ -251,8 +261,8 @@ impl VisibilityTree {
             let plane = fragment::face_plane(&face, xl);
             hits.clear();
             self.query_face(xl, face, &mut hits);
-            for (frag, p) in hits.drain(..) {
-                f(xl, &fragment::Face { frag, plane }, self.planes[p as usize], self.polytopes[p as usize].source);
+            for (frag, hit, source) in hits.drain(..) {
+                f(xl, &fragment::Face { frag, plane }, hit, source);
             }
         }
         self.hits = hits;

@@ -5,6 +5,7 @@
 //! An explicit stack replaces the recursion.
 
 use super::{Kind, Slot, VisibilityTree};
+use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
@@ -15,19 +16,26 @@ const ON_LINE_REL_EPS: f64 = 1e-12;
 
 impl VisibilityTree {
     /// Push `face` (local frame) from `x` (local, on the source) down the tree, appending each
-    /// fragment that reaches a hit class, with its hit polytope, to `hits`.
-    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, hits: &mut Vec<(Polygon, u32)>) {
+    /// fragment that reaches a hit class, with its hit occluder's plane and scene index, to
+    /// `hits`.
+    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, hits: &mut Vec<(Polygon, Plane, u32)>) {
         let reach = 2.0 * self.scale + x.abs().max_element();
         let mut stack = std::mem::take(&mut self.stack);
         stack.push((Slot::Root, face));
-        while let Some((mut slot, mut frag)) = stack.pop() {
+        // Whether a fragment was settled since the tree was last (re)started.
+        let mut settled = false;
+        'fragments: while let Some((mut slot, mut frag)) = stack.pop() {
             let mut r = self.get_slot(slot);
             loop {
                 let i = match r.kind() {
-                    Kind::Free => break,
+                    Kind::Free => {
+                        settled = true;
+                        break;
+                    }
                     Kind::Hit(p) => {
                         self.stats.fragments += 1;
-                        hits.push((frag, p));
+                        hits.push((frag, self.planes[p as usize], self.polytopes[p as usize].source));
+                        settled = true;
                         break;
                     }
                     Kind::Leaf(leaf) => {
@@ -38,9 +46,23 @@ impl VisibilityTree {
                             let h = self.leaves[leaf].hit;
                             if h != super::NO_HIT {
                                 self.stats.fragments += 1;
-                                hits.push((frag, h));
+                                hits.push((frag, self.planes[h as usize], self.polytopes[h as usize].source));
                             }
+                            settled = true;
                             break;
+                        }
+                        if settled && self.bytes() > self.budget {
+                            // Over budget within the query: restart the tree (hits already
+                            // found carry their plane, not a polytope index the reset drops);
+                            // what is not settled yet goes on from the new root.
+                            self.reset();
+                            self.stats.query_restarts += 1;
+                            settled = false;
+                            for e in stack.iter_mut() {
+                                e.0 = Slot::Root;
+                            }
+                            stack.push((Slot::Root, frag));
+                            continue 'fragments;
                         }
                         r = self.expand(leaf, slot, x, &frag);
                         continue;

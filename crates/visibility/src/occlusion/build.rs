@@ -68,6 +68,7 @@ impl OcclusionTree {
             reuse: true,
             cover_first: true,
             validate_each_expansion: false,
+            budget: usize::MAX,
         };
         tree.note_memory();
         tree

@@ -80,6 +80,9 @@ pub struct TreeStats {
     pub depth_pieces: u64,
     /// Visibility trees: fragments settled by distance culling without growing the tree.
     pub far_cutoffs: u64,
+    /// Restarts inside a query: the tree passed its budget while a query was growing it, was
+    /// reset, and the query went on from the root for the fragments it had not settled.
+    pub query_restarts: u64,
     pub peak_bytes: usize,
 }
 
@@ -107,6 +110,8 @@ pub struct OcclusionTree {
     cover_first: bool,
     /// Check the whole tree after every expansion (tests; quadratic cost).
     validate_each_expansion: bool,
+    /// Bytes past which a query restarts the tree (see [`OcclusionTree::set_budget`]).
+    budget: usize,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -174,6 +179,16 @@ impl OcclusionTree {
     /// as in the thesis.
     pub fn set_cover_first(&mut self, on: bool) {
         self.cover_first = on;
+    }
+
+    /// Bound the tree's memory *within* a query (between queries the caller decides): when an
+    /// expansion finds the tree above `bytes` and the query has settled a fragment since the
+    /// last restart, the tree is reset and the query goes on from the root with the fragments
+    /// it has not settled yet. Exact either way (every fragment's class is found from the root
+    /// of any tree of the same polytopes); the guard on progress makes a budget smaller than
+    /// what one fragment needs cost time, never termination. `usize::MAX`: no bound (default).
+    pub fn set_budget(&mut self, bytes: usize) {
+        self.budget = bytes;
     }
 
     /// Run [`OcclusionTree::validate`] after every expansion and panic on the first failure

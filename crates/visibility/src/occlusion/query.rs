@@ -26,19 +26,35 @@ impl OcclusionTree {
         let reach = self.scale + x.abs().max_element();
         let mut stack = std::mem::take(&mut self.stack);
         stack.push((Slot::Root, self.light.clone()));
-        while let Some((mut slot, mut frag)) = stack.pop() {
+        // Whether a fragment was settled since the tree was last (re)started.
+        let mut settled = false;
+        'fragments: while let Some((mut slot, mut frag)) = stack.pop() {
             // Resolve the reference now: the subtree may have grown since the push.
             let mut r = self.get_slot(slot);
             loop {
                 if r == NodeRef::FREE {
                     self.stats.fragments += 1;
                     visit(&frag);
+                    settled = true;
                     break;
                 }
                 if r == NodeRef::OCCLUDED {
+                    settled = true;
                     break;
                 }
                 if let Some(leaf) = r.leaf_index() {
+                    if settled && self.bytes() > self.budget {
+                        // Over budget within the query: restart the tree; what is not
+                        // settled yet goes on from the new root.
+                        self.reset();
+                        self.stats.query_restarts += 1;
+                        settled = false;
+                        for e in stack.iter_mut() {
+                            e.0 = Slot::Root;
+                        }
+                        stack.push((Slot::Root, frag));
+                        continue 'fragments;
+                    }
                     r = self.expand(leaf, slot, x, &frag);
                     continue;
                 }
