@@ -100,6 +100,15 @@ def test_results_do_not_depend_on_threads(cornell, cornell_queries):
     a = cornell.irradiance(q["triangle"], q["position"], q["normal"], threads=1)
     b = cornell.irradiance(q["triangle"], q["position"], q["normal"], threads=2)
     assert np.array_equal(a, b)
+    # Under a budget that restarts trees within and between queries: still bit-identical (a
+    # tree's restarts depend on its own growth, never on scheduling).
+    e = cornell.irradiance(q["triangle"], q["position"], q["normal"], threads=1, tree_budget_mb=0)
+    assert cornell.stats["tree_resets"] > 0
+    f = cornell.irradiance(q["triangle"], q["position"], q["normal"], threads=2, tree_budget_mb=0)
+    assert np.array_equal(e, f) and np.allclose(e, a, rtol=1e-6, atol=1e-7)
+    g = cornell.ambient_occlusion(q["triangle"], q["position"], q["normal"], threads=1, tree_budget_mb=0)
+    h = cornell.ambient_occlusion(q["triangle"], q["position"], q["normal"], threads=2, tree_budget_mb=0)
+    assert np.array_equal(g, h)
     c = cornell.ambient_occlusion(q["triangle"], q["position"], q["normal"], threads=1, reuse=False)
     d = cornell.ambient_occlusion(q["triangle"], q["position"], q["normal"], threads=2)
     assert np.allclose(c, d, atol=1e-6)
