@@ -105,18 +105,39 @@ impl OcclusionTree {
     }
 
     /// The occluder that replaces a leaf: the first (from a random start) whose shadow covers the
-    /// whole fragment being queried, so that the fragment is settled at once; otherwise a random
-    /// one (thesis 2.3.3). Either choice is exact; the first saves the expansions that tiling a
-    /// fragment with small shadows costs (umbrae behind tessellated surfaces).
+    /// whole fragment being queried, so that the fragment is settled at once; otherwise the one
+    /// nearest to `x` on the line from `x` through the fragment's centre, so that at least that
+    /// much of the fragment is settled by the new subtree (and, behind a tessellated surface,
+    /// the fragment is tiled by the layer nearest to x, whose shadows are the largest, rather
+    /// than cut by the edges of every layer); a random one when that line meets none (thesis
+    /// 2.3.3). Every choice is exact.
     fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
         let start = self.rng.below(list.len());
         if self.cover_first {
+            let centre = frag.centroid();
+            let probe = Polygon::from_slice(&[centre]);
+            let dir = centre - x;
+            let mut best = (f64::INFINITY, u32::MAX);
             for k in 0..list.len() {
                 let o = list[(start + k) % list.len()];
                 self.stats.cover_tests += 1;
-                if self.polytopes[o as usize].covers(x, frag) {
+                let p = &self.polytopes[o as usize];
+                if p.covers(x, frag) {
                     return o;
                 }
+                if p.covers(x, &probe) {
+                    let n = (p.occ[1] - p.occ[0]).cross(p.occ[2] - p.occ[0]);
+                    let den = n.dot(dir);
+                    if den != 0.0 {
+                        let t = n.dot(p.occ[0] - x) / den;
+                        if t < best.0 {
+                            best = (t, o);
+                        }
+                    }
+                }
+            }
+            if best.1 != u32::MAX {
+                return best.1;
             }
         }
         list[start]
