@@ -190,7 +190,8 @@ fn has_plane(t: &[DVec3; 3]) -> bool {
 }
 
 /// Soft shadows: the occlusion tree of a fuzzed configuration, queried at its points by two
-/// trees grown with different random choices (and one without reuse): results finite, at most
+/// trees grown with different random choices (and one without reuse, under a budget that
+/// restarts it within queries): results finite, at most
 /// the unoccluded value, equal across the trees; the trees validate and classify probe lines
 /// conservatively.
 pub fn shadows(data: &[u8]) {
@@ -203,6 +204,8 @@ pub fn shadows(data: &[u8]) {
     let mut b = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 2);
     let mut c = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 3);
     c.set_reuse(false);
+    // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
+    c.set_budget(c.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
     let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty(), 0);
     for &x in &cfg.points {
         let (ea, eb, ec) = (a.irradiance_factor(x, DVec3::Y), b.irradiance_factor(x, DVec3::Y), c.irradiance_factor(x, DVec3::Y));
@@ -227,7 +230,7 @@ pub fn shadows(data: &[u8]) {
 
 /// Ambient occlusion: the visibility tree of the same configurations (the floor under the
 /// occluders, δ from the bytes): AO in [0, 1], equal across trees with different random
-/// choices, validating trees.
+/// choices (one under a budget that restarts it within queries), validating trees.
 pub fn ao(data: &[u8]) {
     use linespace_visibility::ao::hemisphere::Hemisphere;
     use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
@@ -241,6 +244,8 @@ pub fn ao(data: &[u8]) {
     let hemi = Hemisphere::new(1);
     let mut a = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 1);
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
+    // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
+    b.set_budget(b.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
     for &x in &cfg.points {
         let (oa, ob) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
