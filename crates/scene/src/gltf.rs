@@ -77,6 +77,40 @@ pub fn parse_with(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> std::io::Re
     use gltf::json::validation::Checked;
     let json = raw.document.as_json();
     let n_acc = json.accessors.len();
+    // Its accessor reader computes the last element's offset as `count − 1` strides, which
+    // overflows for a count of 0 (found by fuzzing) and can run past the view for a large one:
+    // every accessor's elements must lie inside its buffer view (checked arithmetic).
+    for (i, a) in json.accessors.iter().enumerate() {
+        let count = a.count.0;
+        if count == 0 {
+            return Err(SceneError::invalid(path, format!("accessor {i}: count 0 (glTF requires at least 1)")));
+        }
+        let (Checked::Valid(GenericComponentType(ct)), Checked::Valid(ty)) = (&a.component_type, &a.type_) else { continue };
+        let Some(view) = a.buffer_view.and_then(|v| json.buffer_views.get(v.value())) else { continue };
+        let comp = match ct {
+            ComponentType::I8 | ComponentType::U8 => 1u64,
+            ComponentType::I16 | ComponentType::U16 => 2,
+            ComponentType::U32 | ComponentType::F32 => 4,
+        };
+        let n = match ty {
+            Type::Scalar => 1u64,
+            Type::Vec2 => 2,
+            Type::Vec3 => 3,
+            Type::Vec4 | Type::Mat2 => 4,
+            Type::Mat3 => 9,
+            Type::Mat4 => 16,
+        };
+        let elem = comp * n;
+        let stride = view.byte_stride.map_or(elem, |s| s.0 as u64);
+        let offset = a.byte_offset.map_or(0, |o| o.0);
+        let end = (count - 1).checked_mul(stride).and_then(|x| x.checked_add(offset)).and_then(|x| x.checked_add(elem));
+        if !end.is_some_and(|e| e <= view.byte_length.0) {
+            return Err(SceneError::invalid(
+                path,
+                format!("accessor {i}: {count} elements of {elem} bytes (stride {stride}, offset {offset}) do not fit in its buffer view of {} bytes", view.byte_length.0),
+            ));
+        }
+    }
     for (m, mesh) in json.meshes.iter().enumerate() {
         for (k, prim) in mesh.primitives.iter().enumerate() {
             let what = format!("mesh {m} primitive {k}");
@@ -367,5 +401,19 @@ mod tests {
         let missing = quad_gltf().replace("data:application/octet-stream;base64,", "nothere.bin#");
         let e = parse(missing.as_bytes(), Path::new("m.gltf")).err().unwrap().to_string();
         assert!(e.contains("buffer 0"), "{e}");
+    }
+
+    /// An accessor of count 0 (the gltf crate's reader subtracted 1 from it and panicked; found
+    /// by fuzzing), and one whose elements run past its buffer view.
+    #[test]
+    fn accessors_must_fit_their_views() {
+        let empty = quad_gltf().replace(r#""count":4,"type":"VEC3""#, r#""count":0,"type":"VEC3""#);
+        let e = parse(empty.as_bytes(), Path::new("e.gltf")).err().unwrap().to_string();
+        assert!(e.contains("e.gltf") && e.contains("accessor 0: count 0"), "{e}");
+        let long = quad_gltf().replace(r#""count":6,"type":"SCALAR""#, r#""count":7,"type":"SCALAR""#);
+        let e = parse(long.as_bytes(), Path::new("l.gltf")).err().unwrap().to_string();
+        assert!(e.contains("accessor 1: 7 elements of 2 bytes") && e.contains("view of 12 bytes"), "{e}");
+        let huge = quad_gltf().replace(r#""count":6,"type":"SCALAR""#, r#""count":18446744073709551615,"type":"SCALAR""#);
+        assert!(parse(huge.as_bytes(), Path::new("h.gltf")).is_err());
     }
 }
