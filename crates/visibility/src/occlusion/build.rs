@@ -143,7 +143,7 @@ impl OcclusionTree {
         list[start]
     }
 
-    /// Replace undefined leaf `leaf` (stored at `slot`) by BSP(RO) for a random occluder RO of
+    /// Replace undefined leaf `leaf` (stored at `slot`) by BSP(RO) for an occluder RO of
     /// the leaf, and locate the leaf's other occluders in it. Returns the new subtree's root.
     ///
     /// BSP(RO) is a chain over RO's edge hyperplanes h_1..h_k: the negative child of each is a

@@ -4,7 +4,8 @@
 //! query normal). Its leaves are occlusion classes of the lines from S towards T:
 //! *unoccluded* ([`NodeRef::FREE`]), *occluded* ([`NodeRef::OCCLUDED`]) or *undefined* (a leaf
 //! holding the occluders that may still block its lines). Queries grow the tree: a fragment of
-//! S reaching an undefined leaf replaces it by BSP(RO) for a random occluder RO of the leaf, the
+//! S reaching an undefined leaf replaces it by BSP(RO) for an occluder RO of the leaf (one
+//! hiding the fragment, else the nearest on the line through its centre, else random), the
 //! leaf's other occluders are located in BSP(RO) from their V-rep, and the fragment goes on.
 //!
 //! Phases, one file each: [`build`] (root creation, Algorithm 3, and leaf expansion with
@@ -175,8 +176,8 @@ impl OcclusionTree {
         self.reuse = reuse;
     }
 
-    /// Choose occluders that cover the queried fragment first (default), or purely at random
-    /// as in the thesis.
+    /// Choose occluders that cover the queried fragment, or else its centre, first (default),
+    /// or purely at random as in the thesis.
     pub fn set_cover_first(&mut self, on: bool) {
         self.cover_first = on;
     }
