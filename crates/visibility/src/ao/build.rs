@@ -125,6 +125,7 @@ impl VisibilityTree {
             root: Ref::FREE,
             pieces: HashMap::new(),
             shafts: Vec::new(),
+            shaft_bytes: 0,
             rng: SplitMix64::new(seed),
             leaf_bytes: 0,
             stack: Vec::new(),
@@ -146,6 +147,7 @@ impl VisibilityTree {
         self.planes.truncate(base);
         self.pieces = HashMap::new();
         self.shafts.truncate(base);
+        self.shaft_bytes = self.shafts.iter().flatten().map(|s| s.capacity() * std::mem::size_of::<Plane>()).sum();
         self.nodes = Vec::new();
         self.leaves = Vec::new();
         self.leaf_bytes = 0;
@@ -215,7 +217,8 @@ impl VisibilityTree {
             pts.extend_from_slice(&p.occ);
             let tol = DEPTH_REL_EPS * self.scale;
             // Pushed out by the depth tolerance: the shaft only ever grows (conservative).
-            let planes = hull_planes(&pts, self.scale).into_iter().map(|q| Plane { n: q.n, d: q.d + tol * q.n.length() }).collect();
+            let planes: Vec<Plane> = hull_planes(&pts, self.scale).into_iter().map(|q| Plane { n: q.n, d: q.d + tol * q.n.length() }).collect();
+            self.shaft_bytes += planes.capacity() * std::mem::size_of::<Plane>();
             self.shafts[i] = Some(planes);
         }
         self.shafts[i].as_deref().unwrap_or(&[])

@@ -161,6 +161,8 @@ pub struct VisibilityTree {
     pieces: HashMap<(u32, u32), u32>,
     /// Face planes of each polytope's shaft (hull of its source part and occluder), on demand.
     shafts: Vec<Option<Vec<Plane>>>,
+    /// Bytes of the shafts' planes (kept up to date: `bytes` is called at every expansion).
+    shaft_bytes: usize,
     rng: SplitMix64,
     leaf_bytes: usize,
     stats: TreeStats,
@@ -189,7 +191,8 @@ impl VisibilityTree {
             + self.nodes.capacity() * std::mem::size_of::<Inner>()
             + self.leaves.capacity() * std::mem::size_of::<Leaf>()
             + self.pieces.capacity() * 12
-            + self.shafts.iter().flatten().map(|s| s.capacity() * std::mem::size_of::<Plane>()).sum::<usize>()
+            + self.shafts.capacity() * std::mem::size_of::<Option<Vec<Plane>>>()
+            + self.shaft_bytes
             + self.leaf_bytes
     }
 
