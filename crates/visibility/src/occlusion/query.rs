@@ -49,10 +49,7 @@ impl OcclusionTree {
                         self.reset();
                         self.stats.query_restarts += 1;
                         settled = false;
-                        for e in stack.iter_mut() {
-                            e.0 = Slot::Root;
-                        }
-                        stack.push((Slot::Root, frag));
+                        crate::restart_from_root(&mut stack, Slot::Root, frag);
                         continue 'fragments;
                     }
                     r = self.expand(leaf, slot, x, &frag);
