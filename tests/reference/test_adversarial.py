@@ -223,3 +223,56 @@ def test_light_split_into_parts_for_huge_shafts(linespace, tmp_path, seed, monke
     want = reference_values(scene, {"triangle": tri, "position": pos, "normal": nrm})
     check(got, want)
     assert np.allclose(got, base, atol=1e-6 * base.max())
+
+
+def bumpy_patch(rng, cells=24, size=0.25, height=0.3, amp=0.01):
+    """A finely tessellated bumpy surface (a heightfield over a square of side `size`, cells of
+    about 0.01) above the floor: a dense mesh whose triangles hold a few query points each."""
+    u = np.linspace(-size / 2, size / 2, cells + 1)
+    h = lambda x, z: height + amp * np.sin(80 * x + 1.0) * np.cos(60 * z) + amp * 0.3 * np.sin(360 * x * z)
+    tris = []
+    for i in range(cells):
+        for j in range(cells):
+            a, b, c, d = [(u[i + di], h(u[i + di], u[j + dj]), u[j + dj]) for di, dj in [(0, 0), (1, 0), (1, 1), (0, 1)]]
+            tris += [[a, c, b], [a, d, c]]  # normals up (+y)
+    return np.asarray(tris)
+
+
+@pytest.mark.parametrize("seed", [6, 7])
+def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed, monkeypatch):
+    """Receiver clusters (beyond the thesis): points on neighbouring small triangles of a bumpy
+    tessellated surface share one tree above a separating plane, the surface's own bumps (the
+    slab below it) subtracted per point. Self-shadowing of the bumps, occluders above, and the
+    patch's shadow on the floor: against the reference, and against the run without clusters."""
+    rng = np.random.default_rng(seed)
+    patch = bumpy_patch(rng)
+    above = soup(rng, 12, lo=(0.4, 0.3, -0.4), hi=(1.6, 0.9, 0.4), size=0.2)
+    # A wall light low beside the patch (elevation 6-22 degrees, emitting towards -x): the bumps
+    # (slopes up to 39 degrees) shadow each other.
+    light = [(2.0, 0.5, -0.3), (2.0, 0.5, 0.3), (2.0, 1.1, 0.3), (2.0, 1.1, -0.3)]
+    scene = write_scene(tmp_path, list(patch) + list(above), light)
+    # Two or three points on each triangle of the patch's central part, and some on the floor.
+    tri, pos = [], []
+    for k, t in enumerate(patch):
+        c = t.mean(axis=0)
+        if abs(c[0]) > 0.07 or abs(c[2]) > 0.07:
+            continue
+        for _ in range(rng.integers(1, 4)):
+            w = rng.dirichlet([1, 1, 1])
+            tri.append(2 + k)
+            pos.append(w @ t)
+    ft, fp, _ = floor_points(rng, 30)
+    tri, pos = np.concatenate([tri, ft]), np.concatenate([pos, fp])
+    nrm = np.tile([0.0, 1.0, 0.0], (len(tri), 1))
+    write_queries(tmp_path / "q.npz", tri, pos, nrm)
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "o.npy", "--stats", tmp_path / "s.json")
+    import json
+    st = json.load(open(tmp_path / "s.json"))
+    assert st["clusters"] >= 5 and st["cluster_points"] >= len(tri) // 3, (st["clusters"], st["cluster_points"])
+    got = np.load(tmp_path / "o.npy")
+    want = reference_values(scene, {"triangle": tri, "position": pos, "normal": nrm})
+    assert (want > 0).sum() > 10 and (want < 0.99 * want.max()).sum() > 10  # lit and shadowed points
+    check(got, want)
+    monkeypatch.setenv("LINESPACE_CLUSTER_POINTS", "0")
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "n.npy")
+    assert np.allclose(got, np.load(tmp_path / "n.npy"), rtol=0, atol=1e-6 * want.max())

@@ -203,7 +203,7 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
         vec![c(lo.0 - m, lo.1 - m), c(hi.0 + m, lo.1 - m), c(hi.0 + m, hi.1 + m), c(lo.0 - m, hi.1 + m)]
     };
     let region = if degenerate { tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta) } else { rect_of(group) };
-    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), sel)
+    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), None, sel)
         .into_iter()
         .enumerate()
         .map(|(k, t)| AoTile {

@@ -8,6 +8,7 @@
 pub mod ao;
 pub use linespace_visibility::ao::DepthLimit;
 pub mod camera;
+mod cluster;
 #[cfg(linespace_embree)]
 pub mod embree;
 pub mod image;

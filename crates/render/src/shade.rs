@@ -7,6 +7,7 @@
 //! plane: each of its queries gets its own tree, with the plane through the point normal to the
 //! query's normal.
 
+use crate::cluster::Cluster;
 use crate::shaft::select_occluders;
 use crate::stats::{ShadeStats, TreeRow, TreeTrace};
 use crate::stochastic;
@@ -211,6 +212,9 @@ struct Tile {
     degenerate: bool,
     scale: f64,
     select_seconds: f64,
+    /// A cluster's tile (see [`crate::cluster`]): `plane` is its separating plane, and these
+    /// are its slab pieces (world coordinates), subtracted for each point.
+    slab: Option<Vec<Polygon>>,
 }
 
 /// Split a group of queries (one light, one triangle side) into tiles with their occluders.
@@ -280,13 +284,73 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let sel = Selector::new(scene, bvh, l, plane, Some(q0.triangle), opts);
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
     let mut out: Vec<Tile> = Vec::new();
-    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, |r| sel.select(sel.light, r)) {
-        // Single points may have the light split for them; other tiles see the whole light.
-        let parts = if t.points.len() == 1 { sel.light_parts(t.cands, t.scale, &t.region) } else { vec![(sel.light.clone(), t.cands, t.scale)] };
+    let compact = Some((sel.light.centroid(), crate::cluster::CLUSTER_REL_EXTENT));
+    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, compact, |r| sel.select(sel.light, r)) {
+        // Single points, and compact tiles past the huge threshold, may have the light split
+        // for them; other tiles see the whole light.
+        let parts = if t.points.len() == 1 || t.cands.len() > TILE_HUGE_FACTOR * tile_limits().0 {
+            sel.light_parts(t.cands, t.scale, &t.region)
+        } else {
+            vec![(sel.light.clone(), t.cands, t.scale)]
+        };
         for (part, cands, scale) in parts {
             let index = out.len() as u32;
-            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0 });
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None });
         }
+    }
+    let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
+    for t in &mut out {
+        t.select_seconds = dt;
+    }
+    out
+}
+
+/// The tiles of a receiver cluster for light `l`: the points of its groups, the candidates
+/// in the shaft from (parts of) the light to the box of the points (in the frame of the
+/// separating plane), each with its slab pieces.
+fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: &Cluster, groups: &[Vec<u32>], opts: &ShadeOptions) -> Vec<Tile> {
+    let t0 = Instant::now();
+    let points: Vec<u32> = cl.groups.iter().flat_map(|&g| groups[g as usize].iter().copied()).collect();
+    let xs: Vec<DVec3> = points
+        .iter()
+        .map(|&qi| {
+            let q = &queries[qi as usize];
+            let (p, _) = receiver_plane(&scene.triangle(q.triangle as usize), q);
+            plane_point(&p, q.position)
+        })
+        .collect();
+    // The box of the points in the plane's frame, and a plane under them (the shaft's floor).
+    let n = cl.plane.n;
+    let e1 = n.any_orthonormal_vector();
+    let e2 = n.cross(e1);
+    let coords = |p: &DVec3| DVec3::new(p.dot(e1), p.dot(e2), p.dot(n));
+    let (lo, hi) = xs.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(coords(p)), hi.max(coords(p))));
+    let corners: Vec<DVec3> = (0..8)
+        .map(|i| {
+            let c = DVec3::new(if i & 1 == 0 { lo.x } else { hi.x }, if i & 2 == 0 { lo.y } else { hi.y }, if i & 4 == 0 { lo.z } else { hi.z });
+            e1 * c.x + e2 * c.y + n * c.z
+        })
+        .collect();
+    let floor = Plane { n, d: -lo.z };
+    let sel = Selector::new(scene, bvh, l, floor, None, opts);
+    let (cands, scale) = sel.select(sel.light, &corners);
+    let first = queries[points[0] as usize].triangle;
+    let mut out = Vec::new();
+    for (k, (part, cands, scale)) in sel.light_parts(cands, scale, &corners).into_iter().enumerate() {
+        let slab = cands.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect();
+        out.push(Tile {
+            light: l,
+            light_part: part,
+            triangle: first,
+            index: k as u32,
+            points: points.clone(),
+            cands,
+            plane: cl.plane,
+            degenerate: false,
+            scale,
+            select_seconds: 0.0,
+            slab: Some(slab),
+        });
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
     for t in &mut out {
@@ -330,7 +394,11 @@ pub(crate) struct PointTile {
 /// Receiver tiling: split the points of a group (receiver `tri` with `plane`) until each
 /// tile's candidates (`select(region)` → (candidates, scale)) number at most the tiling
 /// threshold (or the tile holds fewer than `min_points`, by default [`TILE_MIN_POINTS`]) and
-/// its points' rectangle is at most `max_extent` wide (or it holds one point).
+/// its points' rectangle is at most `max_extent` wide (or it holds one point). With `compact`
+/// = (light centroid, r), a tile whose rectangle's diagonal is at most r times its distance to
+/// the light is not split below `min_points` however many candidates it has: its points'
+/// shafts are nearly its own, so the caller splits the light for it instead, and each part's
+/// tree still serves all its points (a penumbra on the floor under a dense mesh).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn tile_points(
     queries: &[Query],
@@ -341,6 +409,7 @@ pub(crate) fn tile_points(
     region: Vec<DVec3>,
     max_extent: f64,
     min_points: Option<usize>,
+    compact: Option<(DVec3, f64)>,
     select: impl Fn(&[DVec3]) -> (Vec<u32>, f64),
 ) -> Vec<PointTile> {
     // In-plane axes for the bounding rectangles of the points.
@@ -362,7 +431,11 @@ pub(crate) fn tile_points(
         let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
         // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS
         // (single points past TILE_HUGE_FACTOR times it).
-        let few = tile.points.len() < min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
+        let small = compact.is_some_and(|(c, r)| {
+            let mid = plane_point(plane, tri[0] + e1 * (0.5 * (lo.0 + hi.0)) + e2 * (0.5 * (lo.1 + hi.1)));
+            (hi.0 - lo.0).hypot(hi.1 - lo.1) <= r * (mid - c).length()
+        });
+        let few = tile.points.len() < min_pts && (small || tile.cands.len() <= TILE_HUGE_FACTOR * max_occ);
         if degenerate || (tile.cands.len() <= max_occ && !wide) || (!wide && few) || tile.points.len() < 2 {
             out.push(tile);
             continue;
@@ -407,72 +480,109 @@ pub(crate) fn plane_point(plane: &Plane, p: DVec3) -> DVec3 {
 fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     let groups = groups(scene, queries);
     let nl = scene.lights.len();
-    // Occluder selection and receiver tiling.
-    let pairs: Vec<(usize, usize)> = (0..nl).flat_map(|l| (0..groups.len()).map(move |g| (l, g))).collect();
-    let mut tiles: Vec<Tile> = pairs
-        .par_iter()
-        .flat_map_iter(|&(l, g)| tile_group(scene, bvh, queries, l, &groups[g], opts))
-        .collect();
-    // Largest tiles first, so that the longest trees do not start last (load balance); the
-    // results do not depend on this order.
-    tiles.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.light, t.triangle, t.index));
+    // Receiver clusters, per light; the other groups alone.
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    let mut clusters: Vec<(usize, Cluster)> = Vec::new();
+    for l in 0..nl {
+        let (cl, singles) = crate::cluster::clusters(scene, queries, &groups, &scene.lights[l].polygon);
+        pairs.extend(singles.into_iter().map(|g| (l, g as usize)));
+        clusters.extend(cl.into_iter().map(|c| (l, c)));
+    }
+    let cluster_points = clusters.iter().map(|(_, c)| c.groups.iter().map(|&g| groups[g as usize].len()).sum::<usize>()).sum();
+    // Work units: one receiver group or cluster each, for one light; the largest first, so
+    // that the longest do not start last (load balance). Each unit selects its occluders and
+    // tiles its points when it starts, and frees them when done: only the units in flight hold
+    // candidate lists (a 1280 x 720 render of a dense mesh has 10^5 tiles of 10^3 candidates).
+    enum Unit {
+        Group(usize),
+        Cluster(usize),
+    }
+    let mut units: Vec<(usize, usize, Unit)> = pairs.iter().map(|&(l, g)| (l, groups[g].len(), Unit::Group(g))).collect();
+    units.extend(clusters.iter().enumerate().map(|(k, (l, c))| (*l, c.groups.iter().map(|&g| groups[g as usize].len()).sum(), Unit::Cluster(k))));
+    units.sort_by_key(|(l, n, u)| (std::cmp::Reverse(*n), *l, match u { Unit::Group(g) => (0, *g), Unit::Cluster(k) => (1, *k) }));
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), ..Default::default() });
-    let trace = Mutex::new(None);
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
-    // occluder would show nothing).
-    let traced = tiles.iter().enumerate().max_by_key(|(_, t)| t.points.len() * t.cands.len().max(1)).map(|(i, _)| i);
-    let results: Vec<Vec<(u32, f32)>> = tiles
+    // occluder would show nothing), ties to the last by (light, triangle, index).
+    let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
+    let run_tile = |tile: &Tile| -> Vec<(u32, f32)> {
+        let light = &scene.lights[tile.light];
+        let tri = scene.triangle(tile.triangle as usize);
+        // Tree initialisation (Algorithm 3), for the tile's part of the light.
+        let t1 = Instant::now();
+        let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
+        let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
+        let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+        let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, seed);
+        tree.set_reuse(opts.reuse);
+        tree.set_budget(opts.tree_budget_bytes);
+        let origin = tree.origin();
+        let slab: Option<Vec<Polygon>> = tile.slab.as_ref().map(|s| s.iter().map(|p| p.translated(-origin)).collect());
+        let mut work = Vec::new();
+        // Queries (Algorithm 5), in the order given.
+        let t2 = Instant::now();
+        let mut res = Vec::with_capacity(tile.points.len());
+        let mut resets = 0u64;
+        let key = (tile.points.len() * tile.cands.len().max(1), tile.light, tile.triangle, tile.index);
+        let mut row = (opts.trace_largest_tree && trace.lock().unwrap().as_ref().is_none_or(|(k, _)| key > *k)).then(|| TreeTrace {
+            light: tile.light as u32,
+            triangle: tile.triangle,
+            ..Default::default()
+        });
+        for &qi in &tile.points {
+            let tq = row.as_ref().map(|_| Instant::now());
+            let q = &queries[qi as usize];
+            let e = if let Some(slab) = &slab {
+                // A cluster's point: its own receiver plane, the tree's fragments past the slab.
+                let (p, _) = receiver_plane(&scene.triangle(q.triangle as usize), q);
+                let x = plane_point(&p, q.position);
+                let (xl, xplane) = (x - origin, Plane { n: p.n, d: p.d + p.n.dot(origin) });
+                let (lp, sc) = (tree.light_plane_local(), tree.scale());
+                let mut e = 0.0;
+                tree.visit_local(x, |f| e += crate::cluster::irradiance_past_slab(f, xl, &xplane, &lp, slab, sc, &mut work));
+                light.radiance * e
+            } else {
+                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
+                let x = plane_point(&p, q.position);
+                light.radiance * tree.irradiance_factor(x, p.n)
+            };
+            res.push((qi * nl as u32 + tile.light as u32, e as f32));
+            if let (Some(r), Some(tq)) = (row.as_mut(), tq) {
+                r.seconds.push(tq.elapsed().as_secs_f64());
+                r.bytes.push(tree.bytes() as u64);
+                r.nodes.push(tree.node_count() as u32);
+            }
+            if tree.bytes() > opts.tree_budget_bytes {
+                tree.reset();
+                resets += 1;
+            }
+        }
+        if let Some(r) = row {
+            let mut t = trace.lock().unwrap();
+            if t.as_ref().is_none_or(|(k, _)| key > *k) {
+                *t = Some((key, r));
+            }
+        }
+        let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
+        let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
+        record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
+        res
+    };
+    let results: Vec<Vec<(u32, f32)>> = units
         .par_iter()
-        .enumerate()
         .with_max_len(1)
-        .map(|(ti, tile)| {
+        .map(|(l, _, u)| {
             if opts.cancelled() {
                 return Vec::new();
             }
-            let light = &scene.lights[tile.light];
-            let tri = scene.triangle(tile.triangle as usize);
-            // Tree initialisation (Algorithm 3), for the tile's part of the light.
-            let t1 = Instant::now();
-            let side = (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
-            let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
-            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, seed);
-            tree.set_reuse(opts.reuse);
-            tree.set_budget(opts.tree_budget_bytes);
-            // Queries (Algorithm 5), in the order given.
-            let t2 = Instant::now();
-            let mut res = Vec::with_capacity(tile.points.len());
-            let mut resets = 0u64;
-            let mut row = (opts.trace_largest_tree && Some(ti) == traced).then(|| TreeTrace {
-                light: tile.light as u32,
-                triangle: tile.triangle,
-                ..Default::default()
-            });
-            for &qi in &tile.points {
-                let tq = row.as_ref().map(|_| Instant::now());
-                let q = &queries[qi as usize];
-                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
-                let x = plane_point(&p, q.position);
-                let e = light.radiance * tree.irradiance_factor(x, p.n);
-                res.push((qi * nl as u32 + tile.light as u32, e as f32));
-                if let (Some(r), Some(tq)) = (row.as_mut(), tq) {
-                    r.seconds.push(tq.elapsed().as_secs_f64());
-                    r.bytes.push(tree.bytes() as u64);
-                    r.nodes.push(tree.node_count() as u32);
-                }
-                if tree.bytes() > opts.tree_budget_bytes {
-                    tree.reset();
-                    resets += 1;
-                }
-            }
-            if let Some(r) = row {
-                *trace.lock().unwrap() = Some(r);
-            }
-            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
-            let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
-            record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
-            res
+            // Occluder selection and receiver tiling, then the unit's trees one by one.
+            let tiles = match u {
+                Unit::Group(g) => tile_group(scene, bvh, queries, *l, &groups[*g], opts),
+                Unit::Cluster(k) => tile_cluster(scene, bvh, queries, *l, &clusters[*k].1, &groups, opts),
+            };
+            // The unit's trees in parallel too (a large receiver has hundreds of tiles).
+            let res: Vec<Vec<(u32, f32)>> = tiles.par_iter().with_max_len(1).map(|t| if opts.cancelled() { Vec::new() } else { run_tile(t) }).collect();
+            res.concat()
         })
         .collect();
     for r in results {
@@ -481,7 +591,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         }
     }
     let mut stats = finish_stats(total, &peaks);
-    stats.tree_trace = trace.into_inner().unwrap();
+    stats.tree_trace = trace.into_inner().unwrap().map(|(_, r)| r);
+    (stats.clusters, stats.cluster_points) = (clusters.len(), cluster_points);
     stats
 }
 

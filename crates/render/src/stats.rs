@@ -15,6 +15,10 @@ pub struct ShadeStats {
     pub time_init_seconds: f64,
     pub time_query_seconds: f64,
     pub trees: usize,
+    /// Receiver clusters (soft shadows, exact: small neighbouring receivers sharing a tree,
+    /// see the render crate's `cluster` module), and the (point, light) pairs shaded in them.
+    pub clusters: usize,
+    pub cluster_points: usize,
     /// Tree restarts because a tree outgrew the memory budget: between queries, or within one
     /// (the query then goes on from the new root).
     pub tree_resets: u64,

@@ -167,6 +167,22 @@ impl Polytope {
         self.covers_with(x, frag, -1.0)
     }
 
+    /// Both [`Polytope::covers`] for `frag` and for the single point `probe`, in one pass over
+    /// the edge hyperplanes (each side plane through `x` computed once): `(whole, probe)`.
+    #[inline]
+    pub fn covers_and_probe(&self, x: DVec3, frag: &Polygon, probe: DVec3) -> (bool, bool) {
+        let (mut whole, mut point) = (true, true);
+        for h in &self.hrep {
+            let (w, c) = h.side_plane_through(x);
+            point &= c - probe.dot(w) > 0.0;
+            whole = whole && frag.v.iter().all(|y| c - y.dot(w) > 0.0);
+            if !whole && !point {
+                break;
+            }
+        }
+        (whole, point)
+    }
+
     /// `sign · (c − p · w) > 0` for every vertex `p` of `frag` and every edge hyperplane.
     #[inline]
     fn covers_with(&self, x: DVec3, frag: &Polygon, sign: f64) -> bool {
@@ -220,6 +236,26 @@ pub fn locate_in_chain(
     (left, right, tests)
 }
 
+/// The part of an occluder that can block a segment from the light to a receiver: O clipped
+/// to the emitting side of the light's plane and to the upper side of the receiver's plane,
+/// nearly parallel geometry within `COPLANAR_REL_EPS` of either plane counting as in it
+/// (steeper geometry is clipped by the plane itself). `None` when nothing of area is left.
+pub fn clip_occluder(light_plane: &Plane, receiver_plane: &Plane, occluder: &Polygon, scale: f64) -> Option<Polygon> {
+    // The coplanar band of both planes (see `COPLANAR_REL_EPS`, `COPLANAR_ANGLE`): nearly
+    // parallel occluders are clipped by the band's top, steeper ones by the plane itself.
+    let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
+    let on = occluder.area_vector();
+    let o = occluder.clip_above(&band_plane(light_plane, on, band), scale)?;
+    let o = o.clip_above(&band_plane(receiver_plane, on, band), scale)?;
+    // What is left entirely within the band of either plane is part of that plane.
+    let within = |p: &Plane| o.v.iter().all(|v| p.eval(*v) <= band * p.n.length());
+    if within(light_plane) || within(receiver_plane) {
+        return None;
+    }
+    let area = o.area_vector().length();
+    (area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale).then_some(o)
+}
+
 /// The polytopes of one occluder against the light, with the degenerate cases handled:
 /// O is clipped to the emitting side of the light's plane and to the upper side of the
 /// receiver's plane (Fig. 2.14), nearly parallel geometry within `COPLANAR_REL_EPS` of either
@@ -235,23 +271,9 @@ pub fn polytopes_for(
     scale: f64,
     out: &mut Vec<Polytope>,
 ) {
-    // The coplanar band of both planes (see `COPLANAR_REL_EPS`, `COPLANAR_ANGLE`): nearly
-    // parallel occluders are clipped by the band's top, steeper ones by the plane itself.
-    let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
-    let on = occluder.area_vector();
-    let Some(o) = occluder.clip_above(&band_plane(light_plane, on, band), scale) else { return };
-    let Some(o) = o.clip_above(&band_plane(receiver_plane, on, band), scale) else { return };
-    // What is left entirely within the band of either plane is part of that plane.
-    let within = |p: &Plane| o.v.iter().all(|v| p.eval(*v) <= band * p.n.length());
-    if within(light_plane) || within(receiver_plane) {
-        return;
-    }
+    let Some(o) = clip_occluder(light_plane, receiver_plane, occluder, scale) else { return };
     let av = o.area_vector();
-    let area = av.length();
-    if !(area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale) {
-        return;
-    }
-    let o_plane = Plane::from_point_normal(o.centroid(), av / area);
+    let o_plane = Plane::from_point_normal(o.centroid(), av / av.length());
     match light.split_plane(&o_plane, scale) {
         (Some(a), Some(b)) => {
             out.push(Polytope::new(&a, false, &o, source));

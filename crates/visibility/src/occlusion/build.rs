@@ -115,17 +115,17 @@ impl OcclusionTree {
         let start = self.rng.below(list.len());
         if self.cover_first {
             let centre = frag.centroid();
-            let probe = Polygon::from_slice(&[centre]);
             let dir = centre - x;
             let mut best = (f64::INFINITY, u32::MAX);
             for k in 0..list.len() {
                 let o = list[(start + k) % list.len()];
                 self.stats.cover_tests += 1;
                 let p = &self.polytopes[o as usize];
-                if p.covers(x, frag) {
+                let (whole, probe) = p.covers_and_probe(x, frag, centre);
+                if whole {
                     return o;
                 }
-                if p.covers(x, &probe) {
+                if probe {
                     let n = (p.occ[1] - p.occ[0]).cross(p.occ[2] - p.occ[0]);
                     let den = n.dot(dir);
                     if den != 0.0 {

@@ -161,6 +161,29 @@ impl OcclusionTree {
         out
     }
 
+    /// The world position of the tree's local frame (the light's centroid): the fragments
+    /// [`OcclusionTree::visit_local`] gives are relative to it.
+    pub fn origin(&self) -> DVec3 {
+        self.origin
+    }
+
+    /// The plane of the tree's light in its local frame (emitting side positive).
+    pub fn light_plane_local(&self) -> Plane {
+        self.light_plane
+    }
+
+    /// The scale of the tree's configuration (for relative tolerances).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Visit the visible fragments of the light from `x` (world coordinates) in the tree's
+    /// local frame (world minus [`OcclusionTree::origin`]), without copying them.
+    pub fn visit_local(&mut self, x: DVec3, visit: impl FnMut(&Polygon)) {
+        let xl = x - self.origin;
+        self.query_local(xl, visit);
+    }
+
     /// `∫ cos θ dω` over the visible part of the light from `x` with unit upper normal `n`
     /// (world coordinates). Radiance times this is the irradiance.
     pub fn irradiance_factor(&mut self, x: DVec3, n: DVec3) -> f64 {
