@@ -143,6 +143,7 @@ impl EngineArgs {
             tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
             progress,
             trace_largest_tree: self.trace_tree,
+            clusters: true,
         })
     }
 }

@@ -26,6 +26,7 @@ pub const TARGETS: &[(&str, fn(&[u8]))] = &[
     ("npz", npz),
     ("shadows", shadows),
     ("ao", ao),
+    ("clusters", clusters),
 ];
 
 fn check_mesh(m: &Mesh) {
@@ -253,6 +254,64 @@ pub fn ao(data: &[u8]) {
     }
     a.validate().unwrap();
     b.validate().unwrap();
+}
+
+/// Receiver clusters: a small bumpy heightfield of receivers (heights from the bytes, cells
+/// of 0.4% of the light's height, so that they cluster) at the first point, under the fuzzed
+/// light and occluders, shaded through `render::shade` with clusters and without: values
+/// finite, non-negative, and equal to float32 rounding.
+pub fn clusters(data: &[u8]) {
+    use linespace_render::shade::{shade, Query, ShadeOptions};
+    let Some(cfg) = config(data, 12) else { return };
+    let lc = cfg.light.centroid();
+    let c0 = cfg.points[0];
+    let cell = 0.004 * (lc - c0).length().max(1e-300);
+    let n = 4usize;
+    let height = |i: usize, j: usize| (data[(7 * i + 3 * j) % data.len()] as i8) as f64 / 128.0 * cell;
+    let mut positions = Vec::new();
+    for i in 0..=n {
+        for j in 0..=n {
+            positions.push(c0 + DVec3::new((i as f64 - 2.0) * cell, height(i, j), (j as f64 - 2.0) * cell));
+        }
+    }
+    let id = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+    let mut triangles = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            // Counter-clockwise seen from above: normals up.
+            triangles.push([id(i, j), id(i, j + 1), id(i + 1, j + 1)]);
+            triangles.push([id(i, j), id(i + 1, j + 1), id(i + 1, j)]);
+        }
+    }
+    let receivers = triangles.len();
+    for t in &cfg.occluders {
+        let k = positions.len() as u32;
+        positions.extend_from_slice(t);
+        triangles.push([k, k + 1, k + 2]);
+    }
+    let mesh = Mesh { material: vec![u32::MAX; triangles.len()], positions, triangles, ..Default::default() };
+    let scene = Scene::from_parts(mesh, vec![linespace_scene::scene::Light { polygon: cfg.light.clone(), radiance: 1.0 }], None);
+    let bvh = linespace_geom::bvh::SceneBvh::build(&scene.triangles());
+    let mut queries = Vec::new();
+    for t in 0..receivers {
+        let v = scene.triangle(t);
+        let ng = (v[1] - v[0]).cross(v[2] - v[0]);
+        if !(ng.length() > 0.0) {
+            continue;
+        }
+        for w in [DVec3::splat(1.0 / 3.0), DVec3::new(0.6, 0.3, 0.1)] {
+            queries.push(Query { triangle: t as u32, position: v[0] * w.x + v[1] * w.y + v[2] * w.z, normal: ng });
+        }
+    }
+    let on = ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
+    let off = ShadeOptions { clusters: false, ..on.clone() };
+    let (a, _) = shade(&scene, &bvh, &queries, &on);
+    let (b, _) = shade(&scene, &bvh, &queries, &off);
+    let top = b.iter().copied().fold(0f32, f32::max) as f64;
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(x.is_finite() && *x >= 0.0, "query {k}: {x}");
+        assert!(((*x - *y) as f64).abs() <= 1e-5 * top + 1e-30, "query {k}: clusters {x}, alone {y} (largest {top})");
+    }
 }
 
 /// The configuration an engine target builds from `data`, as JSON (light, occluders, points),

@@ -196,6 +196,7 @@ impl Engine {
             tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
             progress: Some(progress.clone()),
             trace_largest_tree: false,
+            clusters: true,
         }
     }
 }

@@ -65,8 +65,9 @@ fn morton(p: DVec3, lo: DVec3, inv: DVec3) -> u32 {
 
 /// Split the groups into clusters (two receivers or more sharing a tree) and single groups,
 /// for light polygon `light`. Deterministic: it depends on the queries only.
-pub(crate) fn clusters(scene: &Scene, queries: &[Query], groups: &[Vec<u32>], light: &Polygon) -> (Vec<Cluster>, Vec<u32>) {
+pub(crate) fn clusters(scene: &Scene, queries: &[Query], groups: &[Vec<u32>], light: &Polygon, on: bool) -> (Vec<Cluster>, Vec<u32>) {
     let (max_points, group_points) = cluster_limits();
+    let max_points = if on { max_points } else { 0 };
     let mut singles = Vec::new();
     let mut eligible: Vec<(u32, DVec3, DVec3, [DVec3; 3])> = Vec::new();
     for (g, grp) in groups.iter().enumerate() {

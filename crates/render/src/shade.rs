@@ -56,6 +56,10 @@ pub struct ShadeOptions {
     /// Record the time and memory after each query of the largest tree, by points × candidate
     /// occluders ([`ShadeStats::tree_trace`], thesis Fig. 2.22). Soft shadows, exact method.
     pub trace_largest_tree: bool,
+    /// Let small neighbouring receivers share trees (soft shadows, exact; see the `cluster`
+    /// module). Off, every receiver group is alone, as in the thesis; the values agree to
+    /// rounding. `LINESPACE_CLUSTER_POINTS=0` in the environment also turns them off.
+    pub clusters: bool,
 }
 
 impl Default for ShadeOptions {
@@ -68,6 +72,7 @@ impl Default for ShadeOptions {
             tree_budget_bytes: default_tree_budget(),
             progress: None,
             trace_largest_tree: false,
+            clusters: true,
         }
     }
 }
@@ -484,7 +489,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     let mut pairs: Vec<(usize, usize)> = Vec::new();
     let mut clusters: Vec<(usize, Cluster)> = Vec::new();
     for l in 0..nl {
-        let (cl, singles) = crate::cluster::clusters(scene, queries, &groups, &scene.lights[l].polygon);
+        let (cl, singles) = crate::cluster::clusters(scene, queries, &groups, &scene.lights[l].polygon, opts.clusters);
         pairs.extend(singles.into_iter().map(|g| (l, g as usize)));
         clusters.extend(cl.into_iter().map(|c| (l, c)));
     }
