@@ -159,41 +159,51 @@ pub(crate) fn slab_piece(plane: &Plane, tri: &[DVec3; 3], scale: f64) -> Option<
     Polygon::from_slice(tri).clip_above(&below, scale)
 }
 
-/// Per point of a cluster: the part of a visible fragment `frag` of the tree (local frame) that
-/// `x` (local, on its receiver with upper plane `xplane`) sees past the slab pieces `slab`
-/// (local), by its Lambert integral with normal `xplane.n`. `light_plane` is the tree's light
-/// plane (local), `scale` the tree's.
-pub(crate) fn irradiance_past_slab(frag: &Polygon, x: DVec3, xplane: &Plane, light_plane: &Plane, slab: &[Polygon], scale: f64, work: &mut Vec<Polygon>) -> f64 {
-    let Some(f) = frag.clip_above(xplane, scale) else { return 0.0 };
-    work.clear();
-    work.push(f);
+/// The cones from a point `x` of a cluster (local frame, on its receiver with upper plane
+/// `xplane`) through the slab pieces that can hide part of the light from it: each piece
+/// clipped to x's upper side and the light's emitting side (`light_plane`, local) with the
+/// coplanar band of a receiver; pieces whose plane holds x skipped (a segment from x meets
+/// them at x at most). One plane per edge, inside positive (`g(y) = c − y · w`), with its
+/// tolerance. Computed once per point, applied to each of its fragments.
+pub(crate) fn slab_cones(x: DVec3, xplane: &Plane, light_plane: &Plane, slab: &[Polygon], scale: f64, cones: &mut Vec<Vec<(DVec3, f64, f64)>>) {
+    cones.clear();
     let reach = scale + x.abs().max_element();
-    let mut next = Vec::new();
     for s in slab {
-        if work.is_empty() {
-            break;
-        }
         let Some(o) = clip_occluder(light_plane, xplane, s, scale) else { continue };
-        // x in O's plane: a segment from x meets O at x at most (open there): no occlusion.
-        let av = o.area_vector();
-        if av.normalize_or_zero().dot(x - o.v[0]).abs() <= PLANE_REL_EPS * reach {
+        if o.area_vector().normalize_or_zero().dot(x - o.v[0]).abs() <= PLANE_REL_EPS * reach {
             continue;
         }
         let g = o.centroid();
-        // The cone from x through O: one plane per edge, inside positive (g(y) = c − y · w).
         let k = o.v.len();
-        let cone: Vec<(DVec3, f64, f64)> = (0..k)
-            .map(|i| {
-                let (a, b) = (o.v[i], o.v[(i + 1) % k]);
-                let w0 = (a - x).cross(b - x);
-                let w = if w0.dot(g - x) > 0.0 { -w0 } else { w0 };
-                let c = w.dot(x);
-                (w, c, SIDE_REL_EPS * (c.abs() + w.length() * reach))
-            })
-            .collect();
+        cones.push(
+            (0..k)
+                .map(|i| {
+                    let (a, b) = (o.v[i], o.v[(i + 1) % k]);
+                    let w0 = (a - x).cross(b - x);
+                    let w = if w0.dot(g - x) > 0.0 { -w0 } else { w0 };
+                    let c = w.dot(x);
+                    (w, c, SIDE_REL_EPS * (c.abs() + w.length() * reach))
+                })
+                .collect(),
+        );
+    }
+}
+
+/// Per point of a cluster: the Lambert integral (normal `xplane.n`) of the part of a visible
+/// fragment `frag` of the tree (local frame) that `x` sees past the slab: the fragment clipped
+/// to x's upper side, minus each of x's [`slab_cones`].
+pub(crate) fn irradiance_past_slab(frag: &Polygon, x: DVec3, xplane: &Plane, cones: &[Vec<(DVec3, f64, f64)>], scale: f64, work: &mut Vec<Polygon>) -> f64 {
+    let Some(f) = frag.clip_above(xplane, scale) else { return 0.0 };
+    work.clear();
+    work.push(f);
+    let mut next = Vec::new();
+    for cone in cones {
+        if work.is_empty() {
+            break;
+        }
         next.clear();
         for piece in work.drain(..) {
-            subtract_cone(piece, &cone, &mut next);
+            subtract_cone(piece, cone, &mut next);
         }
         std::mem::swap(work, &mut next);
     }
@@ -244,13 +254,17 @@ mod tests {
         let light_plane = Plane::from_point_normal(DVec3::new(0.0, 1.0, 0.0), -DVec3::Y);
         let frag = square(1.0, -0.5, 0.5);
         let slab = [square(0.5, -0.1, 0.1)];
-        let mut work = Vec::new();
-        let got = irradiance_past_slab(&frag, x, &xplane, &light_plane, &slab, 2.0, &mut work);
+        let (mut work, mut cones) = (Vec::new(), Vec::new());
+        slab_cones(x, &xplane, &light_plane, &slab, 2.0, &mut cones);
+        assert_eq!(cones.len(), 1);
+        let got = irradiance_past_slab(&frag, x, &xplane, &cones, 2.0, &mut work);
         let want = irradiance_factor(&frag, x, DVec3::Y) - irradiance_factor(&square(1.0, -0.2, 0.2), x, DVec3::Y);
         assert!((got - want).abs() < 1e-14, "{got} vs {want}");
         // Pieces behind x's plane, beyond the light, or in a plane through x hide nothing.
         let none = [square(-0.5, -0.1, 0.1), square(1.5, -0.1, 0.1), Polygon::from_slice(&[DVec3::new(-0.1, 0.0, 0.3), DVec3::new(0.1, 0.0, 0.3), DVec3::new(0.0, 0.0, 0.4)])];
-        let full = irradiance_past_slab(&frag, x, &xplane, &light_plane, &none, 2.0, &mut work);
+        slab_cones(x, &xplane, &light_plane, &none, 2.0, &mut cones);
+        assert!(cones.is_empty());
+        let full = irradiance_past_slab(&frag, x, &xplane, &cones, 2.0, &mut work);
         assert!((full - irradiance_factor(&frag, x, DVec3::Y)).abs() < 1e-15);
     }
 

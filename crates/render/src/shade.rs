@@ -523,7 +523,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         tree.set_budget(opts.tree_budget_bytes);
         let origin = tree.origin();
         let slab: Option<Vec<Polygon>> = tile.slab.as_ref().map(|s| s.iter().map(|p| p.translated(-origin)).collect());
-        let mut work = Vec::new();
+        let (mut work, mut cones) = (Vec::new(), Vec::new());
         // Queries (Algorithm 5), in the order given.
         let t2 = Instant::now();
         let mut res = Vec::with_capacity(tile.points.len());
@@ -542,9 +542,10 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
                 let (p, _) = receiver_plane(&scene.triangle(q.triangle as usize), q);
                 let x = plane_point(&p, q.position);
                 let (xl, xplane) = (x - origin, Plane { n: p.n, d: p.d + p.n.dot(origin) });
-                let (lp, sc) = (tree.light_plane_local(), tree.scale());
+                let sc = tree.scale();
+                crate::cluster::slab_cones(xl, &xplane, &tree.light_plane_local(), slab, sc, &mut cones);
                 let mut e = 0.0;
-                tree.visit_local(x, |f| e += crate::cluster::irradiance_past_slab(f, xl, &xplane, &lp, slab, sc, &mut work));
+                tree.visit_local(x, |f| e += crate::cluster::irradiance_past_slab(f, xl, &xplane, &cones, sc, &mut work));
                 light.radiance * e
             } else {
                 let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
