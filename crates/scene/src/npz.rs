@@ -12,8 +12,41 @@ pub struct Array {
     pub data: Vec<f64>,
 }
 
+/// The largest `.npy` header accepted, in bytes (numpy's own `np.load` refuses headers past
+/// 10,000 by default): npyz allocates the declared length before reading it, and a version 2/3
+/// header declares it in 4 bytes (a 24-byte file could ask for 4 GB).
+const MAX_NPY_HEADER: usize = 1 << 16;
+
+/// Check a member's declared header length before npyz reads (and allocates) it.
+fn check_header<R: Read + Seek>(ar: &mut npyz::npz::NpzArchive<R>, path: &Path, name: &str) -> Result<(), String> {
+    let Ok(mut f) = ar.zip_archive().by_name(&format!("{name}.npy")) else { return Ok(()) };
+    let size = f.size();
+    let mut pre = [0u8; 12];
+    let mut got = 0;
+    while got < pre.len() {
+        match f.read(&mut pre[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) => return Err(format!("{}: cannot read array '{name}': {e}", path.display())),
+        }
+    }
+    if got < 10 || &pre[..6] != b"\x93NUMPY" {
+        return Ok(()); // npyz reports what is wrong
+    }
+    let len = match pre[6] {
+        1 => u16::from_le_bytes([pre[8], pre[9]]) as usize,
+        _ if got == 12 => u32::from_le_bytes([pre[8], pre[9], pre[10], pre[11]]) as usize,
+        _ => return Ok(()),
+    };
+    if len > MAX_NPY_HEADER || len as u64 > size {
+        return Err(format!("{}: array '{name}': its header declares {len} bytes (the member holds {size}; at most {MAX_NPY_HEADER} accepted)", path.display()));
+    }
+    Ok(())
+}
+
 fn read_member<R: Read + Seek>(ar: &mut npyz::npz::NpzArchive<R>, path: &Path, name: &str) -> Result<Array, String> {
     let file = path.display();
+    check_header(ar, path, name)?;
     let npy = ar
         .by_name(name)
         .map_err(|e| format!("{file}: cannot read array '{name}': {e}"))?
@@ -101,3 +134,18 @@ pub fn load_queries(path: &Path, nt: usize) -> Result<Vec<QueryRow>, String> {
     query_rows(path, &arrays, nt)
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_huge_declared_header_is_refused_before_it_is_allocated() {
+        // Found by the npz fuzzer: a version 3 header declaring 2.4 GB in a 400-byte file
+        // (npyz allocates the declared length first).
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/regressions/npz/header-length-of-2-gb.bin");
+        let bytes = std::fs::read(root).unwrap();
+        let err = read_npz_from(std::io::Cursor::new(bytes), Path::new("q.npz"), &["triangle", "position", "normal"]).err().expect("refused");
+        assert!(err.contains("q.npz: array 'triangle': its header declares 2440757366 bytes"), "{err}");
+    }
+}
