@@ -154,11 +154,15 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
     cand &= ~(above <= tol).all(axis=1)
     k = len(lit)
     centre = lit.mean(axis=0)
+    wide = centre + 2.0 * (lit - centre)
+    pyramid = []
     for i in range(k):
         pn = np.cross(lit[i] - x, lit[(i + 1) % k] - x)
         if pn @ (centre - x) < 0:
             pn = -pn
         cand &= ~(((tris - x) @ pn) < -1e-12 * np.linalg.norm(pn) * scale).all(axis=1)
+        pw = np.cross(wide[i] - x, wide[(i + 1) % k] - x)
+        pyramid.append(pw / np.linalg.norm(pw) * (1.0 if pw @ (centre - x) > 0 else -1.0))
     shadows = []
     for t in tris[cand]:
         p = clip(t, fr.n, -float(fr.n @ fr.o), band(t, fr.n, coplanar, tol))  # in front of the light
@@ -168,6 +172,14 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
             continue
         # What is left entirely within the band of either plane lies in it.
         if (fr.dist(p) <= coplanar).all() or ((p - x) @ n <= coplanar).all():
+            continue
+        # Within the pyramid from x over the lit part of the light, widened twice about its
+        # centre (so that the cut edges stay off the light): a piece grazing x would otherwise
+        # project to a polygon of huge coordinates, whose overlay with the light loses
+        # GEOS's precision (a bumpy surface lit at grazing angles: errors of 1e-2).
+        for pn in pyramid:
+            p = clip(p, pn, -float(pn @ x), 0.0)
+        if len(p) < 3:
             continue
         dp = fr.dist(p)
         proj = x + (p - x) * (dx / (dx - dp))[:, None]

@@ -238,8 +238,16 @@ def bumpy_patch(rng, cells=24, size=0.25, height=0.3, amp=0.01):
     return np.asarray(tris)
 
 
-@pytest.mark.parametrize("seed", [6, 7])
-def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed, monkeypatch):
+# A wall light low beside the patch (elevation 6-22 degrees, emitting towards -x): the bumps
+# (slopes up to 39 degrees) shadow each other.
+WALL_LIGHT = [(2.0, 0.5, -0.3), (2.0, 0.5, 0.3), (2.0, 1.1, 0.3), (2.0, 1.1, -0.3)]
+# A wall light crossing the patch's plane (y = 0.3): the points see only its part above their
+# own tangent planes, grazing, and the separating plane must tilt toward the light.
+CROSSING_LIGHT = [(1.5, 0.0, -0.3), (1.5, 0.0, 0.3), (1.5, 0.9, 0.3), (1.5, 0.9, -0.3)]
+
+
+@pytest.mark.parametrize("seed,light", [(6, WALL_LIGHT), (7, WALL_LIGHT), (8, CROSSING_LIGHT), (9, CROSSING_LIGHT)])
+def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed, light, monkeypatch):
     """Receiver clusters (beyond the thesis): points on neighbouring small triangles of a bumpy
     tessellated surface share one tree above a separating plane, the surface's own bumps (the
     slab below it) subtracted per point. Self-shadowing of the bumps, occluders above, and the
@@ -247,9 +255,6 @@ def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed,
     rng = np.random.default_rng(seed)
     patch = bumpy_patch(rng)
     above = soup(rng, 12, lo=(0.4, 0.3, -0.4), hi=(1.6, 0.9, 0.4), size=0.2)
-    # A wall light low beside the patch (elevation 6-22 degrees, emitting towards -x): the bumps
-    # (slopes up to 39 degrees) shadow each other.
-    light = [(2.0, 0.5, -0.3), (2.0, 0.5, 0.3), (2.0, 1.1, 0.3), (2.0, 1.1, -0.3)]
     scene = write_scene(tmp_path, list(patch) + list(above), light)
     # Two or three points on each triangle of the patch's central part, and some on the floor.
     tri, pos = [], []

@@ -276,7 +276,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
             }
             let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
             let who = (0, tile.triangle, tile.points.len() as u32);
-            record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
+            record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, tile.points.len() as u64)), &tree.stats(), tree.node_count(), who, times, resets);
             res
         })
         .collect();

@@ -132,20 +132,27 @@ pub(crate) fn clusters(scene: &Scene, queries: &[Query], groups: &[Vec<u32>], li
     (out, singles)
 }
 
-/// The separating plane of receivers given by (upper unit normal, triangle): the mean normal,
-/// lifted by the coplanar band above every vertex; `None` unless the light is strictly above
-/// it (a light crossing it could be seen from below it).
+/// The separating plane of receivers given by (upper unit normal, triangle): normal the mean
+/// normal, lifted by the coplanar band above every vertex, if the light is strictly above it;
+/// else (a light crossing the receivers' tangent plane, as on the flank of a curved surface
+/// under an overhead light) the same with the normal tilted halfway, then all the way, to the
+/// direction from the receivers to the light's centre. `None` if none has the whole light
+/// strictly above it (a light crossing it could be seen from below it).
 fn separating_plane<'a>(recv: impl Iterator<Item = (&'a DVec3, &'a [DVec3; 3])> + Clone, light: &Polygon) -> Option<Plane> {
-    let n = recv.clone().fold(DVec3::ZERO, |s, (n, _)| s + *n).normalize_or_zero();
-    if n == DVec3::ZERO {
+    let mean = recv.clone().fold(DVec3::ZERO, |s, (n, _)| s + *n).normalize_or_zero();
+    if mean == DVec3::ZERO {
         return None;
     }
-    let top = recv.clone().flat_map(|(_, t)| t.iter().map(move |v| n.dot(*v))).fold(f64::MIN, f64::max);
     let lc = light.centroid();
-    let scale = recv.flat_map(|(_, t)| t.iter().map(move |v| (*v - lc).length())).chain(light.v.iter().map(|v| (*v - lc).length())).fold(0.0, f64::max);
+    let (sum, count) = recv.clone().flat_map(|(_, t)| t.iter()).fold((DVec3::ZERO, 0.0), |(s, c), v| (s + *v, c + 1.0));
+    let to_light = (lc - sum / count).normalize_or_zero();
+    let scale = recv.clone().flat_map(|(_, t)| t.iter().map(move |v| (*v - lc).length())).chain(light.v.iter().map(|v| (*v - lc).length())).fold(0.0, f64::max);
     let band = COPLANAR_REL_EPS * scale;
-    let plane = Plane { n, d: -(top + band) };
-    light.v.iter().all(|v| plane.eval(*v) > 4.0 * band).then_some(plane)
+    [mean, (mean + to_light).normalize_or_zero(), to_light].into_iter().filter(|n| *n != DVec3::ZERO).find_map(|n| {
+        let top = recv.clone().flat_map(|(_, t)| t.iter().map(move |v| n.dot(*v))).fold(f64::MIN, f64::max);
+        let plane = Plane { n, d: -(top + band) };
+        light.v.iter().all(|v| plane.eval(*v) > 4.0 * band).then_some(plane)
+    })
 }
 
 /// Part of a triangle below the separating plane (up to twice the coplanar band above it, so
@@ -275,7 +282,14 @@ mod tests {
         let above = square(2.0, -1.0, 1.0);
         let p = separating_plane([(&n, &tri)].into_iter(), &above).expect("light above");
         assert!(tri.iter().all(|v| p.eval(*v) < 0.0) && above.v.iter().all(|v| p.eval(*v) > 0.0));
+        // A light crossing the receiver's tangent plane (a wall's flank under a light in front
+        // of it): the plane tilts toward the light, still above every vertex.
         let crossing = Polygon::from_slice(&[DVec3::new(2.0, -1.0, 0.0), DVec3::new(2.0, 1.0, 0.0), DVec3::new(2.0, 1.0, 1.0)]);
-        assert!(separating_plane([(&n, &tri)].into_iter(), &crossing).is_none());
+        let p = separating_plane([(&n, &tri)].into_iter(), &crossing).expect("tilted plane");
+        assert!(p.n.dot(n) < 0.99 && p.n.x > 0.0);
+        assert!(tri.iter().all(|v| p.eval(*v) < 0.0) && crossing.v.iter().all(|v| p.eval(*v) > 0.0));
+        // A light surrounding the receivers (its centre among them): no plane has it above.
+        let around = Polygon::from_slice(&[DVec3::new(-5.0, 0.05, -5.0), DVec3::new(5.0, 0.05, -5.0), DVec3::new(5.0, 0.05, 5.0), DVec3::new(-5.0, 0.05, 5.0)]);
+        assert!(separating_plane([(&n, &tri)].into_iter(), &around).is_none());
     }
 }

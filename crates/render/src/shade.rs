@@ -80,7 +80,8 @@ impl Default for ShadeOptions {
 /// Work done so far, updated as trees finish.
 #[derive(Debug, Default)]
 pub struct Progress {
-    /// (point, light) pairs shaded.
+    /// (point, light) pairs shaded (a point whose light was split into parts counts once,
+    /// when its first part is done).
     pub points: AtomicU64,
     /// Trees built and freed.
     pub trees: AtomicU64,
@@ -211,6 +212,8 @@ struct Tile {
     triangle: u32,
     /// Index of the tile among its triangle's (for the seed).
     index: u32,
+    /// Whether this is the first of its points' light parts (the one the progress counts).
+    first_part: bool,
     points: Vec<u32>,
     cands: Vec<u32>,
     plane: Plane,
@@ -298,9 +301,10 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         } else {
             vec![(sel.light.clone(), t.cands, t.scale)]
         };
-        for (part, cands, scale) in parts {
+        for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
             let index = out.len() as u32;
-            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None });
+            let first_part = k == 0;
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None });
         }
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -348,6 +352,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             light_part: part,
             triangle: first,
             index: k as u32,
+            first_part: k == 0,
             points: points.clone(),
             cands,
             plane: cl.plane,
@@ -571,7 +576,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         }
         let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
         let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
-        record_tree(&total, &peaks, opts.progress.as_deref(), &tree.stats(), tree.node_count(), who, times, resets);
+        let shaded = if tile.first_part { tile.points.len() as u64 } else { 0 };
+        record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, shaded)), &tree.stats(), tree.node_count(), who, times, resets);
         res
     };
     let results: Vec<Vec<(u32, f32)>> = units
@@ -641,21 +647,21 @@ pub fn visible_light(
     out
 }
 
-/// Add one tree's counters to the run's statistics and the progress counters: `who` =
-/// (light, triangle, points),
+/// Add one tree's counters to the run's statistics and the progress counters (with the
+/// number of (point, light) pairs it completed): `who` = (light, triangle, points),
 /// `times` = (selection, initialisation, queries) seconds.
 pub(crate) fn record_tree(
     total: &Mutex<ShadeStats>,
     peaks: &[AtomicUsize],
-    progress: Option<&Progress>,
+    progress: Option<(&Progress, u64)>,
     ts: &TreeStats,
     nodes: usize,
     who: (u32, u32, u32),
     times: [f64; 3],
     resets: u64,
 ) {
-    if let Some(p) = progress {
-        p.points.fetch_add(who.2 as u64, Ordering::Relaxed);
+    if let Some((p, shaded)) = progress {
+        p.points.fetch_add(shaded, Ordering::Relaxed);
         p.trees.fetch_add(1, Ordering::Relaxed);
     }
     if let Some(i) = rayon::current_thread_index() {

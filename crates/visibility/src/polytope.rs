@@ -153,22 +153,20 @@ impl Polytope {
         }
     }
 
-    /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
-    /// O: every fragment vertex strictly on the positive side of every edge hyperplane.
-    #[inline]
-    pub fn covers(&self, x: DVec3, frag: &Polygon) -> bool {
-        self.covers_with(x, frag, 1.0)
-    }
-
     /// Whether every ray from `x` (on the source) through the convex polygon `frag` passes
     /// through O: lines `x → p` oriented away from the source, as the visibility tree uses.
     #[inline]
     pub fn covers_outward(&self, x: DVec3, frag: &Polygon) -> bool {
-        self.covers_with(x, frag, -1.0)
+        self.hrep.iter().all(|h| {
+            let (w, c) = h.side_plane_through(x);
+            frag.v.iter().all(|y| c - y.dot(w) < 0.0)
+        })
     }
 
-    /// Both [`Polytope::covers`] for `frag` and for the single point `probe`, in one pass over
-    /// the edge hyperplanes (each side plane through `x` computed once): `(whole, probe)`.
+    /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
+    /// O (every fragment vertex strictly on the positive side of every edge hyperplane), and
+    /// whether the line from the single point `probe` does, in one pass over the edge
+    /// hyperplanes (each side plane through `x` computed once): `(whole, probe)`.
     #[inline]
     pub fn covers_and_probe(&self, x: DVec3, frag: &Polygon, probe: DVec3) -> (bool, bool) {
         let (mut whole, mut point) = (true, true);
@@ -181,15 +179,6 @@ impl Polytope {
             }
         }
         (whole, point)
-    }
-
-    /// `sign · (c − p · w) > 0` for every vertex `p` of `frag` and every edge hyperplane.
-    #[inline]
-    fn covers_with(&self, x: DVec3, frag: &Polygon, sign: f64) -> bool {
-        self.hrep.iter().all(|h| {
-            let (w, c) = h.side_plane_through(x);
-            frag.v.iter().all(|y| sign * (c - y.dot(w)) > 0.0)
-        })
     }
 }
 
