@@ -6,10 +6,12 @@ E/L = integral over the visible part of S of cos(theta) d(omega) is computed by:
 1. clipping S to the upper half-space of the plane through x with normal n;
 2. clipping every scene triangle to the region where it can meet a segment from x to the light:
    strictly in front of the light's plane, strictly nearer to it than x, and strictly above the
-   receiver's plane;
+   receiver's plane, and then to the pyramid from x over the clipped light widened twice about
+   its centre (a piece touching x would otherwise project to huge coordinates);
 3. projecting each clipped piece centrally from x onto the light's plane, in 2D coordinates of
-   that plane, and subtracting their union from the clipped light with GEOS (shapely), in double
-   precision;
+   that plane, and subtracting their union from the clipped light with GEOS (shapely),
+   snap-rounded on a grid of 1e-12 of the configuration's size (the pieces share edges along
+   the pyramid's planes, which a floating overlay can get wrong);
 4. Lambert's contour formula over every ring of the visible region (holes included, by the
    orientation of their rings).
 
@@ -25,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import shapely
 from shapely.geometry import Polygon as ShPolygon
-from shapely.ops import unary_union
 
 try:  # TOML reader: stdlib on 3.11+, the tomli package before.
     import tomllib
@@ -188,7 +189,11 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
             sp = sp.buffer(0)
         if sp.area > 0:
             shadows.append(sp)
-    vis = lit2.difference(unary_union(shadows)) if shadows else lit2
+    # Snap-rounded overlay (GEOS OverlayNG on a grid of 1e-12 of the configuration's size):
+    # shadows cut along the same pyramid planes share edges, which floating overlay can get
+    # wrong (a Cornell point lost 8% of its shadow so); the grid moves edges by 1e-12 at most.
+    grid = 1e-12 * scale
+    vis = shapely.difference(lit2, shapely.union_all(shadows, grid_size=grid), grid_size=grid) if shadows else lit2
     total = 0.0
     for g in getattr(vis, "geoms", [vis]):
         if g.is_empty or g.geom_type != "Polygon":

@@ -1,5 +1,5 @@
-//! A progress bar on stderr (only when it is a terminal): pixels shaded, trees built, time
-//! left; fed by the engine's shared counters.
+//! A progress bar on stderr (only when it is a terminal): points shaded (the camera's hits,
+//! times the lights), trees built, time left; fed by the engine's shared counters.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -22,10 +22,16 @@ impl Bar {
         let thread = std::thread::spawn(move || {
             let pb = ProgressBar::new(total);
             pb.set_style(
-                ProgressStyle::with_template("{bar:40} {pos}/{len} pixels·lights, {msg}  {elapsed} elapsed, {eta} left")
+                ProgressStyle::with_template("{bar:40} {pos}/{len} points·lights, {msg}  {elapsed} elapsed, {eta} left")
                     .unwrap_or_else(|_| ProgressStyle::default_bar()),
             );
             while !s.load(Ordering::Relaxed) {
+                // The engine knows the count once the camera's hits are found (the background
+                // is never shaded); until then, the pixels.
+                let t = counter.total.load(Ordering::Relaxed);
+                if t > 0 {
+                    pb.set_length(t);
+                }
                 pb.set_position(counter.points.load(Ordering::Relaxed));
                 pb.set_message(format!("{} trees", counter.trees.load(Ordering::Relaxed)));
                 std::thread::sleep(std::time::Duration::from_millis(100));

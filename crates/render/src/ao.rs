@@ -58,6 +58,9 @@ impl From<&AoSettings> for AoOptions {
 /// result does not depend on the number of threads.
 pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
     let start = Instant::now();
+    if let Some(p) = &opts.progress {
+        p.total.store(queries.len() as u64, std::sync::atomic::Ordering::Relaxed);
+    }
     let mut out = vec![0f32; queries.len()];
     let mut stats = match opts.method {
         Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),

@@ -85,6 +85,8 @@ pub struct Progress {
     pub points: AtomicU64,
     /// Trees built and freed.
     pub trees: AtomicU64,
+    /// The (point, light) pairs of the run, set when it starts (0 until then).
+    pub total: AtomicU64,
     /// Set from outside (Ctrl-C in the Python bindings) to stop a run early: the remaining
     /// trees are skipped and the partial result must be discarded by the caller.
     pub cancel: std::sync::atomic::AtomicBool,
@@ -160,6 +162,9 @@ pub(crate) fn groups(scene: &Scene, queries: &[Query]) -> Vec<Vec<u32>> {
 pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
     let start = Instant::now();
     let nl = scene.lights.len();
+    if let Some(p) = &opts.progress {
+        p.total.store((queries.len() * nl) as u64, Ordering::Relaxed);
+    }
     let mut out = vec![0f32; queries.len() * nl];
     let mut stats = match opts.method {
         Method::Exact | Method::Aov => shade_exact(scene, bvh, queries, opts, &mut out),
