@@ -3,6 +3,14 @@
 # binary against the independent exact reference and Monte Carlo. Installs what they need.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
+  export PATH="$HOME/.cargo/bin:$PATH"
+fi
+# Optional system libraries, best effort (LINESPACE_SYSTEM_PACKAGES=0 skips this): Embree 3 for
+# the stochastic baseline's tracer, libLLVM >= 16 for Mitsuba's vectorised variant. Installed
+# with apt-get when this runs as root (or with password-less sudo) on Debian/Ubuntu; otherwise
+# the tests run without them and say what they use instead.
+bash scripts/system-packages.sh || true
 python3 -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
 cargo build --release --locked -p linespace-cli
 cargo test --release --locked --workspace

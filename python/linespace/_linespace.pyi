@@ -101,7 +101,11 @@ class Scene:
         Parameters
         ----------
         triangle : (N,) integer triangle indices the points lie on.
-        position : (N, 3) points (projected onto their triangle's plane).
+        position : (N, 3) points (projected onto their triangle's plane). A point on the
+            triangle's boundary (a vertex, an edge), or where an occluder touches it (the foot
+            of a wall, a neighbouring face sharing the vertex), gets the limit of the value
+            from the triangle's interior, towards its centroid: what the surface shows next to
+            it (the point is moved 1e-7 of the configuration's size inside; ARCHITECTURE.md).
         normal : (N, 3) normals; only their side of the triangle matters.
         light : one light's index (the result then has L = 1), or None for all.
         method : "exact" (line-space BSP trees) or "stochastic" (shadow rays).
@@ -139,6 +143,9 @@ class Scene:
         """Ambient occlusion at query points: the cosine-weighted fraction of the hemisphere
         whose first hit lies within ``delta`` (0 open, 1 occluded), weighted by
         ``1 - sqrt(d / delta)`` with ``falloff``. Settings default to the scene's ``ao``.
+        Points on their triangle's vertices or edges, or touched by an occluder, get the limit
+        from the triangle's interior, as in ``irradiance`` (a floor's corner between two walls
+        reads 0.75, not the 0 of the literal point that sees both walls edge on).
 
         Returns float32 (N,).
         """
@@ -157,8 +164,9 @@ class Scene:
         normal. The light is first clipped to the point's upper half-space (``normal``).
 
         With ``triangle``, the point is a query on that triangle, as in ``irradiance`` (the
-        Lambert integral of the fragments times the radiance equals the irradiance returned);
-        without, a free point.
+        Lambert integral of the fragments times the radiance equals the irradiance returned,
+        and a point on the triangle's boundary is moved inside as there); without, a free
+        point, taken literally.
         """
 
     def render(

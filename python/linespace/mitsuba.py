@@ -1,7 +1,7 @@
 """Mitsuba 3 as a peer: the same scene, camera and quantities, estimated by sampling.
 
     import linespace, linespace.mitsuba as lm
-    lm.set_variant()                      # llvm_ad_mono when libLLVM >= 16 is found, else scalar_rgb
+    lm.set_variant()                      # llvm_ad_mono with libLLVM >= 16, else scalar_rgb (warned)
     scene = linespace.Scene.load("scenes/cornell/cornell.toml")
     img = lm.render(scene, spp=64)                     # radiance, as linespace's EXR
     ao = lm.render(scene, spp=64, integrator="ao")     # 1 - AO, as `render --mode ao`
@@ -30,34 +30,84 @@ import numpy as np
 __all__ = ["set_variant", "scene_dict", "register", "render", "luminance", "AmbientOcclusionIntegrator"]
 
 
-def set_variant(want: Optional[str] = None) -> str:
-    """Set a Mitsuba variant and return its name: `want`, or the first that works of
-    `llvm_ad_mono` (vectorised; Dr.Jit needs libLLVM >= 16, found through DRJIT_LIBLLVM_PATH or
-    the system's libLLVM-16..29) and `scalar_rgb`."""
-    import glob
-    import os
+_LLVM_MIN = 16
 
+
+def _llvm_candidates():
+    """System libLLVM shared libraries of version >= 16, oldest first, as (version, path)."""
+    import glob
+    import re
+
+    found = []
+    for f in glob.glob("/usr/lib/*/libLLVM*.so*") + glob.glob("/usr/lib/llvm-*/lib/libLLVM*.so*") + glob.glob("/usr/local/lib/libLLVM*.so*"):
+        m = re.search(r"llvm-(\d+)/", f) or re.search(r"libLLVM-?(\d+)", f)
+        if m and int(m.group(1)) >= _LLVM_MIN:
+            found.append((int(m.group(1)), f))
+    return sorted(found)
+
+
+def _loaded_llvm_version():
+    """The major version of the libLLVM Dr.Jit loaded (at its import), or None without one."""
+    import drjit as dr
+
+    try:
+        v = dr.detail.llvm_version()
+    except Exception:
+        return None
+    major = int(v[0]) if v else -1
+    return major if major > 0 else None
+
+
+def set_variant(want: Optional[str] = None) -> str:
+    """Set a Mitsuba variant and return its name: `want`, or `llvm_ad_mono` (vectorised) when
+    Dr.Jit has loaded a libLLVM >= 16, else `scalar_rgb` with a warning saying how to get the
+    fast variant.
+
+    Dr.Jit loads libLLVM when it is first imported, from DRJIT_LIBLLVM_PATH or the system's
+    default `libLLVM.so`. When Dr.Jit is not imported yet and DRJIT_LIBLLVM_PATH is unset, it is
+    pointed at the newest system libLLVM-16..29 found. The LLVM variant is never chosen with
+    an older libLLVM: Dr.Jit accepts libLLVM 15 and compiles its first small kernels, then
+    aborts the whole process inside LLVM's instruction selection on a real one. Asking for an
+    LLVM variant by name with such a libLLVM raises RuntimeError instead."""
+    import os
+    import sys
+    import warnings
+
+    if "drjit" not in sys.modules and "DRJIT_LIBLLVM_PATH" not in os.environ:
+        good = _llvm_candidates()
+        if good:
+            os.environ["DRJIT_LIBLLVM_PATH"] = good[-1][1]
     import mitsuba as mi
 
+    llvm = _loaded_llvm_version()
+    how = ("install libLLVM 16 or later (Debian: apt-get install libllvm19) and set "
+           "DRJIT_LIBLLVM_PATH to it, or let linespace.mitsuba.set_variant() find it, before "
+           "mitsuba or drjit is first imported")
     if want:
+        if want.startswith("llvm") and (llvm is None or llvm < _LLVM_MIN):
+            have = "no libLLVM" if llvm is None else f"libLLVM {llvm}"
+            raise RuntimeError(f"Mitsuba variant {want!r} needs libLLVM >= {_LLVM_MIN}; Dr.Jit has {have} "
+                               f"(it would abort the process): {how}")
         mi.set_variant(want)
         return want
-    if "DRJIT_LIBLLVM_PATH" not in os.environ:
-        found = sorted(glob.glob("/usr/lib/*/libLLVM-*.so*") + glob.glob("/usr/lib/llvm-*/lib/libLLVM*.so*"))
-        good = [f for f in found if any(f"LLVM-{v}" in f or f"llvm-{v}/" in f for v in range(16, 30))]
-        if good:
-            os.environ["DRJIT_LIBLLVM_PATH"] = good[-1]
-    for v in ("llvm_ad_mono", "scalar_rgb"):
+    if llvm is not None and llvm >= _LLVM_MIN:
         try:
-            mi.set_variant(v)
-            if v.startswith("llvm"):
-                import drjit as dr
+            mi.set_variant("llvm_ad_mono")
+            import drjit as dr
 
-                dr.eval(dr.ones(mi.Float, 4))  # fails here when no libLLVM is found
-            return v
+            dr.eval(dr.ones(mi.Float, 4))
+            return "llvm_ad_mono"
         except Exception:
-            continue
-    raise RuntimeError("no usable Mitsuba variant (llvm_ad_mono needs libLLVM >= 16; scalar_rgb is missing)")
+            pass
+    have = "no libLLVM" if llvm is None else f"libLLVM {llvm}, too old"
+    try:
+        mi.set_variant("scalar_rgb")
+    except Exception as e:
+        raise RuntimeError(f"no usable Mitsuba variant (llvm_ad_mono needs libLLVM >= {_LLVM_MIN}, "
+                           f"Dr.Jit has {have}; scalar_rgb failed: {e})") from e
+    warnings.warn(f"linespace.mitsuba: using Mitsuba's scalar_rgb variant (slow), since Dr.Jit has {have}; "
+                  f"for the vectorised llvm_ad_mono, {how}", RuntimeWarning, stacklevel=2)
+    return "scalar_rgb"
 
 
 def _mi():

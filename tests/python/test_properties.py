@@ -21,6 +21,7 @@ import linespace
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "reference"))
 import ao_reference  # noqa: E402
+import boundary  # noqa: E402
 import exact_reference as ref  # noqa: E402
 
 PROFILE = settings(derandomize=True, deadline=None, suppress_health_check=list(HealthCheck), database=None)
@@ -77,6 +78,25 @@ def scene_of(tris, light=None):
     return linespace.Scene.from_arrays(v, f, lights=lights)
 
 
+def contact_points(tris, lo, hi, limit=2):
+    """Points of the floor where generated occluders touch it (their edges crossing y = 0, or
+    vertices on it) inside [lo, hi]², and one point on the floor triangle's edge x = z: the
+    points whose value is the limit from the floor's interior (issue: vertex and edge values)."""
+    out = [(0.37 * hi, 0.0, 0.37 * hi)]
+    for t in tris:
+        t = np.array(t, dtype=float)
+        for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
+            if a[1] == 0.0:
+                p = a
+            elif a[1] * b[1] < 0:
+                p = a + (b - a) * (a[1] / (a[1] - b[1]))
+            else:
+                continue
+            if lo <= p[0] <= hi and lo <= p[2] <= hi and len(out) <= limit:
+                out.append((float(p[0]), 0.0, float(p[2])))
+    return out
+
+
 points_on_floor = st.lists(st.tuples(coord(-1.5, 1.5), coord(-1.5, 1.5)), min_size=1, max_size=6)
 
 
@@ -84,13 +104,16 @@ points_on_floor = st.lists(st.tuples(coord(-1.5, 1.5), coord(-1.5, 1.5)), min_si
 @given(tris=triangles, light=lights(), pts=points_on_floor)
 def test_soft_shadows_match_the_exact_reference(tris, light, pts):
     s = scene_of(tris, light)
-    x = np.array([[px, 0.0, pz] for px, pz in pts])
+    x = np.array([[px, 0.0, pz] for px, pz in pts] + contact_points(tris, -1.5, 1.5))
     n = np.tile([0.0, 1.0, 0.0], (len(x), 1))
     got = s.irradiance(np.zeros(len(x), dtype=np.int64), x, n)[:, 0].astype(float)
     occ = np.array(nondegenerate(tris)).reshape(-1, 3, 3)
+    everything = np.array([FLOOR] + [np.array(t, dtype=float) for t in tris]).reshape(-1, 3, 3)
     for k in range(len(x)):
-        want = ref.irradiance_factor(occ, light, x[k], n[k])
-        free = ref.irradiance_factor(occ[:0], light, x[k], n[k])
+        # A point where an occluder touches the floor is answered as the limit from inside.
+        xk = boundary.interior_point(everything, 0, x[k], boundary.shadow_size([light], x[k]))
+        want = ref.irradiance_factor(occ, light, xk, n[k])
+        free = ref.irradiance_factor(occ[:0], light, xk, n[k])
         # float32 output; the reference's band rule and the engine's agree up to rounding.
         assert abs(got[k] - want) <= 2e-6 * max(free, 1e-3) + 1e-7, (k, x[k], got[k], want, free)
 
@@ -104,12 +127,14 @@ def test_soft_shadows_match_the_exact_reference(tris, light, pts):
 )
 def test_ambient_occlusion_matches_monte_carlo(tris, pts, delta, falloff):
     s = scene_of(tris)
-    x = np.array([[px, 0.0, pz] for px, pz in pts])
+    x = np.array([[px, 0.0, pz] for px, pz in pts] + contact_points(tris, -0.6, 0.6, limit=1))
     n = np.tile([0.0, 1.0, 0.0], (len(x), 1))
     got = s.ambient_occlusion(np.zeros(len(x), dtype=np.int64), x, n, delta=delta, falloff=falloff).astype(float)
     occ = np.array(nondegenerate(tris)).reshape(-1, 3, 3)
+    everything = np.array([FLOOR] + [np.array(t, dtype=float) for t in tris]).reshape(-1, 3, 3)
     for k in range(len(x)):
-        want = ao_reference.ambient_occlusion(occ, x[k], n[k], delta, falloff=falloff, m=256, seed=k) if len(occ) else 0.0
+        xk = boundary.interior_point(everything, 0, x[k], delta)
+        want = ao_reference.ambient_occlusion(occ, xk, n[k], delta, falloff=falloff, m=256, seed=k) if len(occ) else 0.0
         # 65536 stratified rays: the estimate's error is a few 1e-3 at worst.
         assert abs(got[k] - want) <= 0.012, (k, x[k], got[k], want)
 

@@ -167,12 +167,20 @@ def irradiance_factor(tris: np.ndarray, light: np.ndarray, x: np.ndarray, n: np.
     shadows = []
     for t in tris[cand]:
         p = clip(t, fr.n, -float(fr.n @ fr.o), band(t, fr.n, coplanar, tol))  # in front of the light
-        p = clip(p, -fr.n, float(fr.n @ fr.o) + dx, tol)  # nearer to the light than x
-        p = clip(p, n, -float(n @ x), band(t, n, coplanar, tol))  # above the receiver
+        # Above the receiver; a steep occluder is kept down to tol below its plane, so that no
+        # slit of height tol opens under it (a face touching x along a crease let grazing light
+        # through such a slit: a leak of (tol / distance)^2).
+        p = clip(p, n, -float(n @ x), band(t, n, coplanar, -tol))
         if len(p) < 3:
             continue
-        # What is left entirely within the band of either plane lies in it.
+        # What is left entirely within the band of either plane lies in it (decided before the
+        # cut below, which is this reference's own: a steep face touching x — the other side
+        # of a crease through x — keeps only a sliver nearer to the light than x, and that
+        # sliver lies within the band although the face does not).
         if (fr.dist(p) <= coplanar).all() or ((p - x) @ n <= coplanar).all():
+            continue
+        p = clip(p, -fr.n, float(fr.n @ fr.o) + dx, tol)  # nearer to the light than x
+        if len(p) < 3:
             continue
         # Within the pyramid from x over the lit part of the light, widened twice about its
         # centre (so that the cut edges stay off the light): a piece grazing x would otherwise

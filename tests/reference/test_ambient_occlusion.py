@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import ao_reference as aoref
+import boundary
 import exact_reference as ref
 from conftest import ROOT, write_queries
 
@@ -31,6 +32,7 @@ def reference_ao(tris: np.ndarray, q, delta: float, falloff: bool, m: int = SAMP
             if ng @ n < 0:
                 ng = -ng
             x = x - ng * ((x - tri[0]) @ ng)
+            x = boundary.interior_point(tris, int(t), x, delta)
         else:
             ng = n / np.linalg.norm(n)
         out[k] = aoref.ambient_occlusion(tris, x, ng, delta, falloff=falloff, m=m, seed=1000 + k, skip=int(t))

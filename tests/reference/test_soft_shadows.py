@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import boundary
 import exact_reference as ref
 from conftest import ROOT, write_queries
 
@@ -27,6 +28,8 @@ def reference_values(scene_toml: Path, q) -> np.ndarray:
         if ng @ n < 0:
             ng = -ng
         x = x - ng * ((x - tri[0]) @ ng)
+        # On the triangle's boundary or touched by an occluder: the limit from the interior.
+        x = boundary.interior_point(tris, int(t), x, boundary.shadow_size(lights, x))
         for l, (lv, rad) in enumerate(lights):
             out[k, l] = rad * ref.irradiance_factor(tris, lv, x, ng, skip=t)
     return out

@@ -184,6 +184,56 @@ pub fn config(data: &[u8], max_occluders: usize) -> Option<Config> {
     Some(Config { light, occluders, points })
 }
 
+/// Points of the floor y = 0 where the occluders touch it (their edges crossing it, or vertices
+/// on it), at most `limit`: the points whose visibility the touching occluders decide.
+fn contact_points(occluders: &[[DVec3; 3]], limit: usize) -> Vec<DVec3> {
+    let mut out = Vec::new();
+    for t in occluders {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let p = if a.y == 0.0 {
+                a
+            } else if a.y * b.y < 0.0 {
+                a + (b - a) * (a.y / (a.y - b.y))
+            } else {
+                continue;
+            };
+            if out.len() < limit {
+                out.push(DVec3::new(p.x, 0.0, p.z));
+            }
+        }
+    }
+    out
+}
+
+/// The fuzzed configuration as a scene: a floor triangle (index 0) under the occluders, whose
+/// vertices, edge points and contact points are queried through the renderer (where a query on
+/// its triangle's boundary, or touched by an occluder, is answered as the limit from inside).
+fn boundary_scene(cfg: &Config, occluders: &[[DVec3; 3]], light: bool) -> (Scene, linespace_geom::bvh::SceneBvh, Vec<linespace_render::shade::Query>) {
+    use linespace_render::shade::Query;
+    let span = cfg.points.iter().chain(occluders.iter().flatten()).map(|p| p.length()).fold(1e-300, f64::max) * 1.5;
+    let floor = [DVec3::new(-span, 0.0, -span), DVec3::new(-span, 0.0, span), DVec3::new(span, 0.0, span)];
+    let mut positions: Vec<DVec3> = floor.to_vec();
+    let mut triangles = vec![[0u32, 1, 2]];
+    for t in occluders {
+        let k = positions.len() as u32;
+        positions.extend_from_slice(t);
+        triangles.push([k, k + 1, k + 2]);
+    }
+    let mesh = Mesh { material: vec![u32::MAX; triangles.len()], positions, triangles, ..Default::default() };
+    let lights = if light { vec![linespace_scene::scene::Light { polygon: cfg.light.clone(), radiance: 1.0 }] } else { Vec::new() };
+    let scene = Scene::from_parts(mesh, lights, None);
+    let bvh = linespace_geom::bvh::SceneBvh::build(&scene.triangles());
+    // The floor's vertices and edge midpoints, its diagonal's crossing with the points' row,
+    // and the contact points (on the floor's side z ≥ x, where it lies).
+    let mut pts: Vec<DVec3> = floor.to_vec();
+    pts.extend((0..3).map(|k| (floor[k] + floor[(k + 1) % 3]) * 0.5));
+    pts.extend(cfg.points.iter().map(|p| DVec3::new(p.x, 0.0, p.x)));
+    pts.extend(contact_points(occluders, 6).into_iter().filter(|p| p.z >= p.x));
+    let queries = pts.into_iter().map(|p| Query { triangle: 0, position: p, normal: DVec3::Y }).collect();
+    (scene, bvh, queries)
+}
+
 fn has_plane(t: &[DVec3; 3]) -> bool {
     let n = (t[1] - t[0]).cross(t[2] - t[0]);
     let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
@@ -208,7 +258,11 @@ pub fn shadows(data: &[u8]) {
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     c.set_budget(c.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
     let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty(), 0);
-    for &x in &cfg.points {
+    // The fuzzed points, and points where occluders touch the floor (the literal rule: an
+    // occluder meeting the segment only at x does not hide it).
+    let mut points = cfg.points.clone();
+    points.extend(contact_points(&cfg.occluders, 4));
+    for &x in &points {
         let (ea, eb, ec) = (a.irradiance_factor(x, DVec3::Y), b.irradiance_factor(x, DVec3::Y), c.irradiance_factor(x, DVec3::Y));
         let e0 = free.irradiance_factor(x, DVec3::Y);
         assert!(ea.is_finite() && eb.is_finite() && ec.is_finite() && e0.is_finite(), "non-finite irradiance");
@@ -227,6 +281,14 @@ pub fn shadows(data: &[u8]) {
     }
     a.validate().unwrap();
     b.validate().unwrap();
+    // Through the renderer: the floor's vertices, edges and contact points.
+    let (scene, bvh, queries) = boundary_scene(&cfg, &cfg.occluders, true);
+    let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
+    let (e, _) = linespace_render::shade::shade(&scene, &bvh, &queries, &opts);
+    for (q, v) in queries.iter().zip(&e) {
+        let e0 = free.irradiance_factor(q.position, DVec3::Y);
+        assert!(v.is_finite() && *v >= 0.0 && (*v as f64) <= e0 * (1.0 + 1e-5) + 1e-30, "boundary query at {}: {v} (unoccluded {e0})", q.position);
+    }
 }
 
 /// Ambient occlusion: the visibility tree of the same configurations (the floor under the
@@ -247,13 +309,24 @@ pub fn ao(data: &[u8]) {
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     b.set_budget(b.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
-    for &x in &cfg.points {
+    let mut points = cfg.points.clone();
+    points.extend(contact_points(&occ.iter().map(|(_, t)| *t).collect::<Vec<_>>(), 3).into_iter().filter(|p| p.x.abs().max(p.z.abs()) <= span));
+    for &x in &points {
         let (oa, ob) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
         assert!((oa - ob).abs() <= 1e-6, "trees disagree at {x}: {oa} {ob}");
     }
     a.validate().unwrap();
     b.validate().unwrap();
+    // Through the renderer: the floor's vertices, edges and contact points.
+    let shifted: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
+    let (scene, bvh, queries) = boundary_scene(&cfg, &shifted, false);
+    let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
+    let ao = linespace_render::ao::AoOptions { delta, falloff, rings: 1, depth: DepthLimit::Sphere };
+    let (v, _) = linespace_render::ao::ambient_occlusion(&scene, &bvh, &queries, &ao, &opts);
+    for (q, v) in queries.iter().zip(&v) {
+        assert!(v.is_finite() && (0.0..=1.0).contains(v), "boundary query at {}: AO {v}", q.position);
+    }
 }
 
 /// Receiver clusters: a small bumpy heightfield of receivers (heights from the bytes, cells

@@ -411,6 +411,8 @@ impl PyScene {
     /// and `normal` (N, 3) (the normal picks the triangle's side). Returns float32 (N, L),
     /// radiance × irradiance (W/m² for radiance in W/(m² sr)); L = 1 with `light=`.
     /// `method` is "exact" or "stochastic" (`samples` shadow rays per point and light, 256).
+    /// A point on its triangle's boundary or touched by an occluder gets the limit from the
+    /// triangle's interior (towards its centroid).
     #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
     #[allow(clippy::too_many_arguments)]
     fn irradiance<'py>(
@@ -446,6 +448,8 @@ impl PyScene {
     /// (N,). `delta`, `falloff` (weight by 1 − √(d/δ)), `hemisphere` (elevation bands, 1–64) and
     /// `depth_limit` ("sphere" or "polygon") default to the scene's ao settings. `method` is
     /// "exact", "stochastic" (`samples` cosine-weighted rays, 256) or "aov" (no visibility).
+    /// A point on its triangle's boundary or touched by an occluder gets the limit from the
+    /// triangle's interior (towards its centroid).
     #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
     #[allow(clippy::too_many_arguments)]
     fn ambient_occlusion<'py>(

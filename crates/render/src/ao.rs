@@ -62,6 +62,8 @@ pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &
         p.total.store(queries.len() as u64, std::sync::atomic::Ordering::Relaxed);
     }
     let mut out = vec![0f32; queries.len()];
+    // Queries on their triangle's boundary or touched by an occluder: the limit from inside.
+    let queries = &*crate::limit::interior_limit(scene, bvh, queries, |_| ao.delta);
     let mut stats = match opts.method {
         Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),
         Method::Stochastic { samples } => stochastic(scene, bvh, queries, ao, samples, opts, &mut out),
@@ -117,7 +119,7 @@ fn select(scene: &Scene, bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach:
 }
 
 /// Squared distance from `p` to triangle `t` (Ericson, Real-Time Collision Detection 5.1.5).
-fn triangle_distance2(t: &[DVec3; 3], p: DVec3) -> f64 {
+pub(crate) fn triangle_distance2(t: &[DVec3; 3], p: DVec3) -> f64 {
     let (a, b, c) = (t[0], t[1], t[2]);
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));

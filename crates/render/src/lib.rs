@@ -12,6 +12,7 @@ mod cluster;
 #[cfg(linespace_embree)]
 pub mod embree;
 pub mod image;
+pub mod limit;
 pub mod shaft;
 pub mod shade;
 pub mod stats;

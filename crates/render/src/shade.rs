@@ -166,6 +166,8 @@ pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptio
         p.total.store((queries.len() * nl) as u64, Ordering::Relaxed);
     }
     let mut out = vec![0f32; queries.len() * nl];
+    // Queries on their triangle's boundary or touched by an occluder: the limit from inside.
+    let queries = &*crate::limit::interior_limit(scene, bvh, queries, |q| crate::limit::shadow_scale(scene, q.position));
     let mut stats = match opts.method {
         Method::Exact | Method::Aov => shade_exact(scene, bvh, queries, opts, &mut out),
         Method::Stochastic { samples } => stochastic::shade(scene, bvh, queries, samples, opts, &mut out),
@@ -630,7 +632,11 @@ pub fn visible_light(
 ) -> Vec<Polygon> {
     let mut out = Vec::new();
     if let Some(t) = triangle {
-        let q = Query { triangle: t, position: x, normal: n };
+        let mut q = Query { triangle: t, position: x, normal: n };
+        if let Some(p) = crate::limit::moved(scene, bvh, &q, crate::limit::shadow_scale(scene, x)) {
+            q.position = p;
+        }
+        let x = q.position;
         let queries = std::slice::from_ref(&q);
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
