@@ -33,17 +33,19 @@ def main():
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--variant")
     a = ap.parse_args()
-    try:
-        import mitsuba as mi
-    except ImportError as e:
-        print(f"mitsuba not available: {e}", file=sys.stderr)
-        sys.exit(3)
-    import drjit as dr
+    import importlib.util
 
+    if importlib.util.find_spec("mitsuba") is None:
+        print("mitsuba not available: pip install mitsuba", file=sys.stderr)
+        sys.exit(3)
     import linespace
     import linespace.mitsuba as lm
 
+    # Before Mitsuba and Dr.Jit are imported: set_variant picks the libLLVM Dr.Jit loads.
     variant = lm.set_variant(a.variant)
+    import drjit as dr
+    import mitsuba as mi
+
     if a.threads:
         try:
             dr.set_thread_count(a.threads)
