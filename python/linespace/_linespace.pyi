@@ -95,6 +95,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[int] = None,
+        occluders: Literal["triangles", "silhouettes"] = "triangles",
     ) -> npt.NDArray[np.float32]:
         """Irradiance from each light at query points.
 
@@ -115,6 +116,9 @@ class Scene:
         seed : seed of the trees' random choices and of the samples.
         tree_budget_mb : memory budget per tree, within and between queries; past it the tree
             restarts (still exact).
+        occluders : "triangles" (every edge of every occluder is a hyperplane, the thesis) or
+            "silhouettes" (occluders as meshes: only the edges that can be visual events for
+            the light; same values to rounding). Exact method only.
 
         Returns
         -------
@@ -186,6 +190,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[int] = None,
+        occluders: Literal["triangles", "silhouettes"] = "triangles",
     ) -> npt.NDArray[np.float32]:
         """Render the camera's view with one primary ray per pixel centre: float32 (H, W).
 

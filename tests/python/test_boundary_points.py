@@ -189,15 +189,23 @@ def test_generated_meshes_ao_at_vertices_and_edges(kind, inward, delta, falloff)
     assert err.mean() < 4e-3 and err.max() < 0.02, (err.mean(), err.max(), tri[sel][np.argmax(err)])
 
 
+@pytest.mark.parametrize("occluders", ["triangles", "silhouettes"])
 @pytest.mark.parametrize("kind", ["blobs", "sheet"])
-def test_generated_meshes_soft_shadows_at_vertices_and_edges(kind):
+def test_generated_meshes_soft_shadows_at_vertices_and_edges(kind, occluders):
+    """Also the silhouette engine (occluders as meshes) on meshes that stress connectivity:
+    interpenetrating watertight blobs, a folded open sheet with an unwelded seam, flipped
+    windings and a T-junction; boundary points and random floor points."""
     v, f, light = generated_scene(kind)
     s = linespace.Scene.from_arrays(v, f, lights=[{"vertices": light, "radiance": 1.0}])
     tris = v[f]
     rng = np.random.default_rng(8)
     which = list(rng.choice(np.arange(2, len(f)), 10, replace=False)) + [0, 1]
     tri, pos, nrm = boundary_queries(tris, which)
-    got = s.irradiance(tri, pos, nrm)[:, 0].astype(float)
+    floor = np.stack([rng.uniform(-1.5, 1.5, 40), np.zeros(40), rng.uniform(-1.5, 1.5, 40)], axis=1)
+    tri = np.concatenate([tri, np.where(floor[:, 2] >= floor[:, 0], 0, 1)])
+    pos = np.concatenate([pos, floor])
+    nrm = np.concatenate([nrm, np.tile([0.0, 1.0, 0.0], (40, 1))])
+    got = s.irradiance(tri, pos, nrm, occluders=occluders)[:, 0].astype(float)
     assert (got > 1e-3).sum() > len(got) // 4
     for k in range(len(tri)):
         x = boundary.interior_point(tris, int(tri[k]), pos[k], boundary.shadow_size([light], pos[k]))

@@ -107,9 +107,12 @@ def test_soft_shadows_match_the_exact_reference(tris, light, pts):
     x = np.array([[px, 0.0, pz] for px, pz in pts] + contact_points(tris, -1.5, 1.5))
     n = np.tile([0.0, 1.0, 0.0], (len(x), 1))
     got = s.irradiance(np.zeros(len(x), dtype=np.int64), x, n)[:, 0].astype(float)
+    # The silhouette engine (grid coordinates make shared edges between the soup's triangles).
+    sil = s.irradiance(np.zeros(len(x), dtype=np.int64), x, n, occluders="silhouettes")[:, 0].astype(float)
     occ = np.array(nondegenerate(tris)).reshape(-1, 3, 3)
     everything = np.array([FLOOR] + [np.array(t, dtype=float) for t in tris]).reshape(-1, 3, 3)
     for k in range(len(x)):
+        assert abs(sil[k] - got[k]) <= 1e-6 * max(abs(got[k]), 1e-3) + 1e-7, (k, x[k], got[k], sil[k])
         # A point where an occluder touches the floor is answered as the limit from inside.
         xk = boundary.interior_point(everything, 0, x[k], boundary.shadow_size([light], x[k]))
         want = ref.irradiance_factor(occ, light, xk, n[k])

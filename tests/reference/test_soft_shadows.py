@@ -48,27 +48,29 @@ def check(got: np.ndarray, want: np.ndarray, max_rel=1e-3, rms_rel=1e-4):
     return err.max() / top, rms / top
 
 
-def image_like(linespace, tmp_path, scene, width, height, stride):
+def image_like(linespace, tmp_path, scene, width, height, stride, *extra):
     q_path = tmp_path / "q.npz"
     linespace("queries", scene, "--out", q_path, "--width", width, "--height", height, "--stride", stride)
     q = dict(np.load(q_path))
     out = tmp_path / "e.npy"
-    linespace("shade", scene, "--queries", q_path, "--out", out)
+    linespace("shade", scene, "--queries", q_path, "--out", out, *extra)
     return q, np.load(out)
 
 
-def test_cornell_box_image_like_matches_reference(linespace, tmp_path):
+@pytest.mark.parametrize("occluders", ["triangles", "silhouettes"])
+def test_cornell_box_image_like_matches_reference(linespace, tmp_path, occluders):
     scene = ROOT / "scenes" / "cornell" / "cornell.toml"
-    q, got = image_like(linespace, tmp_path, scene, 64, 64, 2)
+    q, got = image_like(linespace, tmp_path, scene, 64, 64, 2, "--occluders", occluders)
     check(got, reference_values(scene, q))
 
 
+@pytest.mark.parametrize("occluders", ["triangles", "silhouettes"])
 @pytest.mark.parametrize("name", ["sibenik", "conference"])
-def test_real_scene_image_like_matches_reference(linespace, tmp_path, name):
+def test_real_scene_image_like_matches_reference(linespace, tmp_path, name, occluders):
     scene = ROOT / "scenes" / "bench" / f"{name}.toml"
     if not (SCENES / name).exists():
         pytest.skip("shared scenes not present")
-    q, got = image_like(linespace, tmp_path, scene, 160, 90, 97)
+    q, got = image_like(linespace, tmp_path, scene, 160, 90, 97, "--occluders", occluders)
     check(got, reference_values(scene, q))
 
 

@@ -30,6 +30,14 @@ enum MethodArg {
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum OccludersArg {
+    /// Every edge of every occluder triangle is a hyperplane (the thesis).
+    Triangles,
+    /// Occluders as meshes: only the edges that can be visual events for the light.
+    Silhouettes,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
 enum ModeArg {
     /// Soft shadows: irradiance from the scene's area lights.
     Shadows,
@@ -122,6 +130,9 @@ struct EngineArgs {
     /// (`tree_trace`; soft shadows, exact method).
     #[arg(long)]
     trace_tree: bool,
+    /// Soft shadows, exact: the occluder model (same values to rounding).
+    #[arg(long, value_enum, default_value = "triangles")]
+    occluders: OccludersArg,
 }
 
 impl EngineArgs {
@@ -144,6 +155,7 @@ impl EngineArgs {
             progress,
             trace_largest_tree: self.trace_tree,
             clusters: true,
+            silhouettes: self.occluders == OccludersArg::Silhouettes,
         })
     }
 }

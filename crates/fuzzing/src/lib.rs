@@ -257,6 +257,9 @@ pub fn shadows(data: &[u8]) {
     c.set_reuse(false);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     c.set_budget(c.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
+    // The silhouette engine over the same occluders (grid coordinates share edges often).
+    let topo = linespace_geom::topology::MeshTopology::build(&cfg.occluders, has_plane);
+    let mut sil = OcclusionTree::with_topology(&cfg.light, receiver, scale, occ.iter().copied(), 4, &topo);
     let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty(), 0);
     // The fuzzed points, and points where occluders touch the floor (the literal rule: an
     // occluder meeting the segment only at x does not hide it).
@@ -269,6 +272,8 @@ pub fn shadows(data: &[u8]) {
         assert!(ea >= 0.0 && ea <= e0 * (1.0 + 1e-9) + 1e-300, "occluded {ea} above unoccluded {e0}");
         let tol = 1e-6 * e0 + 1e-300;
         assert!((ea - eb).abs() <= tol && (ea - ec).abs() <= tol, "trees disagree at {x}: {ea} {eb} {ec} (unoccluded {e0})");
+        let es = sil.irradiance_factor(x, DVec3::Y);
+        assert!((ea - es).abs() <= tol, "silhouette tree disagrees at {x}: {es} against {ea} (unoccluded {e0})");
         // Probe lines from inside the light as clipped by the receiver's plane, to points in
         // front of the light (other lines are not light-to-receiver lines).
         let lit = a.clipped_light();
@@ -281,6 +286,7 @@ pub fn shadows(data: &[u8]) {
     }
     a.validate().unwrap();
     b.validate().unwrap();
+    sil.validate().unwrap();
     // Through the renderer: the floor's vertices, edges and contact points.
     let (scene, bvh, queries) = boundary_scene(&cfg, &cfg.occluders, true);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };

@@ -27,5 +27,6 @@ pub mod plucker;
 pub mod polygon;
 pub mod rng;
 pub mod tolerance;
+pub mod topology;
 
 pub use glam::DVec3;

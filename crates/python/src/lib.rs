@@ -184,6 +184,16 @@ struct Engine {
     seed: u64,
     backface_culling: bool,
     tree_budget_mb: Option<usize>,
+    silhouettes: bool,
+}
+
+/// The occluder model of soft shadows: "triangles" (the thesis) or "silhouettes".
+fn occluder_model(name: &str) -> PyResult<bool> {
+    match name {
+        "triangles" => Ok(false),
+        "silhouettes" => Ok(true),
+        o => Err(value_err(format!("occluders must be \"triangles\" or \"silhouettes\", got \"{o}\""))),
+    }
 }
 
 impl Engine {
@@ -197,6 +207,7 @@ impl Engine {
             progress: Some(progress.clone()),
             trace_largest_tree: false,
             clusters: true,
+            silhouettes: self.silhouettes,
         }
     }
 }
@@ -413,7 +424,7 @@ impl PyScene {
     /// `method` is "exact" or "stochastic" (`samples` shadow rays per point and light, 256).
     /// A point on its triangle's boundary or touched by an occluder gets the limit from the
     /// triangle's interior (towards its centroid).
-    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
+    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn irradiance<'py>(
         &self,
@@ -429,12 +440,14 @@ impl PyScene {
         threads: Option<usize>,
         backface_culling: bool,
         tree_budget_mb: Option<usize>,
+        occluders: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.need_lights()?;
         let m = self::method(method, samples, false)?;
+        let silhouettes = occluder_model(occluders)?;
         let scene = self.one_light(light)?;
         let qs = queries(py, &scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let bvh = self.bvh.clone();
@@ -473,7 +486,7 @@ impl PyScene {
         let m = self::method(method, samples, true)?;
         let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes: false };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -530,7 +543,7 @@ impl PyScene {
     /// "shadows": Σ radiance × irradiance over the lights (divide by π for the radiance leaving
     /// a white Lambertian surface; 0 on the background). Mode "ao": the ambient occlusion (0 on
     /// the background). Other options as in `irradiance` and `ambient_occlusion`.
-    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -549,7 +562,9 @@ impl PyScene {
         threads: Option<usize>,
         backface_culling: bool,
         tree_budget_mb: Option<usize>,
+        occluders: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let silhouettes = occluder_model(occluders)?;
         let ao = match mode {
             "shadows" => {
                 if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() {
@@ -563,7 +578,7 @@ impl PyScene {
         };
         let m = self::method(method, samples, ao.is_some())?;
         let frame = self.frame(width, height)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());

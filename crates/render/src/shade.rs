@@ -15,6 +15,7 @@ use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
+use linespace_geom::topology::MeshTopology;
 use linespace_geom::DVec3;
 use linespace_scene::Scene;
 use linespace_visibility::occlusion::{OcclusionTree, TreeStats};
@@ -60,6 +61,10 @@ pub struct ShadeOptions {
     /// module). Off, every receiver group is alone, as in the thesis; the values agree to
     /// rounding. `LINESPACE_CLUSTER_POINTS=0` in the environment also turns them off.
     pub clusters: bool,
+    /// Occluders as meshes (soft shadows, exact): only the edges that can be visual events
+    /// for a tree's light become hyperplanes (`OcclusionTree::with_topology`); off, every edge
+    /// of every occluder triangle does (the thesis). The values agree to rounding.
+    pub silhouettes: bool,
 }
 
 impl Default for ShadeOptions {
@@ -73,6 +78,7 @@ impl Default for ShadeOptions {
             progress: None,
             trace_largest_tree: false,
             clusters: true,
+            silhouettes: false,
         }
     }
 }
@@ -518,7 +524,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     units.extend(clusters.iter().enumerate().map(|(k, (l, c))| (*l, c.groups.iter().map(|&g| groups[g as usize].len()).sum(), Unit::Cluster(k))));
     units.sort_by_key(|(l, n, u)| (std::cmp::Reverse(*n), *l, match u { Unit::Group(g) => (0, *g), Unit::Cluster(k) => (1, *k) }));
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
-    let total = Mutex::new(ShadeStats { method: "exact".into(), ..Default::default() });
+    let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
+    let topology = opts.silhouettes.then(|| topology(scene));
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
@@ -530,7 +537,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
         let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-        let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, seed);
+        let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders, seed, topology.as_ref());
         tree.set_reuse(opts.reuse);
         tree.set_budget(opts.tree_budget_bytes);
         let origin = tree.origin();
@@ -638,10 +645,11 @@ pub fn visible_light(
         }
         let x = q.position;
         let queries = std::slice::from_ref(&q);
+        let topology = opts.silhouettes.then(|| topology(scene));
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = OcclusionTree::new(&tile.light_part, tile.plane, tile.scale, occluders, opts.seed);
+            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders, opts.seed, topology.as_ref());
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
             out.extend(tree.visible_fragments(plane_point(&p, x)));
         }
@@ -651,11 +659,41 @@ pub fn visible_light(
     // a query when its shaft is huge.
     let sel = Selector::new(scene, bvh, l, Plane::from_point_normal(x, n.normalize_or_zero()), None, opts);
     let (cands, scale) = sel.select(sel.light, &[x]);
+    let topology = opts.silhouettes.then(|| topology(scene));
     for (part, cands, scale) in sel.light_parts(cands, scale, &[x]) {
         let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-        out.extend(OcclusionTree::new(&part, sel.plane, scale, occluders, opts.seed).visible_fragments(x));
+        out.extend(make_tree(&part, sel.plane, scale, occluders, opts.seed, topology.as_ref()).visible_fragments(x));
     }
     out
+}
+
+/// The name of the occluder model a run uses (`--stats`).
+pub(crate) fn occluder_model(opts: &ShadeOptions) -> &'static str {
+    if opts.silhouettes {
+        "silhouettes"
+    } else {
+        "triangles"
+    }
+}
+
+/// The scene's mesh connectivity (for silhouette trees).
+pub(crate) fn topology(scene: &Scene) -> MeshTopology {
+    MeshTopology::build(&scene.triangles(), has_plane)
+}
+
+/// A tree over the occluders: with the mesh connectivity, a silhouette tree.
+pub(crate) fn make_tree(
+    light: &Polygon,
+    plane: Plane,
+    scale: f64,
+    occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+    seed: u64,
+    topology: Option<&MeshTopology>,
+) -> OcclusionTree {
+    match topology {
+        Some(t) => OcclusionTree::with_topology(light, plane, scale, occluders, seed, t),
+        None => OcclusionTree::new(light, plane, scale, occluders, seed),
+    }
 }
 
 /// Add one tree's counters to the run's statistics and the progress counters (with the
@@ -697,6 +735,10 @@ pub(crate) fn record_tree(
     s.depth_tests += ts.depth_tests;
     s.depth_pieces += ts.depth_pieces;
     s.far_cutoffs += ts.far_cutoffs;
+    s.edges_total += ts.edges as u64;
+    s.event_edges_total += ts.event_edges as u64;
+    s.probes += ts.probes;
+    s.event_tests += ts.event_tests;
     s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
     s.per_tree.push(TreeRow {
         light: who.0,
@@ -711,6 +753,8 @@ pub(crate) fn record_tree(
         fragments: ts.fragments,
         peak_bytes: ts.peak_bytes as u64,
         seconds: times.iter().sum(),
+        edges: ts.edges as u32,
+        event_edges: ts.event_edges as u32,
     });
 }
 

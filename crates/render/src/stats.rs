@@ -37,6 +37,16 @@ pub struct ShadeStats {
     pub depth_pieces: u64,
     /// Ambient occlusion: fragments answered by distance culling without growing the tree.
     pub far_cutoffs: u64,
+    /// Soft shadows: which occluder model ran ("triangles": every edge of every occluder a
+    /// hyperplane, the thesis; "silhouettes": only the edges that can be visual events).
+    pub occluders: String,
+    /// Edges of the trees' occluders (summed over trees), and those that stayed events.
+    pub edges_total: u64,
+    pub event_edges_total: u64,
+    /// Silhouette trees: fragments classified by one line (no event crossed them), and the
+    /// crossing tests of fragments against event edges.
+    pub probes: u64,
+    pub event_tests: u64,
     /// Largest tree memory seen on each worker thread (bytes): with one live tree per thread,
     /// the engine's peak memory is about their sum.
     pub peak_tree_bytes_per_thread: Vec<usize>,
@@ -81,4 +91,7 @@ pub struct TreeRow {
     pub fragments: u64,
     pub peak_bytes: u64,
     pub seconds: f64,
+    /// Edges of the occluders, and those that are events (equal with `triangles`).
+    pub edges: u32,
+    pub event_edges: u32,
 }

@@ -37,6 +37,9 @@ pub struct Polytope {
     pub hrep: SmallVec<[PluckerLine; 6]>,
     /// Index of the scene triangle O comes from.
     pub source: u32,
+    /// Which edges of O (bit k: `hrep[k]`) can be visual events for the tree's light: all of
+    /// them unless the tree knows O's mesh neighbours (see `OcclusionTree::with_topology`).
+    pub events: u8,
     /// A bounding sphere of O's vertices, to settle most side tests with one dot product.
     center: DVec3,
     radius: f64,
@@ -88,8 +91,26 @@ impl Polytope {
             occ: SmallVec::from_slice(&occluder.v),
             hrep,
             source,
+            events: u8::MAX,
             center,
             radius,
+        }
+    }
+
+    /// The lines from the light part through edge `e` of O (of `k` edges): a polytope whose
+    /// "occluder" is the segment (two vertices) and whose one hyperplane is the edge's line,
+    /// located like any occluder (Theorem 2 holds for the segment's V-rep too).
+    pub fn edge_polytope(&self, e: usize, k: usize) -> Polytope {
+        let (a, b) = (self.occ[e], self.occ[(e + 1) % k]);
+        let center = (a + b) * 0.5;
+        Polytope {
+            part: self.part.clone(),
+            occ: SmallVec::from_slice(&[a, b]),
+            hrep: SmallVec::from_slice(&[self.hrep[e]]),
+            source: self.source,
+            events: 1,
+            center,
+            radius: (b - a).length() * 0.5,
         }
     }
 

@@ -23,6 +23,43 @@ impl OcclusionTree {
         occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
         seed: u64,
     ) -> OcclusionTree {
+        Self::build(light, receiver, scale, occluders, seed, None)
+    }
+
+    /// [`OcclusionTree::new`] for occluders that are faces of meshes (`topology` over the scene's
+    /// triangles, by scene index): only the edges that can be visual events become hyperplanes
+    /// (beyond the thesis; its Fig. 1.17). An edge between two faces is *no* event for this
+    /// tree when both faces are candidates, neither is clipped (by the light's or the receiver's
+    /// plane or the coplanar band), and every vertex of the (clipped) light lies strictly in
+    /// front of both faces' planes or strictly behind both (normals made consistent across
+    /// the edge): a line from the light crossing the edge then passes from one face into the
+    /// other, and its class does not change there. Every other edge stays an event.
+    ///
+    /// Growth differs: a fragment reaching an undefined leaf splits it by one event edge
+    /// whose lines (from the fragment to x, through the edge's segment) it crosses, the leaf's
+    /// occluders located on both sides; a fragment that no event of its leaf crosses has one
+    /// class (its lines are connected and change class only through events), found from the
+    /// line through its centroid against the leaf's occluders — watertight, since the two
+    /// faces of a skipped edge test it with exactly opposite signs.
+    pub fn with_topology(
+        light: &Polygon,
+        receiver: Plane,
+        scale: f64,
+        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        seed: u64,
+        topology: &linespace_geom::topology::MeshTopology,
+    ) -> OcclusionTree {
+        Self::build(light, receiver, scale, occluders, seed, Some(topology))
+    }
+
+    fn build(
+        light: &Polygon,
+        receiver: Plane,
+        scale: f64,
+        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        seed: u64,
+        topology: Option<&linespace_geom::topology::MeshTopology>,
+    ) -> OcclusionTree {
         // Local frame centred on the light.
         let origin = light.centroid();
         let local = light.translated(-origin);
@@ -35,11 +72,40 @@ impl OcclusionTree {
 
         let mut polytopes = Vec::new();
         let mut count = 0;
+        // Scene index → the polytope of an occluder kept whole (not clipped, not split).
+        let mut whole: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
         if light_c.len() >= 3 {
             for (id, t) in occluders {
                 count += 1;
                 let o = Polygon::from_slice(&[t[0] - origin, t[1] - origin, t[2] - origin]);
+                let before = polytopes.len();
                 polytopes_for(&light_c, &light_plane, &receiver, &o, id, scale, &mut polytopes);
+                if topology.is_some() && polytopes.len() == before + 1 {
+                    let p: &Polytope = &polytopes[before];
+                    if p.part.is_none() && p.occ.len() == 3 && p.occ[..] == o.v[..] {
+                        whole.insert(id, before as u32);
+                    }
+                }
+            }
+        }
+        let mut event_edges = polytopes.iter().map(|p| p.hrep.len()).sum::<usize>();
+        let edges = event_edges;
+        // Event edges between two whole faces are listed once (from the face of lower index).
+        let mut shared = std::collections::HashSet::new();
+        if let Some(topo) = topology {
+            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, scale, &mut shared);
+        }
+        // Silhouette trees: one line polytope per event edge (an edge shared by two faces is
+        // listed from each; both split the same way).
+        let mut event_lines = Vec::new();
+        if topology.is_some() {
+            for (i, p) in polytopes.iter().enumerate() {
+                let k = p.occ.len();
+                for e in 0..k {
+                    if p.events & (1u8 << e) != 0 && !shared.contains(&(i as u32, e as u8)) {
+                        event_lines.push(p.edge_polytope(e, k));
+                    }
+                }
             }
         }
         let mut leaves = Vec::new();
@@ -49,14 +115,15 @@ impl OcclusionTree {
             leaves.push((0..polytopes.len() as u32).collect::<Vec<u32>>());
             NodeRef::leaf(0)
         };
-        let static_bytes = polytopes.len() * std::mem::size_of::<Polytope>();
-        let leaf_bytes = leaves.iter().map(|l: &Vec<u32>| l.capacity() * 4).sum();
+        let leaf_events: Vec<Vec<u32>> = if leaves.is_empty() { Vec::new() } else { vec![(0..event_lines.len() as u32).collect()] };
+        let static_bytes = (polytopes.len() + event_lines.len()) * std::mem::size_of::<Polytope>();
+        let leaf_bytes = leaves.iter().chain(leaf_events.iter()).map(|l: &Vec<u32>| l.capacity() * 4).sum();
         let mut tree = OcclusionTree {
             origin,
             light: light_c,
             light_plane,
             scale,
-            stats: TreeStats { occluders: count, polytopes: polytopes.len(), ..Default::default() },
+            stats: TreeStats { occluders: count, polytopes: polytopes.len(), edges, event_edges, ..Default::default() },
             polytopes,
             nodes: Vec::new(),
             leaves,
@@ -69,6 +136,9 @@ impl OcclusionTree {
             cover_first: true,
             validate_each_expansion: false,
             budget: usize::MAX,
+            events: topology.is_some(),
+            event_lines,
+            leaf_events,
         };
         tree.note_memory();
         tree
@@ -79,6 +149,7 @@ impl OcclusionTree {
     pub fn reset(&mut self) {
         self.nodes = Vec::new();
         self.leaves = Vec::new();
+        self.leaf_events = Vec::new();
         self.leaf_bytes = 0;
         if self.polytopes.is_empty() {
             self.root = NodeRef::FREE;
@@ -86,6 +157,11 @@ impl OcclusionTree {
             let all: Vec<u32> = (0..self.polytopes.len() as u32).collect();
             self.leaf_bytes = all.capacity() * 4;
             self.leaves.push(all);
+            if self.events {
+                let ev: Vec<u32> = (0..self.event_lines.len() as u32).collect();
+                self.leaf_bytes += ev.capacity() * 4;
+                self.leaf_events.push(ev);
+            }
             self.root = NodeRef::leaf(0);
         }
     }
@@ -183,5 +259,248 @@ impl OcclusionTree {
             }
         }
         r
+    }
+}
+
+/// Clear the event bit of every edge between two whole faces that the light sees the same way
+/// (see [`OcclusionTree::with_topology`]); returns how many polytope edges were cleared.
+fn skip_non_events(
+    polytopes: &mut [Polytope],
+    whole: &std::collections::HashMap<u32, u32>,
+    topo: &linespace_geom::topology::MeshTopology,
+    light: &Polygon,
+    scale: f64,
+    shared: &mut std::collections::HashSet<(u32, u8)>,
+) -> usize {
+    let mut cleared = 0;
+    let side = |occ: &[DVec3], flip: bool| -> Option<bool> {
+        let n = (occ[1] - occ[0]).cross(occ[2] - occ[0]);
+        let n = if flip { -n } else { n };
+        let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * n.length();
+        let vals = light.v.iter().map(|y| n.dot(*y - occ[0]));
+        let (mut pos, mut neg) = (true, true);
+        for v in vals {
+            pos &= v > tol;
+            neg &= v < -tol;
+        }
+        if pos {
+            Some(true)
+        } else if neg {
+            Some(false)
+        } else {
+            None
+        }
+    };
+    for (&id, &pi) in whole {
+        for k in 0..3 {
+            let Some((nb, flipped)) = topo.neighbour(id, k) else { continue };
+            let Some(&qi) = whole.get(&nb) else { continue };
+            let (p, q) = (&polytopes[pi as usize], &polytopes[qi as usize]);
+            match (side(&p.occ, false), side(&q.occ, flipped)) {
+                (Some(a), Some(b)) if a == b => {
+                    polytopes[pi as usize].events &= !(1u8 << k);
+                    cleared += 1;
+                }
+                // An event shared by two whole faces: the same lines from either; one suffices.
+                _ if qi < pi => {
+                    shared.insert((pi, k as u8));
+                }
+                _ => {}
+            }
+        }
+    }
+    cleared
+}
+
+/// [`Polytope::covers_and_probe`] with the query's rule for an occluder touching x: when x lies
+/// on one of its edge lines, the lines from the light to x miss it (the segment is open at x),
+/// whatever the rounding of the sides says.
+fn cover_and_probe(p: &Polytope, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool) {
+    let (mut whole, mut point) = (true, true);
+    for h in &p.hrep {
+        let (w, c) = h.side_plane_through(x);
+        if w.length() <= ON_LINE_REL_EPS * h.d.length() * reach {
+            return (false, false);
+        }
+        point &= c - probe.dot(w) > 0.0;
+        whole = whole && frag.v.iter().all(|y| c - y.dot(w) > 0.0);
+        if !whole && !point {
+            break;
+        }
+    }
+    (whole, point)
+}
+
+/// What a fragment reaching an undefined leaf of a silhouette tree gets.
+pub(super) enum Step {
+    /// The leaf was split; go on from this subtree.
+    Grown(NodeRef),
+    /// No event of the leaf crosses the fragment: one class for all of it.
+    Free,
+    Occluded,
+}
+
+/// A point closer than this (relative to the scale) to an edge's line is on it (as in the query).
+const ON_LINE_REL_EPS: f64 = 1e-12;
+
+impl OcclusionTree {
+    /// Whether some line from the fragment `frag` (on the light) to `x` passes through the
+    /// interior of the segment `a`–`b` (an edge of occluder line `h`): the fragment straddles
+    /// the plane through `x` and `h` by the query's own split test (so that a split by `h`
+    /// always divides it, and an edge never splits a fragment twice), and the chord of the
+    /// fragment on that plane overlaps the projection of the segment from `x`.
+    fn crosses(&self, x: DVec3, reach: f64, frag: &Polygon, h: &PluckerLine, a: DVec3, b: DVec3) -> bool {
+        let (w, c) = h.side_plane_through(x);
+        let wl = w.length();
+        if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
+            return false;
+        }
+        let tol = linespace_geom::tolerance::SIDE_REL_EPS * (c.abs() + wl * reach);
+        // The chord: where the fragment's boundary crosses the plane (values c − y · w).
+        let f: SmallVec<[f64; 8]> = frag.v.iter().map(|y| c - y.dot(w)).map(|v| if v.abs() <= tol { 0.0 } else { v }).collect();
+        if !(f.iter().any(|&v| v > 0.0) && f.iter().any(|&v| v < 0.0)) {
+            return false;
+        }
+        let mut chord: SmallVec<[DVec3; 2]> = SmallVec::new();
+        let k = frag.v.len();
+        for i in 0..k {
+            let (fa, fb) = (f[i], f[(i + 1) % k]);
+            if fa == 0.0 {
+                chord.push(frag.v[i]);
+            } else if (fa > 0.0 && fb < 0.0) || (fa < 0.0 && fb > 0.0) {
+                chord.push(frag.v[i] + (frag.v[(i + 1) % k] - frag.v[i]) * (fa / (fa - fb)));
+            }
+        }
+        if chord.len() < 2 {
+            return false;
+        }
+        let (c1, c2) = (chord[0], chord[chord.len() - 1]);
+        // The segment's part nearer to the light than x, projected from x onto the light's plane.
+        let lp = self.light_plane;
+        let dx = lp.eval(x);
+        let (da, db) = (lp.eval(a), lp.eval(b));
+        let limit = dx * (1.0 - 1e-12);
+        let (mut a, mut b, mut da, mut db) = (a, b, da, db);
+        if da >= limit && db >= limit {
+            return false;
+        }
+        if da >= limit {
+            let t = (da - limit) / (da - db);
+            a += (b - a) * t;
+            da = limit;
+        } else if db >= limit {
+            let t = (db - limit) / (db - da);
+            b += (a - b) * t;
+            db = limit;
+        }
+        let project = |p: DVec3, dp: f64| x + (p - x) * (dx / (dx - dp));
+        let (pa, pb) = (project(a, da), project(b, db));
+        let axis = c2 - c1;
+        let len2 = axis.length_squared();
+        if !(len2 > 0.0) {
+            return false;
+        }
+        let (ta, tb) = ((pa - c1).dot(axis) / len2, (pb - c1).dot(axis) / len2);
+        let (lo, hi) = (ta.min(tb), ta.max(tb));
+        let eps = 1e-9;
+        lo.max(0.0) < hi.min(1.0) - eps
+    }
+
+    /// A silhouette tree's step at undefined leaf `leaf` (stored at `slot`) for fragment `frag`
+    /// from `x` (see [`OcclusionTree::with_topology`]).
+    pub(super) fn expand_events(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> Step {
+        // First (one pass over the leaf's occluders): one that hides the whole fragment settles
+        // it (events behind or beyond it do not matter there); else whether the line through
+        // the fragment's centroid is hidden, its class if no event crosses the fragment.
+        let centre = frag.centroid();
+        let mut probe_hit = false;
+        {
+            let list = &mut self.leaves[leaf];
+            for j in 0..list.len() {
+                self.stats.cover_tests += 1;
+                let (whole, probe) = cover_and_probe(&self.polytopes[list[j] as usize], x, frag, centre, reach);
+                if whole {
+                    // Coherence: the next fragment of this leaf most likely meets it too.
+                    list.swap(0, j);
+                    return Step::Occluded;
+                }
+                probe_hit |= probe;
+            }
+        }
+        // An event of the leaf that the fragment's lines cross, from a random start.
+        let n = self.leaf_events[leaf].len();
+        let start = self.rng.below(n.max(1));
+        let mut found = None;
+        for j in 0..n {
+            let e = self.leaf_events[leaf][(start + j) % n];
+            let ev = &self.event_lines[e as usize];
+            self.stats.event_tests += 1;
+            if self.crosses(x, reach, frag, &ev.hrep[0], ev.occ[0], ev.occ[1]) {
+                found = Some(e);
+                break;
+            }
+        }
+        let Some(split) = found else {
+            // One class for the whole fragment: that of the line through its centroid.
+            self.stats.probes += 1;
+            return if probe_hit { Step::Occluded } else { Step::Free };
+        };
+        // Split the leaf by the event's hyperplane; locate its occluders and events on both sides.
+        let line = self.event_lines[split as usize].hrep[0];
+        let list = std::mem::take(&mut self.leaves[leaf]);
+        let events = std::mem::take(&mut self.leaf_events[leaf]);
+        self.leaf_bytes -= (list.capacity() + events.capacity()) * 4;
+        let planes = crate::polytope::SidePlanes::new(&line, &self.light.v, self.scale);
+        let scale = self.scale;
+        let sort = |items: &[u32], pool: &[Polytope], skip: u32, tests: &mut u64| {
+            let (mut neg, mut pos) = (Vec::new(), Vec::new());
+            for &o in items {
+                if o == skip {
+                    continue;
+                }
+                *tests += 1;
+                match pool[o as usize].orientation(&line, &planes, scale) {
+                    crate::polytope::Orientation::Positive => pos.push(o),
+                    crate::polytope::Orientation::Negative => neg.push(o),
+                    crate::polytope::Orientation::Both => {
+                        pos.push(o);
+                        neg.push(o);
+                    }
+                }
+            }
+            (neg, pos)
+        };
+        let mut tests = 0;
+        let (neg, pos) = sort(&list, &self.polytopes, u32::MAX, &mut tests);
+        let (eneg, epos) = sort(&events, &self.event_lines, split, &mut tests);
+        self.stats.locate_tests += tests;
+        let mut child = [NodeRef::FREE; 2];
+        // The emptied leaf's slot is reused for the negative side.
+        for (side, l, ev) in [(0usize, neg, eneg), (1, pos, epos)] {
+            if l.is_empty() {
+                continue;
+            }
+            self.leaf_bytes += (l.capacity() + ev.capacity()) * 4;
+            if side == 0 {
+                self.leaves[leaf] = l;
+                self.leaf_events[leaf] = ev;
+                child[0] = NodeRef::leaf(leaf);
+            } else {
+                child[1] = NodeRef::leaf(self.leaves.len());
+                self.leaves.push(l);
+                self.leaf_events.push(ev);
+            }
+        }
+        let r = NodeRef(self.nodes.len() as u32);
+        self.nodes.push(Inner { line, child });
+        self.set_slot(slot, r);
+        self.stats.expansions += 1;
+        self.note_memory();
+        if self.validate_each_expansion {
+            if let Err(e) = self.validate() {
+                panic!("after expansion {}: {e}", self.stats.expansions);
+            }
+        }
+        Step::Grown(r)
     }
 }

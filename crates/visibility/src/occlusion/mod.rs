@@ -85,6 +85,13 @@ pub struct TreeStats {
     /// reset, and the query went on from the root for the fragments it had not settled.
     pub query_restarts: u64,
     pub peak_bytes: usize,
+    /// Silhouette trees: edges of the polytopes, and those that can be visual events.
+    pub edges: usize,
+    pub event_edges: usize,
+    /// Silhouette trees: fragments that no event of their leaf crosses, classified by one line.
+    pub probes: u64,
+    /// Silhouette trees: crossing tests of a fragment against an event edge.
+    pub event_tests: u64,
 }
 
 /// The lazy occlusion BSP of one light and one receiving plane.
@@ -113,6 +120,16 @@ pub struct OcclusionTree {
     validate_each_expansion: bool,
     /// Bytes past which a query restarts the tree (see [`OcclusionTree::set_budget`]).
     budget: usize,
+    /// Silhouette events (see [`OcclusionTree::with_topology`]): leaves are split by one event
+    /// edge at a time, and a fragment that no event of its leaf crosses is classified by one
+    /// line. `false`: the thesis's BSP(O) chains over every edge of every occluder.
+    events: bool,
+    /// Silhouette trees: the event edges, each as the polytope of the lines from the light (or
+    /// its part) through the edge's segment (`occ` = the two ends, `hrep` = the edge's line).
+    event_lines: Vec<Polytope>,
+    /// Silhouette trees: per undefined leaf (same index as `leaves`), the event edges that may
+    /// cross its cell, located from their V-rep like the occluders.
+    leaf_events: Vec<Vec<u32>>,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -142,6 +159,7 @@ impl OcclusionTree {
         self.static_bytes
             + self.nodes.capacity() * std::mem::size_of::<Inner>()
             + self.leaves.capacity() * std::mem::size_of::<Vec<u32>>()
+            + self.leaf_events.capacity() * std::mem::size_of::<Vec<u32>>()
             + self.leaf_bytes
     }
 

@@ -52,6 +52,22 @@ impl OcclusionTree {
                         crate::restart_from_root(&mut stack, Slot::Root, frag);
                         continue 'fragments;
                     }
+                    if self.events {
+                        match self.expand_events(leaf, slot, x, &frag, reach) {
+                            super::build::Step::Grown(g) => r = g,
+                            super::build::Step::Free => {
+                                self.stats.fragments += 1;
+                                visit(&frag);
+                                settled = true;
+                                break;
+                            }
+                            super::build::Step::Occluded => {
+                                settled = true;
+                                break;
+                            }
+                        }
+                        continue;
+                    }
                     r = self.expand(leaf, slot, x, &frag);
                     continue;
                 }
