@@ -155,7 +155,10 @@ impl EngineArgs {
             progress,
             trace_largest_tree: self.trace_tree,
             clusters: true,
-            silhouettes: self.occluders == OccludersArg::Silhouettes,
+            occluders: match self.occluders {
+                OccludersArg::Triangles => linespace_render::Occluders::Triangles,
+                OccludersArg::Silhouettes => linespace_render::Occluders::Silhouettes,
+            },
         })
     }
 }

@@ -184,14 +184,14 @@ struct Engine {
     seed: u64,
     backface_culling: bool,
     tree_budget_mb: Option<usize>,
-    silhouettes: bool,
+    occluders: linespace_render::Occluders,
 }
 
 /// The occluder model of soft shadows: "triangles" (the thesis) or "silhouettes".
-fn occluder_model(name: &str) -> PyResult<bool> {
+fn occluder_model(name: &str) -> PyResult<linespace_render::Occluders> {
     match name {
-        "triangles" => Ok(false),
-        "silhouettes" => Ok(true),
+        "triangles" => Ok(linespace_render::Occluders::Triangles),
+        "silhouettes" => Ok(linespace_render::Occluders::Silhouettes),
         o => Err(value_err(format!("occluders must be \"triangles\" or \"silhouettes\", got \"{o}\""))),
     }
 }
@@ -207,7 +207,7 @@ impl Engine {
             progress: Some(progress.clone()),
             trace_largest_tree: false,
             clusters: true,
-            silhouettes: self.silhouettes,
+            occluders: self.occluders,
         }
     }
 }
@@ -447,7 +447,7 @@ impl PyScene {
         let silhouettes = occluder_model(occluders)?;
         let scene = self.one_light(light)?;
         let qs = queries(py, &scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: silhouettes };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let bvh = self.bvh.clone();
@@ -486,7 +486,7 @@ impl PyScene {
         let m = self::method(method, samples, true)?;
         let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes: false };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: linespace_render::Occluders::Triangles };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -578,7 +578,7 @@ impl PyScene {
         };
         let m = self::method(method, samples, ao.is_some())?;
         let frame = self.frame(width, height)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, silhouettes };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: silhouettes };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());

@@ -18,7 +18,7 @@ pub mod shade;
 pub mod stats;
 pub mod stochastic;
 
-pub use shade::{shade, visible_light, Method, Progress, Query, ShadeOptions};
+pub use shade::{shade, visible_light, Method, Occluders, Progress, Query, ShadeOptions};
 pub use stats::ShadeStats;
 
 /// Whether the stochastic baselines trace rays with Embree 3 (found at build time) rather than

@@ -61,10 +61,18 @@ pub struct ShadeOptions {
     /// module). Off, every receiver group is alone, as in the thesis; the values agree to
     /// rounding. `LINESPACE_CLUSTER_POINTS=0` in the environment also turns them off.
     pub clusters: bool,
-    /// Occluders as meshes (soft shadows, exact): only the edges that can be visual events
-    /// for a tree's light become hyperplanes (`OcclusionTree::with_topology`); off, every edge
-    /// of every occluder triangle does (the thesis). The values agree to rounding.
-    pub silhouettes: bool,
+    /// The occluder model of exact soft shadows (the values agree to rounding).
+    pub occluders: Occluders,
+}
+
+/// How the occlusion trees treat occluders.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Occluders {
+    /// Every edge of every occluder triangle is a hyperplane (the thesis).
+    Triangles,
+    /// Occluders as meshes: only the edges that can be visual events for a tree's light
+    /// become hyperplanes (`OcclusionTree::with_topology`).
+    Silhouettes,
 }
 
 impl Default for ShadeOptions {
@@ -78,7 +86,7 @@ impl Default for ShadeOptions {
             progress: None,
             trace_largest_tree: false,
             clusters: true,
-            silhouettes: false,
+            occluders: Occluders::Triangles,
         }
     }
 }
@@ -525,7 +533,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     units.sort_by_key(|(l, n, u)| (std::cmp::Reverse(*n), *l, match u { Unit::Group(g) => (0, *g), Unit::Cluster(k) => (1, *k) }));
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
-    let topology = opts.silhouettes.then(|| topology(scene));
+    let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
@@ -645,7 +653,7 @@ pub fn visible_light(
         }
         let x = q.position;
         let queries = std::slice::from_ref(&q);
-        let topology = opts.silhouettes.then(|| topology(scene));
+        let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
             let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
@@ -659,7 +667,7 @@ pub fn visible_light(
     // a query when its shaft is huge.
     let sel = Selector::new(scene, bvh, l, Plane::from_point_normal(x, n.normalize_or_zero()), None, opts);
     let (cands, scale) = sel.select(sel.light, &[x]);
-    let topology = opts.silhouettes.then(|| topology(scene));
+    let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
     for (part, cands, scale) in sel.light_parts(cands, scale, &[x]) {
         let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
         out.extend(make_tree(&part, sel.plane, scale, occluders, opts.seed, topology.as_ref()).visible_fragments(x));
@@ -669,10 +677,9 @@ pub fn visible_light(
 
 /// The name of the occluder model a run uses (`--stats`).
 pub(crate) fn occluder_model(opts: &ShadeOptions) -> &'static str {
-    if opts.silhouettes {
-        "silhouettes"
-    } else {
-        "triangles"
+    match opts.occluders {
+        Occluders::Triangles => "triangles",
+        Occluders::Silhouettes => "silhouettes",
     }
 }
 

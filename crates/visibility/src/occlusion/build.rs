@@ -92,17 +92,19 @@ impl OcclusionTree {
         let edges = event_edges;
         // Event edges between two whole faces are listed once (from the face of lower index).
         let mut shared = std::collections::HashSet::new();
+        let mut twins = std::collections::HashMap::new();
         if let Some(topo) = topology {
-            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, scale, &mut shared);
+            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, scale, &mut shared, &mut twins);
         }
         // Silhouette trees: one line polytope per event edge (an edge shared by two faces is
         // listed from each; both split the same way).
-        let mut event_lines = Vec::new();
+        let (mut event_lines, mut event_owner) = (Vec::new(), Vec::new());
         if topology.is_some() {
             for (i, p) in polytopes.iter().enumerate() {
                 let k = p.occ.len();
                 for e in 0..k {
                     if p.events & (1u8 << e) != 0 && !shared.contains(&(i as u32, e as u8)) {
+                        event_owner.push([i as u32, twins.get(&(i as u32, e as u8)).copied().unwrap_or(u32::MAX)]);
                         event_lines.push(p.edge_polytope(e, k));
                     }
                 }
@@ -138,7 +140,9 @@ impl OcclusionTree {
             budget: usize::MAX,
             events: topology.is_some(),
             event_lines,
+            event_owner,
             leaf_events,
+            mark: Vec::new(),
         };
         tree.note_memory();
         tree
@@ -164,6 +168,11 @@ impl OcclusionTree {
             }
             self.root = NodeRef::leaf(0);
         }
+    }
+
+    /// Whether the tree splits by silhouette events (see [`OcclusionTree::with_topology`]).
+    pub fn uses_events(&self) -> bool {
+        self.events
     }
 
     pub(super) fn get_slot(&self, slot: Slot) -> NodeRef {
@@ -271,6 +280,7 @@ fn skip_non_events(
     light: &Polygon,
     scale: f64,
     shared: &mut std::collections::HashSet<(u32, u8)>,
+    twins: &mut std::collections::HashMap<(u32, u8), u32>,
 ) -> usize {
     let mut cleared = 0;
     let side = |occ: &[DVec3], flip: bool| -> Option<bool> {
@@ -304,12 +314,90 @@ fn skip_non_events(
                 // An event shared by two whole faces: the same lines from either; one suffices.
                 _ if qi < pi => {
                     shared.insert((pi, k as u8));
+                    // The edge is listed from the other face (qi), with this one as its twin.
+                    if let Some(j) = (0..3).find(|&j| topo.neighbour(nb, j).is_some_and(|(t, _)| t == id)) {
+                        twins.insert((qi, j as u8), pi);
+                    }
                 }
                 _ => {}
             }
         }
     }
     cleared
+}
+
+impl OcclusionTree {
+    /// The events of `events` that may cross a cell whose occluders are `list`: those with a
+    /// face of `list` on either side (lines through an edge are limits of lines through its
+    /// faces, so an edge none of whose faces has lines in the cell has none in its interior),
+    /// without those of occluder `skip`.
+    fn events_of(&mut self, list: &[u32], events: &[u32], skip: u32) -> Vec<u32> {
+        let mut mark = std::mem::take(&mut self.mark);
+        mark.resize(self.polytopes.len(), false);
+        for &o in list {
+            mark[o as usize] = true;
+        }
+        let out = events
+            .iter()
+            .copied()
+            .filter(|&e| {
+                let [a, b] = self.event_owner[e as usize];
+                a != skip && (mark[a as usize] || (b != u32::MAX && mark[b as usize]))
+            })
+            .collect();
+        for &o in list {
+            mark[o as usize] = false;
+        }
+        self.mark = mark;
+        out
+    }
+
+    /// A silhouette tree's leaf replaced by BSP(O) for occluder `pick` (a chain over its edges,
+    /// the occluded class at its end), the leaf's occluders and events located along it (O's
+    /// own events dropped: no line inside a left leaf of the chain passes through O's edges).
+    fn expand_chain_events(&mut self, leaf: usize, slot: Slot, pick: u32) -> NodeRef {
+        let list = std::mem::take(&mut self.leaves[leaf]);
+        let events = std::mem::take(&mut self.leaf_events[leaf]);
+        self.leaf_bytes -= (list.capacity() + events.capacity()) * 4;
+        let first = self.nodes.len();
+        let k = self.polytopes[pick as usize].hrep.len();
+        for i in 0..k {
+            let line = self.polytopes[pick as usize].hrep[i];
+            let next = if i + 1 == k { NodeRef::OCCLUDED } else { NodeRef((first + i + 1) as u32) };
+            self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
+        }
+        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
+        let (left, _, t1) = locate_in_chain(&self.polytopes, &chain, &self.light.v, self.scale, &list, pick);
+        self.stats.locate_tests += t1;
+        let eleft: Vec<Vec<u32>> = left.iter().map(|l| self.events_of(l, &events, pick)).collect();
+        let mut reused = false;
+        for (i, (l, ev)) in left.into_iter().zip(eleft).enumerate() {
+            if l.is_empty() {
+                continue;
+            }
+            self.leaf_bytes += (l.capacity() + ev.capacity()) * 4;
+            let idx = if reused {
+                self.leaves.push(l);
+                self.leaf_events.push(ev);
+                self.leaves.len() - 1
+            } else {
+                reused = true;
+                self.leaves[leaf] = l;
+                self.leaf_events[leaf] = ev;
+                leaf
+            };
+            self.nodes[first + i].child[0] = NodeRef::leaf(idx);
+        }
+        if !reused {
+            // The emptied leaf stays in the vector, unreferenced (as the thesis chain leaves it).
+            self.leaves[leaf] = Vec::new();
+        }
+        let r = NodeRef(first as u32);
+        self.set_slot(slot, r);
+        self.stats.expansions += 1;
+        self.note_memory();
+        r
+    }
 }
 
 /// [`Polytope::covers_and_probe`] with the query's rule for an occluder touching x: when x lies
@@ -445,6 +533,13 @@ impl OcclusionTree {
             self.stats.probes += 1;
             return if probe_hit { Step::Occluded } else { Step::Free };
         };
+        let owner = self.event_owner[split as usize][0];
+        let p = &self.polytopes[owner as usize];
+        if p.events.count_ones() as usize >= p.hrep.len() {
+            // Every edge of the event's occluder is an event (a lone triangle, a clipped or
+            // split face): the thesis's BSP(O), whose last right child is occluded.
+            return Step::Grown(self.expand_chain_events(leaf, slot, owner));
+        }
         // Split the leaf by the event's hyperplane; locate its occluders and events on both sides.
         let line = self.event_lines[split as usize].hrep[0];
         let list = std::mem::take(&mut self.leaves[leaf]);
@@ -472,8 +567,9 @@ impl OcclusionTree {
         };
         let mut tests = 0;
         let (neg, pos) = sort(&list, &self.polytopes, u32::MAX, &mut tests);
-        let (eneg, epos) = sort(&events, &self.event_lines, split, &mut tests);
         self.stats.locate_tests += tests;
+        let keep: Vec<u32> = events.iter().copied().filter(|&e| e != split).collect();
+        let (eneg, epos) = (self.events_of(&neg, &keep, u32::MAX), self.events_of(&pos, &keep, u32::MAX));
         let mut child = [NodeRef::FREE; 2];
         // The emptied leaf's slot is reused for the negative side.
         for (side, l, ev) in [(0usize, neg, eneg), (1, pos, epos)] {

@@ -127,6 +127,11 @@ pub struct OcclusionTree {
     /// Silhouette trees: the event edges, each as the polytope of the lines from the light (or
     /// its part) through the edge's segment (`occ` = the two ends, `hrep` = the edge's line).
     event_lines: Vec<Polytope>,
+    /// Silhouette trees: the polytope each event edge belongs to, and the polytope of the
+    /// face on its other side when that one does not list it (`u32::MAX`: none).
+    event_owner: Vec<[u32; 2]>,
+    /// Scratch marks over the polytopes (event filtering).
+    mark: Vec<bool>,
     /// Silhouette trees: per undefined leaf (same index as `leaves`), the event edges that may
     /// cross its cell, located from their V-rep like the occluders.
     leaf_events: Vec<Vec<u32>>,
