@@ -175,6 +175,33 @@ impl OcclusionTree {
         self.events
     }
 
+    /// BSP(O) for occluder `pick`: a chain over its edge hyperplanes, every left child
+    /// unoccluded until an occluder is located there, the last right child occluded. Returns
+    /// the first node's index and the chain's lines.
+    fn push_chain(&mut self, pick: u32) -> (usize, SmallVec<[PluckerLine; 6]>) {
+        let first = self.nodes.len();
+        let chain = self.polytopes[pick as usize].hrep.clone();
+        let k = chain.len();
+        for (i, &line) in chain.iter().enumerate() {
+            let next = if i + 1 == k { NodeRef::OCCLUDED } else { NodeRef((first + i + 1) as u32) };
+            self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
+        }
+        (first, chain)
+    }
+
+    /// Hang a grown subtree `r` at `slot`, count the expansion, note the memory, and check
+    /// the whole tree when asked.
+    fn finish_expansion(&mut self, slot: Slot, r: NodeRef) {
+        self.set_slot(slot, r);
+        self.stats.expansions += 1;
+        self.note_memory();
+        if self.validate_each_expansion {
+            if let Err(e) = self.validate() {
+                panic!("after expansion {}: {e}", self.stats.expansions);
+            }
+        }
+    }
+
     pub(super) fn get_slot(&self, slot: Slot) -> NodeRef {
         match slot {
             Slot::Root => self.root,
@@ -237,18 +264,10 @@ impl OcclusionTree {
         let list = std::mem::take(&mut self.leaves[leaf]);
         self.leaf_bytes -= list.capacity() * 4;
         let pick = self.choose(&list, x, frag);
-        let first = self.nodes.len();
-        let k = self.polytopes[pick as usize].hrep.len();
-        // The chain, all left children unoccluded until an occluder is located there.
-        for i in 0..k {
-            let line = self.polytopes[pick as usize].hrep[i];
-            let next = if i + 1 == k { NodeRef::OCCLUDED } else { NodeRef((first + i + 1) as u32) };
-            self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
-        }
+        let (first, chain) = self.push_chain(pick);
         // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
         // mixed orientation, on down the chain on a positive or mixed one (the occluded end
         // needs no list).
-        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
         let (left_lists, _, tests) = locate_in_chain(&self.polytopes, &chain, &self.light.v, self.scale, &list, pick);
         self.stats.locate_tests += tests;
         for (i, l) in left_lists.into_iter().enumerate() {
@@ -259,14 +278,7 @@ impl OcclusionTree {
             }
         }
         let r = NodeRef(first as u32);
-        self.set_slot(slot, r);
-        self.stats.expansions += 1;
-        self.note_memory();
-        if self.validate_each_expansion {
-            if let Err(e) = self.validate() {
-                panic!("after expansion {}: {e}", self.stats.expansions);
-            }
-        }
+        self.finish_expansion(slot, r);
         r
     }
 }
@@ -359,14 +371,7 @@ impl OcclusionTree {
         let list = std::mem::take(&mut self.leaves[leaf]);
         let events = std::mem::take(&mut self.leaf_events[leaf]);
         self.leaf_bytes -= (list.capacity() + events.capacity()) * 4;
-        let first = self.nodes.len();
-        let k = self.polytopes[pick as usize].hrep.len();
-        for i in 0..k {
-            let line = self.polytopes[pick as usize].hrep[i];
-            let next = if i + 1 == k { NodeRef::OCCLUDED } else { NodeRef((first + i + 1) as u32) };
-            self.nodes.push(Inner { line, child: [NodeRef::FREE, next] });
-        }
-        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
+        let (first, chain) = self.push_chain(pick);
         let (left, _, t1) = locate_in_chain(&self.polytopes, &chain, &self.light.v, self.scale, &list, pick);
         self.stats.locate_tests += t1;
         let eleft: Vec<Vec<u32>> = left.iter().map(|l| self.events_of(l, &events, pick)).collect();
@@ -393,9 +398,7 @@ impl OcclusionTree {
             self.leaves[leaf] = Vec::new();
         }
         let r = NodeRef(first as u32);
-        self.set_slot(slot, r);
-        self.stats.expansions += 1;
-        self.note_memory();
+        self.finish_expansion(slot, r);
         r
     }
 }
@@ -589,14 +592,7 @@ impl OcclusionTree {
         }
         let r = NodeRef(self.nodes.len() as u32);
         self.nodes.push(Inner { line, child });
-        self.set_slot(slot, r);
-        self.stats.expansions += 1;
-        self.note_memory();
-        if self.validate_each_expansion {
-            if let Err(e) = self.validate() {
-                panic!("after expansion {}: {e}", self.stats.expansions);
-            }
-        }
+        self.finish_expansion(slot, r);
         Step::Grown(r)
     }
 }
