@@ -278,6 +278,11 @@ def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed,
     want = reference_values(scene, {"triangle": tri, "position": pos, "normal": nrm})
     assert (want > 0).sum() > 10 and (want < 0.99 * want.max()).sum() > 10  # lit and shadowed points
     check(got, want)
+    # Silhouette trees in the clusters (the patch's triangles are welded by position).
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "sil.npy", "--occluders", "silhouettes", "--stats", tmp_path / "t.json")
+    assert np.allclose(got, np.load(tmp_path / "sil.npy"), rtol=0, atol=1e-6 * want.max())
+    st = json.load(open(tmp_path / "t.json"))
+    assert st["occluders"] == "silhouettes" and st["event_edges_total"] < st["edges_total"]
     monkeypatch.setenv("LINESPACE_CLUSTER_POINTS", "0")
     linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "n.npy")
     assert np.allclose(got, np.load(tmp_path / "n.npy"), rtol=0, atol=1e-6 * want.max())

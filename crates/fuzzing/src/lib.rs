@@ -384,12 +384,16 @@ pub fn clusters(data: &[u8]) {
     }
     let on = ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
     let off = ShadeOptions { clusters: false, ..on.clone() };
+    // Silhouette trees in the clusters (the heightfield is one welded mesh).
+    let sil = ShadeOptions { occluders: linespace_render::Occluders::Silhouettes, ..on.clone() };
     let (a, _) = shade(&scene, &bvh, &queries, &on);
     let (b, _) = shade(&scene, &bvh, &queries, &off);
+    let (c, _) = shade(&scene, &bvh, &queries, &sil);
     let top = b.iter().copied().fold(0f32, f32::max) as f64;
-    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+    for (k, ((x, y), z)) in a.iter().zip(&b).zip(&c).enumerate() {
         assert!(x.is_finite() && *x >= 0.0, "query {k}: {x}");
         assert!(((*x - *y) as f64).abs() <= 1e-5 * top + 1e-30, "query {k}: clusters {x}, alone {y} (largest {top})");
+        assert!(((*z - *y) as f64).abs() <= 1e-5 * top + 1e-30, "query {k}: silhouettes {z}, triangles alone {y} (largest {top})");
     }
 }
 
