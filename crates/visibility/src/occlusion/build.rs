@@ -35,12 +35,15 @@ impl OcclusionTree {
     /// the edge): a line from the light crossing the edge then passes from one face into the
     /// other, and its class does not change there. Every other edge stays an event.
     ///
-    /// Growth differs: a fragment reaching an undefined leaf splits it by one event edge
-    /// whose lines (from the fragment to x, through the edge's segment) it crosses, the leaf's
-    /// occluders located on both sides; a fragment that no event of its leaf crosses has one
-    /// class (its lines are connected and change class only through events), found from the
-    /// line through its centroid against the leaf's occluders — watertight, since the two
-    /// faces of a skipped edge test it with exactly opposite signs.
+    /// Growth differs. A fragment reaching an undefined leaf is occluded at once when one of
+    /// the leaf's occluders hides all of it. Else, if it crosses one of the leaf's events (its
+    /// lines to x pass through the edge's segment), the leaf is split by that edge's
+    /// hyperplane, the leaf's occluders located on both sides — or, when every edge of the
+    /// event's occluder is an event, replaced by the thesis's BSP(O) chain for it. Else the
+    /// fragment has one class (its lines are connected and change class only through events),
+    /// that of the line through its centroid against the leaf's occluders — watertight, since
+    /// the two faces of a skipped edge test it with exactly opposite signs. That class is not
+    /// cached: the real lines of a cell need not be connected.
     pub fn with_topology(
         light: &Polygon,
         receiver: Plane,
