@@ -292,7 +292,9 @@ pub fn shadows(data: &[u8]) {
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
     let (e, _) = linespace_render::shade::shade(&scene, &bvh, &queries, &opts);
     for (q, v) in queries.iter().zip(&e) {
-        let e0 = free.irradiance_factor(q.position, DVec3::Y);
+        // Unoccluded at the point the query is answered for (moved inside when on a boundary).
+        let at = linespace_render::limit::moved(&scene, &bvh, q, linespace_render::limit::shadow_scale(&scene, q.position)).unwrap_or(q.position);
+        let e0 = free.irradiance_factor(at, DVec3::Y);
         assert!(v.is_finite() && *v >= 0.0 && (*v as f64) <= e0 * (1.0 + 1e-5) + 1e-30, "boundary query at {}: {v} (unoccluded {e0})", q.position);
     }
 }

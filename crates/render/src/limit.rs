@@ -38,7 +38,7 @@ const INTO_TRIANGLE_MAX_FRACTION: f64 = 1e-3;
 
 /// The configuration size of a soft-shadow query at `x`: the distance to the farthest vertex of
 /// any light.
-pub(crate) fn shadow_scale(scene: &Scene, x: DVec3) -> f64 {
+pub fn shadow_scale(scene: &Scene, x: DVec3) -> f64 {
     scene.lights.iter().flat_map(|l| l.polygon.v.iter()).map(|v| (*v - x).length()).fold(0.0, f64::max)
 }
 
@@ -58,8 +58,9 @@ pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Qu
     }
 }
 
-/// The point a query is answered for, when it is not its own.
-pub(crate) fn moved(scene: &Scene, bvh: &SceneBvh, q: &Query, s: f64) -> Option<DVec3> {
+/// The point a query is answered for, when it is not its own (`s`: the configuration's size,
+/// [`shadow_scale`] for soft shadows, δ for ambient occlusion).
+pub fn moved(scene: &Scene, bvh: &SceneBvh, q: &Query, s: f64) -> Option<DVec3> {
     let t = q.triangle as usize;
     if t >= scene.triangle_count() || !(s > 0.0) || !s.is_finite() {
         return None;
