@@ -44,18 +44,21 @@ pub fn shadow_scale(scene: &Scene, x: DVec3) -> f64 {
 
 /// The queries with those on their triangle's boundary, or touched by an occluder, moved into
 /// the triangle (see the module). Borrowed unchanged when none is.
-pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Query], scale: impl Fn(&Query) -> f64) -> Cow<'a, [Query]> {
-    let mut out: Option<Vec<Query>> = None;
-    for (i, q) in queries.iter().enumerate() {
-        if let Some(p) = moved(scene, bvh, q, scale(q)) {
-            let v = out.get_or_insert_with(|| queries.to_vec());
-            v[i].position = p;
-        }
+pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Query], scale: impl Fn(&Query) -> f64 + Sync) -> Cow<'a, [Query]> {
+    use rayon::prelude::*;
+    let moves: Vec<(usize, DVec3)> = queries
+        .par_iter()
+        .enumerate()
+        .filter_map(|(i, q)| moved(scene, bvh, q, scale(q)).map(|p| (i, p)))
+        .collect();
+    if moves.is_empty() {
+        return Cow::Borrowed(queries);
     }
-    match out {
-        Some(v) => Cow::Owned(v),
-        None => Cow::Borrowed(queries),
+    let mut out = queries.to_vec();
+    for (i, p) in moves {
+        out[i].position = p;
     }
+    Cow::Owned(out)
 }
 
 /// The point a query is answered for, when it is not its own (`s`: the configuration's size,
