@@ -124,15 +124,12 @@ fn on_boundary(tri: &[DVec3; 3], n: DVec3, x: DVec3, tau: f64) -> bool {
 
 /// Whether a triangle with a plane not parallel to the query's own comes within `tau` of `x`.
 fn touched(scene: &Scene, bvh: &SceneBvh, own: usize, n: DVec3, x: DVec3, tau: f64) -> bool {
-    let mut planes = Vec::with_capacity(6);
-    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
-        planes.push(Plane::from_point_normal(x - axis * tau, axis));
-        planes.push(Plane::from_point_normal(x + axis * tau, -axis));
-    }
+    let planes = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| [Plane::from_point_normal(x - a * tau, a), Plane::from_point_normal(x + a * tau, -a)]);
+    let planes = planes.as_flattened();
     // The BVH's boxes are single precision: cull them with a margin of their rounding.
     let margin = 1e-6 * (x.abs().max_element() + tau);
     let mut cands = Vec::new();
-    bvh.query_convex(&planes, margin, &mut cands);
+    bvh.query_convex(planes, margin, &mut cands);
     cands.into_iter().any(|i| {
         let i = i as usize;
         if i == own {

@@ -13,6 +13,10 @@ use linespace_geom::tolerance::{band_plane, SIDE_REL_EPS};
 use linespace_geom::DVec3;
 use smallvec::SmallVec;
 
+/// A point closer than this (relative to the configuration's reach) to a line is on it: the
+/// plane through the point and the line is then undefined (an occluder touching the point).
+pub const ON_LINE_REL_EPS: f64 = 1e-12;
+
 /// Orientation of a polytope's lines with respect to a hyperplane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Orientation {
@@ -187,12 +191,17 @@ impl Polytope {
     /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
     /// O (every fragment vertex strictly on the positive side of every edge hyperplane), and
     /// whether the line from the single point `probe` does, in one pass over the edge
-    /// hyperplanes (each side plane through `x` computed once): `(whole, probe)`.
+    /// hyperplanes (each side plane through `x` computed once): `(whole, probe)`. When x lies
+    /// on one of O's edge lines ([`ON_LINE_REL_EPS`] of `reach`), neither: the segments from the light to
+    /// x meet O at x only, and they are open there (the query's rule for touching occluders).
     #[inline]
-    pub fn covers_and_probe(&self, x: DVec3, frag: &Polygon, probe: DVec3) -> (bool, bool) {
+    pub fn covers_and_probe(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool) {
         let (mut whole, mut point) = (true, true);
         for h in &self.hrep {
             let (w, c) = h.side_plane_through(x);
+            if w.length() <= ON_LINE_REL_EPS * h.d.length() * reach {
+                return (false, false);
+            }
             point &= c - probe.dot(w) > 0.0;
             whole = whole && frag.v.iter().all(|y| c - y.dot(w) > 0.0);
             if !whole && !point {

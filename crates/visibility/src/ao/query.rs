@@ -10,9 +10,8 @@ use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
-/// A point closer than this (relative to the scale) to a node's line is on it: its side is
-/// then decided by the lifted point (see the query).
-const ON_LINE_REL_EPS: f64 = 1e-12;
+// x on a node's line (`ON_LINE_REL_EPS`): its side is decided by the lifted point (see the query).
+use crate::polytope::ON_LINE_REL_EPS;
 
 impl VisibilityTree {
     /// Push `face` (local frame) from `x` (local, on the source) down the tree, appending each

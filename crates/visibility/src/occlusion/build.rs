@@ -2,7 +2,7 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
-use crate::polytope::{locate_in_chain, polytopes_for, Polytope};
+use crate::polytope::{locate_in_chain, polytopes_for, Polytope, ON_LINE_REL_EPS};
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
@@ -173,11 +173,6 @@ impl OcclusionTree {
         }
     }
 
-    /// Whether the tree splits by silhouette events (see [`OcclusionTree::with_topology`]).
-    pub fn uses_events(&self) -> bool {
-        self.events
-    }
-
     /// BSP(O) for occluder `pick`: a chain over its edge hyperplanes, every left child
     /// unoccluded until an occluder is located there, the last right child occluded. Returns
     /// the first node's index and the chain's lines.
@@ -226,7 +221,7 @@ impl OcclusionTree {
     /// the fragment is tiled by the layer nearest to x, whose shadows are the largest, rather
     /// than cut by the edges of every layer); a random one when that line meets none (thesis
     /// 2.3.3). Every choice is exact.
-    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon) -> u32 {
+    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon, reach: f64) -> u32 {
         let start = self.rng.below(list.len());
         if self.cover_first {
             let centre = frag.centroid();
@@ -236,7 +231,7 @@ impl OcclusionTree {
                 let o = list[(start + k) % list.len()];
                 self.stats.cover_tests += 1;
                 let p = &self.polytopes[o as usize];
-                let (whole, probe) = p.covers_and_probe(x, frag, centre);
+                let (whole, probe) = p.covers_and_probe(x, frag, centre, reach);
                 if whole {
                     return o;
                 }
@@ -263,10 +258,10 @@ impl OcclusionTree {
     ///
     /// BSP(RO) is a chain over RO's edge hyperplanes h_1..h_k: the negative child of each is a
     /// leaf of lines missing RO, the positive child of h_k the occluded class.
-    pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon) -> NodeRef {
+    pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> NodeRef {
         let list = std::mem::take(&mut self.leaves[leaf]);
         self.leaf_bytes -= list.capacity() * 4;
-        let pick = self.choose(&list, x, frag);
+        let pick = self.choose(&list, x, frag, reach);
         let (first, chain) = self.push_chain(pick);
         // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
         // mixed orientation, on down the chain on a positive or mixed one (the occluded end
@@ -298,9 +293,8 @@ fn skip_non_events(
     twins: &mut std::collections::HashMap<(u32, u8), u32>,
 ) -> usize {
     let mut cleared = 0;
-    let side = |occ: &[DVec3], flip: bool| -> Option<bool> {
+    let side = |occ: &[DVec3]| -> Option<bool> {
         let n = (occ[1] - occ[0]).cross(occ[2] - occ[0]);
-        let n = if flip { -n } else { n };
         let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * n.length();
         let vals = light.v.iter().map(|y| n.dot(*y - occ[0]));
         let (mut pos, mut neg) = (true, true);
@@ -316,12 +310,13 @@ fn skip_non_events(
             None
         }
     };
+    // Which side of each whole face the light is on, once per face (flipping a normal swaps it).
+    let facing: std::collections::HashMap<u32, Option<bool>> = whole.values().map(|&pi| (pi, side(&polytopes[pi as usize].occ))).collect();
     for (&id, &pi) in whole {
         for k in 0..3 {
             let Some((nb, flipped)) = topo.neighbour(id, k) else { continue };
             let Some(&qi) = whole.get(&nb) else { continue };
-            let (p, q) = (&polytopes[pi as usize], &polytopes[qi as usize]);
-            match (side(&p.occ, false), side(&q.occ, flipped)) {
+            match (facing[&pi], facing[&qi].map(|b| b != flipped)) {
                 (Some(a), Some(b)) if a == b => {
                     polytopes[pi as usize].events &= !(1u8 << k);
                     cleared += 1;
@@ -406,36 +401,7 @@ impl OcclusionTree {
     }
 }
 
-/// [`Polytope::covers_and_probe`] with the query's rule for an occluder touching x: when x lies
-/// on one of its edge lines, the lines from the light to x miss it (the segment is open at x),
-/// whatever the rounding of the sides says.
-fn cover_and_probe(p: &Polytope, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool) {
-    let (mut whole, mut point) = (true, true);
-    for h in &p.hrep {
-        let (w, c) = h.side_plane_through(x);
-        if w.length() <= ON_LINE_REL_EPS * h.d.length() * reach {
-            return (false, false);
-        }
-        point &= c - probe.dot(w) > 0.0;
-        whole = whole && frag.v.iter().all(|y| c - y.dot(w) > 0.0);
-        if !whole && !point {
-            break;
-        }
-    }
-    (whole, point)
-}
 
-/// What a fragment reaching an undefined leaf of a silhouette tree gets.
-pub(super) enum Step {
-    /// The leaf was split; go on from this subtree.
-    Grown(NodeRef),
-    /// No event of the leaf crosses the fragment: one class for all of it.
-    Free,
-    Occluded,
-}
-
-/// A point closer than this (relative to the scale) to an edge's line is on it (as in the query).
-const ON_LINE_REL_EPS: f64 = 1e-12;
 
 impl OcclusionTree {
     /// Whether some line from the fragment `frag` (on the light) to `x` passes through the
@@ -501,8 +467,9 @@ impl OcclusionTree {
     }
 
     /// A silhouette tree's step at undefined leaf `leaf` (stored at `slot`) for fragment `frag`
-    /// from `x` (see [`OcclusionTree::with_topology`]).
-    pub(super) fn expand_events(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> Step {
+    /// from `x` (see [`OcclusionTree::with_topology`]): the grown subtree to go on from, or the
+    /// fragment's class as a terminal when it needs no growth (the leaf stays as it is).
+    pub(super) fn expand_events(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> NodeRef {
         // First (one pass over the leaf's occluders): one that hides the whole fragment settles
         // it (events behind or beyond it do not matter there); else whether the line through
         // the fragment's centroid is hidden, its class if no event crosses the fragment.
@@ -512,11 +479,11 @@ impl OcclusionTree {
             let list = &mut self.leaves[leaf];
             for j in 0..list.len() {
                 self.stats.cover_tests += 1;
-                let (whole, probe) = cover_and_probe(&self.polytopes[list[j] as usize], x, frag, centre, reach);
+                let (whole, probe) = self.polytopes[list[j] as usize].covers_and_probe(x, frag, centre, reach);
                 if whole {
                     // Coherence: the next fragment of this leaf most likely meets it too.
                     list.swap(0, j);
-                    return Step::Occluded;
+                    return NodeRef::OCCLUDED;
                 }
                 probe_hit |= probe;
             }
@@ -537,14 +504,14 @@ impl OcclusionTree {
         let Some(split) = found else {
             // One class for the whole fragment: that of the line through its centroid.
             self.stats.probes += 1;
-            return if probe_hit { Step::Occluded } else { Step::Free };
+            return if probe_hit { NodeRef::OCCLUDED } else { NodeRef::FREE };
         };
         let owner = self.event_owner[split as usize][0];
         let p = &self.polytopes[owner as usize];
         if p.events.count_ones() as usize >= p.hrep.len() {
             // Every edge of the event's occluder is an event (a lone triangle, a clipped or
             // split face): the thesis's BSP(O), whose last right child is occluded.
-            return Step::Grown(self.expand_chain_events(leaf, slot, owner));
+            return self.expand_chain_events(leaf, slot, owner);
         }
         // Split the leaf by the event's hyperplane; locate its occluders and events on both sides.
         let line = self.event_lines[split as usize].hrep[0];
@@ -596,6 +563,6 @@ impl OcclusionTree {
         let r = NodeRef(self.nodes.len() as u32);
         self.nodes.push(Inner { line, child });
         self.finish_expansion(slot, r);
-        Step::Grown(r)
+        r
     }
 }

@@ -9,8 +9,7 @@ use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
-/// A point closer than this (relative to the scale) to a node's line is on it.
-const ON_LINE_REL_EPS: f64 = 1e-12;
+use crate::polytope::ON_LINE_REL_EPS;
 
 impl OcclusionTree {
     /// Visit each visible fragment of the light from `x` (local frame).
@@ -52,23 +51,9 @@ impl OcclusionTree {
                         crate::restart_from_root(&mut stack, Slot::Root, frag);
                         continue 'fragments;
                     }
-                    if self.events {
-                        match self.expand_events(leaf, slot, x, &frag, reach) {
-                            super::build::Step::Grown(g) => r = g,
-                            super::build::Step::Free => {
-                                self.stats.fragments += 1;
-                                visit(&frag);
-                                settled = true;
-                                break;
-                            }
-                            super::build::Step::Occluded => {
-                                settled = true;
-                                break;
-                            }
-                        }
-                        continue;
-                    }
-                    r = self.expand(leaf, slot, x, &frag);
+                    // A silhouette tree may answer with a terminal (the fragment's class)
+                    // instead of growing; the loop treats it as any terminal.
+                    r = if self.events { self.expand_events(leaf, slot, x, &frag, reach) } else { self.expand(leaf, slot, x, &frag, reach) };
                     continue;
                 }
                 let i = r.inner_index().expect("inner node");
