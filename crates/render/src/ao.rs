@@ -14,7 +14,8 @@
 //! back-face culling is asked. Receivers with more candidates than the tiling threshold are
 //! tiled as for soft shadows.
 
-use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, Method, Query, ShadeOptions};
+use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
+use crate::stats::UnitRow;
 use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
 use linespace_geom::ball::clip_to_ball;
@@ -86,6 +87,8 @@ struct AoTile {
     plane: Plane,
     degenerate: bool,
     select_seconds: f64,
+    /// The work unit (receiver group) the tile belongs to.
+    unit: u32,
 }
 
 /// The candidate occluders of a receiver region (Fig. 3.16): every triangle that comes within
@@ -181,6 +184,11 @@ fn tiny_square(x: DVec3, n: DVec3, h: f64) -> Vec<DVec3> {
 }
 
 fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> Vec<AoTile> {
+    tiles_of(scene, bvh, queries, group, ao, opts, false)
+}
+
+/// The tiles of a group; with `first_only`, the untiled group with its first selection.
+fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions, first_only: bool) -> Vec<AoTile> {
     let t0 = Instant::now();
     let q0 = &queries[group[0] as usize];
     let tri = scene.triangle(q0.triangle as usize);
@@ -208,6 +216,10 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
         vec![c(lo.0 - m, lo.1 - m), c(hi.0 + m, lo.1 - m), c(hi.0 + m, hi.1 + m), c(lo.0 - m, hi.1 + m)]
     };
     let region = if degenerate { tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta) } else { rect_of(group) };
+    if first_only {
+        let (cands, _) = sel(&region);
+        return vec![AoTile { triangle: q0.triangle, index: 0, side, points: group.to_vec(), cands, region, plane, degenerate, select_seconds: 0.0, unit: 0 }];
+    }
     let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), None, sel)
         .into_iter()
         .enumerate()
@@ -221,6 +233,7 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
             plane,
             degenerate,
             select_seconds: 0.0,
+            unit: 0,
         })
         .collect();
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -230,70 +243,91 @@ fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &A
     out
 }
 
+/// The candidates of a receiver group's first shaft (its points' rectangle grown by δ), for
+/// the plan's cost estimate.
+pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> usize {
+    tiles_of(scene, bvh, queries, group, ao, opts, true).first().map_or(0, |t| t.cands.len())
+}
+
 fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    // Work units: the receiver groups (in `groups` order; see `ShadeOptions::units`).
     let groups = groups(scene, queries);
-    let mut all: Vec<AoTile> = groups.par_iter().flat_map_iter(|g| tiles(scene, bvh, queries, g, ao, opts)).collect();
+    let units_total = groups.len();
+    let run: Vec<(usize, &Vec<u32>)> = groups.iter().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
+    let mut all: Vec<AoTile> = run.par_iter().flat_map_iter(|(k, g)| tiles(scene, bvh, queries, g, ao, opts).into_iter().map(move |mut t| { t.unit = *k as u32; t })).collect();
     all.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.triangle, t.side, t.index));
     let hemi = Hemisphere::new(ao.rings);
     let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth };
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let method = if opts.method == Method::Aov { "aov" } else { "exact" };
     let total = Mutex::new(ShadeStats { method: method.into(), lights: 0, ..Default::default() });
-    let results: Vec<Vec<(u32, f32)>> = all
+    let tile_values = |tile: &AoTile, t1: Instant| -> Vec<(u32, f32)> {
+        let mut res = Vec::with_capacity(tile.points.len());
+        let point = |qi: u32| {
+            let q = &queries[qi as usize];
+            let tri = scene.triangle(tile.triangle as usize);
+            let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
+            (plane_point(&p, q.position), p.n)
+        };
+        if opts.method == Method::Aov {
+            for &qi in &tile.points {
+                let (x, n) = point(qi);
+                res.push((qi, aov(scene, &tile.cands, x, n, ao) as f32));
+            }
+            if let Some(p) = &opts.progress {
+                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+            }
+            return res;
+        }
+        let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
+        let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
+        let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders, seed);
+        tree.set_reuse(opts.reuse);
+        tree.set_budget(opts.tree_budget_bytes);
+        let t2 = Instant::now();
+        let mut resets = 0u64;
+        for &qi in &tile.points {
+            let (x, _) = point(qi);
+            res.push((qi, tree.occlusion(x, &params, &hemi) as f32));
+            if tree.bytes() > opts.tree_budget_bytes {
+                tree.reset();
+                resets += 1;
+            }
+        }
+        let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
+        let who = (0, tile.triangle, tile.points.len() as u32);
+        record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, tile.points.len() as u64)), &tree.stats(), tree.node_count(), who, times, resets);
+        res
+    };
+    let results: Vec<(Vec<(u32, f32)>, f64)> = all
         .par_iter()
         .with_max_len(1)
         .map(|tile| {
             if opts.cancelled() {
-                return Vec::new();
+                return (Vec::new(), 0.0);
             }
             let t1 = Instant::now();
-            let mut res = Vec::with_capacity(tile.points.len());
-            let point = |qi: u32| {
-                let q = &queries[qi as usize];
-                let tri = scene.triangle(tile.triangle as usize);
-                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
-                (plane_point(&p, q.position), p.n)
-            };
-            if opts.method == Method::Aov {
-                for &qi in &tile.points {
-                    let (x, n) = point(qi);
-                    res.push((qi, aov(scene, &tile.cands, x, n, ao) as f32));
-                }
-                if let Some(p) = &opts.progress {
-                    p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
-                }
-                return res;
-            }
-            let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
-            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders, seed);
-            tree.set_reuse(opts.reuse);
-            tree.set_budget(opts.tree_budget_bytes);
-            let t2 = Instant::now();
-            let mut resets = 0u64;
-            for &qi in &tile.points {
-                let (x, _) = point(qi);
-                res.push((qi, tree.occlusion(x, &params, &hemi) as f32));
-                if tree.bytes() > opts.tree_budget_bytes {
-                    tree.reset();
-                    resets += 1;
-                }
-            }
-            let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
-            let who = (0, tile.triangle, tile.points.len() as u32);
-            record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, tile.points.len() as u64)), &tree.stats(), tree.node_count(), who, times, resets);
-            res
+            (tile_values(tile, t1), tile.select_seconds + t1.elapsed().as_secs_f64())
         })
         .collect();
-    for r in results {
+    // Per unit: points, the largest shaft, seconds.
+    let mut rows: std::collections::BTreeMap<u32, UnitRow> = std::collections::BTreeMap::new();
+    for (tile, (r, secs)) in all.iter().zip(results) {
         for (i, v) in r {
             out[i as usize] = v;
         }
+        let row = rows.entry(tile.unit).or_insert(UnitRow { unit: tile.unit, ..Default::default() });
+        row.points += tile.points.len() as u32;
+        row.cost = row.cost.max(tile.cands.len() as f64);
+        row.seconds += secs;
     }
     let mut s = finish_stats(total, &peaks);
     s.hemisphere_faces = hemi.len();
+    s.per_unit = rows.into_values().map(|r| UnitRow { cost: unit_cost(r.points as usize, r.cost as usize), ..r }).collect();
+    (s.units_total, s.units_run) = (units_total, run.len());
     s
 }
+
 
 /// Ambient Occlusion Volumes (McGuire 2010), on the CPU: every candidate polygon's analytic
 /// occlusion at `x` — clipped to the upper side of the tangent plane and to the δ ball,
@@ -327,7 +361,7 @@ fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, 
     let tracer = Tracer::new(scene, bvh);
     let rays = AtomicU64::new(0);
     out.par_iter_mut().enumerate().for_each(|(qi, o)| {
-        if opts.cancelled() {
+        if opts.cancelled() || !opts.runs_unit(qi / crate::plan::STOCHASTIC_UNIT_POINTS) {
             return;
         }
         let q = &queries[qi];

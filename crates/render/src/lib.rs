@@ -13,10 +13,12 @@ mod cluster;
 pub mod embree;
 pub mod image;
 pub mod limit;
+pub mod plan;
 pub mod shaft;
 pub mod shade;
 pub mod stats;
 pub mod stochastic;
+pub mod warm;
 
 pub use shade::{shade, visible_light, Method, Occluders, Progress, Query, ShadeOptions};
 pub use stats::ShadeStats;

@@ -9,7 +9,7 @@
 
 use crate::cluster::Cluster;
 use crate::shaft::select_occluders;
-use crate::stats::{ShadeStats, TreeRow, TreeTrace};
+use crate::stats::{ShadeStats, TreeRow, TreeTrace, UnitRow};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
@@ -63,6 +63,13 @@ pub struct ShadeOptions {
     pub clusters: bool,
     /// The occluder model of exact soft shadows (the values agree to rounding).
     pub occluders: Occluders,
+    /// Shade only these work units of the run's plan (sorted indices; see [`crate::plan`]):
+    /// the other entries of the output stay 0. The units' values are those of the whole run,
+    /// bit for bit, so parts run on different workers assemble into the single-process result.
+    pub units: Option<Arc<Vec<u32>>>,
+    /// Keep the trees of whole receivers in a cache across runs (soft shadows, exact; see
+    /// [`crate::warm`]).
+    pub warm: Option<crate::warm::Warm>,
 }
 
 /// How the occlusion trees treat occluders.
@@ -87,6 +94,8 @@ impl Default for ShadeOptions {
             trace_largest_tree: false,
             clusters: true,
             occluders: Occluders::Triangles,
+            units: None,
+            warm: None,
         }
     }
 }
@@ -110,6 +119,26 @@ impl ShadeOptions {
     /// Whether the run was asked to stop (see [`Progress::cancel`]).
     pub fn cancelled(&self) -> bool {
         self.progress.as_ref().is_some_and(|p| p.cancel.load(Ordering::Relaxed))
+    }
+
+    /// Whether work unit `k` of the run's plan is to be shaded (see [`ShadeOptions::units`]).
+    pub(crate) fn runs_unit(&self, k: usize) -> bool {
+        self.units.as_ref().is_none_or(|u| u.binary_search(&(k as u32)).is_ok())
+    }
+
+    /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
+    pub(crate) fn tree_fingerprint(&self, scene: &Scene) -> u64 {
+        SplitMix64::from_parts(&[
+            self.seed,
+            self.backface_culling as u64,
+            self.reuse as u64,
+            self.clusters as u64,
+            (self.occluders == Occluders::Silhouettes) as u64,
+            self.tree_budget_bytes as u64,
+            scene.triangle_count() as u64,
+            scene.lights.len() as u64,
+        ])
+        .next_u64()
     }
 }
 
@@ -244,13 +273,16 @@ struct Tile {
     /// A cluster's tile (see [`crate::cluster`]): `plane` is its separating plane, and these
     /// are its slab pieces (world coordinates), subtracted for each point.
     slab: Option<Vec<Polygon>>,
+    /// The key of the tree in a warm cache: only the one tile of a whole receiver that sees the
+    /// whole light (its tree does not depend on the points; see [`crate::warm`]).
+    warm_key: Option<crate::warm::WarmKey>,
 }
 
 /// Split a group of queries (one light, one triangle side) into tiles with their occluders.
 /// Occluder selection for one light and one receiver plane: the shaft of (a part of) the
 /// light and a receiver region, without the receiver's own triangle, degenerate triangles and
 /// (if asked) back faces.
-struct Selector<'a> {
+pub(crate) struct Selector<'a> {
     scene: &'a Scene,
     bvh: &'a SceneBvh,
     light: &'a Polygon,
@@ -261,14 +293,14 @@ struct Selector<'a> {
 }
 
 impl<'a> Selector<'a> {
-    fn new(scene: &'a Scene, bvh: &'a SceneBvh, l: usize, plane: Plane, exclude: Option<u32>, opts: &ShadeOptions) -> Self {
+    pub(crate) fn new(scene: &'a Scene, bvh: &'a SceneBvh, l: usize, plane: Plane, exclude: Option<u32>, opts: &ShadeOptions) -> Self {
         let light = &scene.lights[l].polygon;
         let light_plane = Plane::from_point_normal(light.v[0], light.area_vector().normalize_or_zero());
         Selector { scene, bvh, light, light_plane, plane, exclude, backface_culling: opts.backface_culling }
     }
 
     /// Candidates between `part` of the light and the receiver region `recv`, and the scale.
-    fn select(&self, part: &Polygon, recv: &[DVec3]) -> (Vec<u32>, f64) {
+    pub(crate) fn select(&self, part: &Polygon, recv: &[DVec3]) -> (Vec<u32>, f64) {
         let c = self.light.centroid();
         let scale = self.light.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
@@ -325,8 +357,13 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
             let index = out.len() as u32;
             let first_part = k == 0;
-            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None });
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None, warm_key: None });
         }
+    }
+    // One tile of all the group's points with the whole light: its tree is the receiver's own.
+    if out.len() == 1 && !degenerate && out[0].points.len() == group.len() && out[0].light_part.v == sel.light.v {
+        let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u8;
+        out[0].warm_key = Some((l as u32, q0.triangle, side));
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
     for t in &mut out {
@@ -338,6 +375,10 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
 /// The tiles of a receiver cluster for light `l`: the points of its groups, the candidates
 /// in the shaft from (parts of) the light to the box of the points (in the frame of the
 /// separating plane), each with its slab pieces.
+pub(crate) fn tile_cluster_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: &Cluster, groups: &[Vec<u32>], opts: &ShadeOptions) -> usize {
+    tile_cluster(scene, bvh, queries, l, cl, groups, opts).iter().map(|t| t.cands.len()).max().unwrap_or(0)
+}
+
 fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: &Cluster, groups: &[Vec<u32>], opts: &ShadeOptions) -> Vec<Tile> {
     let t0 = Instant::now();
     let points: Vec<u32> = cl.groups.iter().flat_map(|&g| groups[g as usize].iter().copied()).collect();
@@ -381,6 +422,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             scale,
             select_seconds: 0.0,
             slab: Some(slab),
+            warm_key: None,
         });
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -508,7 +550,23 @@ pub(crate) fn plane_point(plane: &Plane, p: DVec3) -> DVec3 {
     p - plane.n * plane.eval(p)
 }
 
-fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+/// A work unit of exact soft shadows: one receiver group or cluster, for one light.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Unit {
+    Group(usize),
+    Cluster(usize),
+}
+
+/// The work units of an exact soft-shadow run, in the order they are started (the largest
+/// first, so that the longest do not start last), with the groups and clusters they refer to.
+pub(crate) struct ExactUnits {
+    pub groups: Vec<Vec<u32>>,
+    pub clusters: Vec<(usize, Cluster)>,
+    /// (light, points, unit).
+    pub units: Vec<(usize, usize, Unit)>,
+}
+
+pub(crate) fn exact_units(scene: &Scene, queries: &[Query], opts: &ShadeOptions) -> ExactUnits {
     let groups = groups(scene, queries);
     let nl = scene.lights.len();
     // Receiver clusters, per light; the other groups alone.
@@ -519,18 +577,37 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         pairs.extend(singles.into_iter().map(|g| (l, g as usize)));
         clusters.extend(cl.into_iter().map(|c| (l, c)));
     }
-    let cluster_points = clusters.iter().map(|(_, c)| c.groups.iter().map(|&g| groups[g as usize].len()).sum::<usize>()).sum();
-    // Work units: one receiver group or cluster each, for one light; the largest first, so
-    // that the longest do not start last (load balance). Each unit selects its occluders and
-    // tiles its points when it starts, and frees them when done: only the units in flight hold
-    // candidate lists (a 1280 x 720 render of a dense mesh has 10^5 tiles of 10^3 candidates).
-    enum Unit {
-        Group(usize),
-        Cluster(usize),
-    }
     let mut units: Vec<(usize, usize, Unit)> = pairs.iter().map(|&(l, g)| (l, groups[g].len(), Unit::Group(g))).collect();
     units.extend(clusters.iter().enumerate().map(|(k, (l, c))| (*l, c.groups.iter().map(|&g| groups[g as usize].len()).sum(), Unit::Cluster(k))));
     units.sort_by_key(|(l, n, u)| (std::cmp::Reverse(*n), *l, match u { Unit::Group(g) => (0, *g), Unit::Cluster(k) => (1, *k) }));
+    ExactUnits { groups, clusters, units }
+}
+
+impl ExactUnits {
+    /// The query indices of a unit.
+    pub(crate) fn points(&self, u: &Unit) -> Vec<u32> {
+        match u {
+            Unit::Group(g) => self.groups[*g].clone(),
+            Unit::Cluster(k) => self.clusters[*k].1.groups.iter().flat_map(|&g| self.groups[g as usize].iter().copied()).collect(),
+        }
+    }
+}
+
+fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+    // Work units: one receiver group or cluster each, for one light. Each unit selects its
+    // occluders and tiles its points when it starts, and frees them when done: only the units
+    // in flight hold candidate lists (a 1280 x 720 render of a dense mesh has 10^5 tiles of
+    // 10^3 candidates).
+    let ExactUnits { groups, clusters, units } = exact_units(scene, queries, opts);
+    let units_total = units.len();
+    let units: Vec<(usize, (usize, usize, Unit))> = units.into_iter().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
+    let cluster_points = units.iter().map(|(_, (_, n, u))| if matches!(u, Unit::Cluster(_)) { *n } else { 0 }).sum();
+    let nl = scene.lights.len();
+    let warm = opts.warm.as_ref().filter(|_| opts.reuse && matches!(opts.method, Method::Exact));
+    if let Some(w) = warm {
+        w.cache.begin_frame(w.frame, opts.tree_fingerprint(scene));
+    }
+    let trees_warm = AtomicUsize::new(0);
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
     let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
@@ -545,7 +622,12 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
         let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-        let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders, seed, topology.as_ref());
+        let cached = warm.zip(tile.warm_key).and_then(|(w, k)| w.cache.take(k));
+        if cached.is_some() {
+            trees_warm.fetch_add(1, Ordering::Relaxed);
+        }
+        let mut tree = cached.unwrap_or_else(|| make_tree(&tile.light_part, tile.plane, tile.scale, occluders, seed, topology.as_ref()));
+        let before = tree.stats();
         tree.set_reuse(opts.reuse);
         tree.set_budget(opts.tree_budget_bytes);
         let origin = tree.origin();
@@ -599,35 +681,54 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
         let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
         let shaded = if tile.first_part { tile.points.len() as u64 } else { 0 };
-        record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, shaded)), &tree.stats(), tree.node_count(), who, times, resets);
+        record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, shaded)), &tree.stats().since(&before), tree.node_count(), who, times, resets);
+        if let (Some(w), Some(k)) = (warm, tile.warm_key) {
+            w.cache.put(k, tree);
+        }
         res
     };
-    let results: Vec<Vec<(u32, f32)>> = units
+    let results: Vec<(Vec<(u32, f32)>, UnitRow)> = units
         .par_iter()
         .with_max_len(1)
-        .map(|(l, _, u)| {
+        .map(|(k, (l, n, u))| {
+            let row = UnitRow { unit: *k as u32, light: *l as u32, points: *n as u32, cost: 0.0, seconds: 0.0 };
             if opts.cancelled() {
-                return Vec::new();
+                return (Vec::new(), row);
             }
+            let t0 = Instant::now();
             // Occluder selection and receiver tiling, then the unit's trees one by one.
             let tiles = match u {
                 Unit::Group(g) => tile_group(scene, bvh, queries, *l, &groups[*g], opts),
                 Unit::Cluster(k) => tile_cluster(scene, bvh, queries, *l, &clusters[*k].1, &groups, opts),
             };
+            let cost = unit_cost(*n, tiles.iter().map(|t| t.cands.len()).max().unwrap_or(0));
             // The unit's trees in parallel too (a large receiver has hundreds of tiles).
             let res: Vec<Vec<(u32, f32)>> = tiles.par_iter().with_max_len(1).map(|t| if opts.cancelled() { Vec::new() } else { run_tile(t) }).collect();
-            res.concat()
+            (res.concat(), UnitRow { cost, seconds: t0.elapsed().as_secs_f64(), ..row })
         })
         .collect();
-    for r in results {
+    let mut per_unit = Vec::with_capacity(results.len());
+    for (r, row) in results {
         for (i, v) in r {
             out[i as usize] += v; // a point split over light parts gets one value per part
         }
+        per_unit.push(row);
     }
     let mut stats = finish_stats(total, &peaks);
     stats.tree_trace = trace.into_inner().unwrap().map(|(_, r)| r);
-    (stats.clusters, stats.cluster_points) = (clusters.len(), cluster_points);
+    stats.clusters = units.iter().filter(|(_, (_, _, u))| matches!(u, Unit::Cluster(_))).count();
+    stats.cluster_points = cluster_points;
+    stats.per_unit = per_unit;
+    (stats.units_total, stats.units_run) = (units_total, units.len());
+    stats.trees_warm = trees_warm.into_inner();
+    stats.warm = warm.map(|w| w.cache.stats());
     stats
+}
+
+/// The cost estimate of a work unit: its points times (1 + the candidate occluders of its
+/// largest shaft), in point·occluder units.
+pub(crate) fn unit_cost(points: usize, candidates: usize) -> f64 {
+    points as f64 * (1 + candidates) as f64
 }
 
 /// The exact visible part of light `l` seen from the point `x` with normal `n` (which picks

@@ -55,6 +55,17 @@ pub struct ShadeStats {
     pub rays: u64,
     pub tracer: String,
     pub reuse: bool,
+    /// Warm trees (`ShadeOptions::warm`): trees of this run taken from the cache, and the
+    /// cache's counters after the run.
+    pub trees_warm: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warm: Option<crate::warm::WarmStats>,
+    /// Parts of a run (`ShadeOptions::units`): the work units of the whole run, and those this
+    /// run shaded.
+    pub units_total: usize,
+    pub units_run: usize,
+    /// One row per work unit (exact methods): what scheduling over workers sees.
+    pub per_unit: Vec<UnitRow>,
     /// Ambient occlusion: faces of the polygonal hemisphere.
     pub hemisphere_faces: usize,
     /// One row per tree (for plots of memory per tree, Fig. 3.23).
@@ -74,6 +85,20 @@ pub struct TreeTrace {
     pub seconds: Vec<f64>,
     pub bytes: Vec<u64>,
     pub nodes: Vec<u32>,
+}
+
+/// What one work unit cost.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct UnitRow {
+    /// The unit's index in the run's plan (`render::plan`).
+    pub unit: u32,
+    /// Its light (soft shadows; 0 for ambient occlusion).
+    pub light: u32,
+    pub points: u32,
+    /// The plan's cost estimate (points × (1 + candidate occluders of the receiver's shaft)).
+    pub cost: f64,
+    /// Seconds on one thread (selection, tiling, its trees).
+    pub seconds: f64,
 }
 
 /// What one tree did.

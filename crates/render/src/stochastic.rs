@@ -115,7 +115,7 @@ pub(crate) fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], samples: u
     let rays = AtomicU64::new(0);
     let tracer = Tracer::new(scene, bvh);
     out.par_chunks_mut(nl.max(1)).enumerate().for_each(|(qi, row)| {
-        if opts.cancelled() || nl == 0 {
+        if opts.cancelled() || nl == 0 || !opts.runs_unit(qi / crate::plan::STOCHASTIC_UNIT_POINTS) {
             return;
         }
         let q = &queries[qi];

@@ -94,6 +94,29 @@ pub struct TreeStats {
     pub event_tests: u64,
 }
 
+impl TreeStats {
+    /// The work counted since `before` (a snapshot of the same tree): the counters' differences;
+    /// sizes (occluders, polytopes, edges) and the peak memory as now.
+    pub fn since(&self, before: &TreeStats) -> TreeStats {
+        TreeStats {
+            queries: self.queries - before.queries,
+            expansions: self.expansions - before.expansions,
+            plane_tests: self.plane_tests - before.plane_tests,
+            splits: self.splits - before.splits,
+            fragments: self.fragments - before.fragments,
+            locate_tests: self.locate_tests - before.locate_tests,
+            cover_tests: self.cover_tests - before.cover_tests,
+            depth_tests: self.depth_tests - before.depth_tests,
+            depth_pieces: self.depth_pieces - before.depth_pieces,
+            far_cutoffs: self.far_cutoffs - before.far_cutoffs,
+            query_restarts: self.query_restarts - before.query_restarts,
+            probes: self.probes - before.probes,
+            event_tests: self.event_tests - before.event_tests,
+            ..*self
+        }
+    }
+}
+
 /// The lazy occlusion BSP of one light and one receiving plane.
 pub struct OcclusionTree {
     /// World position of the local frame's origin.
