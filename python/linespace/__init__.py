@@ -18,6 +18,6 @@ Conventions (see ARCHITECTURE.md of the project):
 Everything runs in the Rust core with the GIL released; Ctrl-C interrupts a long call.
 """
 
-from ._linespace import Scene, SceneError, __version__, ray_tracer
+from ._linespace import Scene, SceneError, __version__, default_tree_budget, ray_tracer
 
-__all__ = ["Scene", "SceneError", "__version__", "ray_tracer"]
+__all__ = ["Scene", "SceneError", "__version__", "default_tree_budget", "ray_tracer"]

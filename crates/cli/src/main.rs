@@ -3,10 +3,14 @@
 mod image_out;
 mod npy;
 mod progress;
+mod ray;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::DVec3;
+use linespace_render::ao::AoOptions;
+use linespace_render::camera::CameraFrame;
+use linespace_render::image::Rendered;
 use linespace_render::{Method, Query, ShadeOptions};
 use linespace_scene::Scene;
 use std::path::{Path, PathBuf};
@@ -133,12 +137,34 @@ struct EngineArgs {
     /// Soft shadows, exact: the occluder model (same values to rounding).
     #[arg(long, value_enum, default_value = "triangles")]
     occluders: OccludersArg,
+    /// Run on a Ray cluster: "auto" (a running local Ray instance, else a new one), "local" (a
+    /// new one) or the cluster's address. Same values bit for bit; --threads is then per
+    /// worker (default 1). Needs Python with the linespace package and ray.
+    #[arg(long, value_name = "ADDRESS")]
+    ray: Option<String>,
+    /// With --ray: the number of workers (default: the cluster's CPUs over --threads).
+    #[arg(long)]
+    ray_workers: Option<usize>,
 }
 
 impl EngineArgs {
     /// Check the options, set the thread pool, and make the engine's options.
     fn options(&self, progress: Option<Arc<linespace_render::Progress>>) -> Result<ShadeOptions, String> {
-        set_threads(self.threads)?;
+        if self.ray.is_some() && self.trace_tree {
+            return Err("--trace-tree is not available with --ray".into());
+        }
+        if self.ray.is_none() && self.ray_workers.is_some() {
+            return Err("--ray-workers needs --ray".into());
+        }
+        if self.ray_workers == Some(0) {
+            return Err("--ray-workers must be at least 1".into());
+        }
+        if self.ray.is_some() && self.threads == Some(0) {
+            return Err("--threads must be at least 1".into());
+        }
+        if self.ray.is_none() {
+            set_threads(self.threads)?;
+        }
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
@@ -159,14 +185,67 @@ impl EngineArgs {
                 OccludersArg::Triangles => linespace_render::Occluders::Triangles,
                 OccludersArg::Silhouettes => linespace_render::Occluders::Silhouettes,
             },
+            units: None,
+            warm: None,
         })
+    }
+
+    /// The keyword arguments of `Scene.irradiance` / `Scene.ambient_occlusion` that give the
+    /// same run as `opts` (for the Ray driver).
+    fn python_options(&self, opts: &ShadeOptions, ao: Option<&linespace_render::ao::AoOptions>) -> serde_json::Value {
+        let method = match self.method {
+            MethodArg::Exact => "exact",
+            MethodArg::Stochastic => "stochastic",
+            MethodArg::Aov => "aov",
+        };
+        let mut o = serde_json::json!({
+            "method": method,
+            "reuse": opts.reuse,
+            "seed": opts.seed,
+            "backface_culling": opts.backface_culling,
+            "tree_budget_mb": opts.tree_budget_bytes as f64 / 1048576.0,
+        });
+        let m = o.as_object_mut().expect("object");
+        if self.method == MethodArg::Stochastic {
+            m.insert("samples".into(), self.samples.into());
+        }
+        match ao {
+            Some(a) => {
+                m.insert("delta".into(), a.delta.into());
+                m.insert("falloff".into(), a.falloff.into());
+                m.insert("hemisphere".into(), a.rings.into());
+                m.insert("depth_limit".into(), (if a.depth == linespace_render::DepthLimit::Polygon { "polygon" } else { "sphere" }).into());
+            }
+            None => {
+                m.insert("occluders".into(), (if opts.occluders == linespace_render::Occluders::Silhouettes { "silhouettes" } else { "triangles" }).into());
+            }
+        }
+        o
+    }
+
+    /// Start the Ray driver when `--ray` was given.
+    fn ray_driver(&self, scene: &Path, opts: &ShadeOptions, ao: Option<&linespace_render::ao::AoOptions>, warm: bool, warm_budget_mb: Option<f64>, quiet: bool) -> Result<Option<ray::RayDriver>, String> {
+        let Some(address) = &self.ray else { return Ok(None) };
+        let setup = ray::RaySetup {
+            address,
+            workers: self.ray_workers,
+            threads: self.threads.unwrap_or(1),
+            mode: if ao.is_some() { "ao" } else { "shadows" },
+            warm,
+            warm_budget_mb,
+            quiet,
+        };
+        let d = ray::RayDriver::start(scene, &setup, &self.python_options(opts, ao))?;
+        if !quiet {
+            eprintln!("linespace: Ray: {} workers on {} nodes", d.workers, d.nodes);
+        }
+        Ok(Some(d))
     }
 }
 
-/// Write `--stats`: the engine's statistics plus the given extra fields.
-fn write_stats(path: &Option<PathBuf>, stats: &linespace_render::ShadeStats, extra: serde_json::Value) -> Result<(), String> {
+/// Write `--stats`: the statistics `v` plus the given extra fields.
+fn write_stats_value(path: &Option<PathBuf>, mut v: serde_json::Value, extra: serde_json::Value) -> Result<(), String> {
     let Some(p) = path else { return Ok(()) };
-    let mut v = serde_json::to_value(stats).map_err(|e| e.to_string())?;
     if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
         o.extend(e.clone());
     }
@@ -217,6 +296,42 @@ enum Command {
         #[arg(long)]
         albedo: bool,
         /// Also write one EXR layer per light (`light0.R`, …).
+        #[arg(long)]
+        layers: bool,
+        /// No progress bar, no summary.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Render a camera path (the scene's [[camera_path]] or --cameras FILE) to numbered images
+    /// in --out-dir (frame_0000.exr, ...), keeping trees warm from frame to frame.
+    Path {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// A TOML file of [[camera_path]] tables (eye, target; optional up, fov_y), instead of the
+        /// scene's own.
+        #[arg(long)]
+        cameras: Option<PathBuf>,
+        /// The directory of the frames.
+        #[arg(long)]
+        out_dir: PathBuf,
+        /// Also write a PNG preview per frame.
+        #[arg(long)]
+        png: bool,
+        /// Also write the raw values per frame (.npy).
+        #[arg(long)]
+        raw: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        ao: AoArgs,
+        #[command(flatten)]
+        size: SizeArgs,
+        #[command(flatten)]
+        warm: WarmArgs,
+        /// Multiply by the diffuse colours (Kd) of the materials.
+        #[arg(long)]
+        albedo: bool,
+        /// Also write one EXR layer per light.
         #[arg(long)]
         layers: bool,
         /// No progress bar, no summary.
@@ -294,6 +409,10 @@ fn run(cli: Cli) -> Result<(), String> {
             ao.check(&engine)?;
             cmd_render(&scene, &out, png, raw, &engine, &ao, size, RenderLook { albedo, layers, quiet })
         }
+        Command::Path { scene, cameras, out_dir, png, raw, engine, ao, size, warm, albedo, layers, quiet } => {
+            ao.check(&engine)?;
+            cmd_path(&scene, cameras, &out_dir, png, raw, &engine, &ao, size, RenderLook { albedo, layers, quiet }, warm)
+        }
         Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
         Command::Shade { scene, queries, out, engine, ao } => {
             ao.check(&engine)?;
@@ -319,73 +438,217 @@ struct RenderLook {
     quiet: bool,
 }
 
+/// One frame: the camera's hits shaded here, or on the Ray cluster when a driver is given
+/// (then also the driver's statistics).
+fn render_frame(
+    scene: &Scene,
+    bvh: &SceneBvh,
+    frame: &CameraFrame,
+    ao: Option<&AoOptions>,
+    opts: &ShadeOptions,
+    driver: Option<&mut ray::RayDriver>,
+    frame_no: u64,
+) -> Result<(Rendered, Option<serde_json::Value>), String> {
+    let Some(d) = driver else {
+        let img = match ao {
+            Some(a) => linespace_render::image::render_ao(scene, bvh, frame, a, opts),
+            None => linespace_render::image::render(scene, bvh, frame, opts),
+        };
+        return Ok((img, None));
+    };
+    let cq = linespace_render::image::camera_queries(scene, bvh, frame);
+    let lights = if ao.is_some() { 0 } else { scene.lights.len() };
+    let (values, st) = d.shade(&cq.queries, frame_no, cq.queries.len() * lights.max(1))?;
+    let stats = linespace_render::ShadeStats {
+        method: st["method"].as_str().unwrap_or("").into(),
+        trees: st["trees"].as_u64().unwrap_or(0) as usize,
+        ..Default::default()
+    };
+    Ok((linespace_render::image::assemble(frame, cq, &values, lights, stats), Some(st)))
+}
+
+/// The image files of a rendered frame: OpenEXR (radiance leaving a white — or, with
+/// `--albedo`, coloured — Lambertian surface; per-light layers when asked; for AO 1 − AO), an
+/// optional PNG preview and raw values.
+fn write_images(scene: &Scene, out: &Path, png: Option<&Path>, raw: Option<&Path>, ao: bool, img: &Rendered, look: &RenderLook) -> Result<(), String> {
+    let (w, h) = (img.width, img.height);
+    if img.irradiance.iter().any(|v| !v.is_finite()) {
+        return Err("internal error: non-finite pixel (please report)".into());
+    }
+    let albedo = |t: u32| if look.albedo && t != u32::MAX { scene.triangle_albedo(t as usize).map(|c| c as f32) } else { [1.0; 3] };
+    if ao {
+        let rgb: Vec<[f32; 3]> = img.irradiance.iter().zip(&img.triangle).map(|(&a, &t)| if t == u32::MAX { [0.0; 3] } else { albedo(t).map(|c| c * (1.0 - a)) }).collect();
+        let channels = ["R", "G", "B"].iter().enumerate().map(|(c, n)| (n.to_string(), rgb.iter().map(|p| p[c]).collect())).collect();
+        image_out::write_exr(out, w, h, channels)?;
+        if let Some(p) = png {
+            image_out::write_png_exposed(p, w, h, &rgb, 1.0)?;
+        }
+    } else {
+        // Outgoing radiance of a Lambertian surface of the pixel's albedo: Kd / π · Σ L·E.
+        let kd: Vec<[f32; 3]> = img.triangle.iter().map(|&t| albedo(t)).collect();
+        let to_rgb = |e: &[f32]| -> Vec<[f32; 3]> { e.iter().zip(&kd).map(|(&e, k)| k.map(|c| c * e * std::f32::consts::FRAC_1_PI)).collect() };
+        let radiance = to_rgb(&img.irradiance);
+        let mut channels: Vec<(String, Vec<f32>)> = Vec::new();
+        let mut push = |prefix: &str, rgb: &[[f32; 3]]| {
+            for (c, name) in ["R", "G", "B"].iter().enumerate() {
+                channels.push((format!("{prefix}{name}"), rgb.iter().map(|p| p[c]).collect()));
+            }
+        };
+        push("", &radiance);
+        if look.layers {
+            for (l, e) in img.per_light.iter().enumerate() {
+                push(&format!("light{l}."), &to_rgb(e));
+            }
+        }
+        image_out::write_exr(out, w, h, channels)?;
+        if let Some(p) = png {
+            image_out::write_png(p, w, h, &radiance)?;
+        }
+    }
+    if let Some(p) = raw {
+        npy::write_atomic(p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
+    }
+    Ok(())
+}
+
+/// The `--stats` of a frame: the engine's (or the Ray driver's) statistics and the frame's.
+fn frame_stats(scene: &Scene, img: &Rendered, ray_stats: Option<serde_json::Value>, ao: Option<&AoOptions>, bvh_seconds: f64) -> Result<serde_json::Value, String> {
+    let mut v = match ray_stats {
+        Some(v) => v,
+        None => serde_json::to_value(&img.stats).map_err(|e| e.to_string())?,
+    };
+    let extra = serde_json::json!({
+        "bvh_build_seconds": bvh_seconds,
+        "primary_rays_seconds": img.primary_seconds,
+        "scene_triangles": scene.triangle_count(),
+        "width": img.width,
+        "height": img.height,
+    });
+    let extra = match ao {
+        Some(a) => with_ao_fields(a, extra),
+        None => extra,
+    };
+    if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
+        o.extend(e.clone());
+    }
+    Ok(v)
+}
+
 #[allow(clippy::too_many_arguments)]
-fn cmd_render(scene: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, ao: &AoArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
-    let quiet = look.quiet;
+fn cmd_render(scene_path: &Path, out: &Path, png: Option<PathBuf>, raw: Option<PathBuf>, engine: &EngineArgs, ao: &AoArgs, size: SizeArgs, look: RenderLook) -> Result<(), String> {
     let start = Instant::now();
     let counter = Arc::new(linespace_render::Progress::default());
     let opts = engine.options(Some(counter.clone()))?;
-    let (scene, bvh, bvh_seconds) = load(scene)?;
+    let (scene, bvh, bvh_seconds) = load(scene_path)?;
     let (cam, w, h) = size.camera(&scene)?;
     let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
     if ao_opts.is_none() {
         need_lights(&scene)?;
     }
-    let frame = linespace_render::camera::CameraFrame::new(&cam, w, h);
+    let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, look.quiet)?;
+    let frame = CameraFrame::new(&cam, w, h);
     let per_pixel = if ao_opts.is_some() { 1 } else { scene.lights.len() as u64 };
-    let bar = progress::Bar::start(quiet, counter, w as u64 * h as u64 * per_pixel);
-    let img = match &ao_opts {
-        Some(a) => linespace_render::image::render_ao(&scene, &bvh, &frame, a, &opts),
-        None => linespace_render::image::render(&scene, &bvh, &frame, &opts),
-    };
+    let bar = progress::Bar::start(look.quiet || driver.is_some(), counter, w as u64 * h as u64 * per_pixel);
+    let result = render_frame(&scene, &bvh, &frame, ao_opts.as_ref(), &opts, driver.as_mut(), 1);
     bar.finish();
-    if img.irradiance.iter().any(|v| !v.is_finite()) {
-        return Err("internal error: non-finite pixel (please report)".into());
-    }
-    if let Some(a) = &ao_opts {
-        return write_ao_render(&scene, out, png, raw, engine, a, &img, bvh_seconds, look, start);
-    }
-    // Outgoing radiance of a Lambertian surface of the pixel's albedo: Kd / π · Σ L·E.
-    let kd: Vec<[f32; 3]> = img
-        .triangle
-        .iter()
-        .map(|&t| if look.albedo && t != u32::MAX { scene.triangle_albedo(t as usize).map(|c| c as f32) } else { [1.0; 3] })
-        .collect();
-    let to_rgb = |e: &[f32]| -> Vec<[f32; 3]> {
-        e.iter().zip(&kd).map(|(&e, k)| k.map(|c| c * e * std::f32::consts::FRAC_1_PI)).collect()
-    };
-    let radiance = to_rgb(&img.irradiance);
-    let mut channels: Vec<(String, Vec<f32>)> = Vec::new();
-    let mut push = |prefix: &str, rgb: &[[f32; 3]]| {
-        for (c, name) in ["R", "G", "B"].iter().enumerate() {
-            channels.push((format!("{prefix}{name}"), rgb.iter().map(|p| p[c]).collect()));
-        }
-    };
-    push("", &radiance);
-    if look.layers {
-        for (l, e) in img.per_light.iter().enumerate() {
-            push(&format!("light{l}."), &to_rgb(e));
-        }
-    }
-    image_out::write_exr(out, w, h, channels)?;
-    if let Some(p) = png {
-        image_out::write_png(&p, w, h, &radiance)?;
-    }
-    if let Some(p) = raw {
-        npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
-    }
-    let extra = serde_json::json!({
-        "bvh_build_seconds": bvh_seconds,
-        "primary_rays_seconds": img.primary_seconds,
-        "scene_triangles": scene.triangle_count(),
-        "width": w,
-        "height": h,
-    });
-    write_stats(&engine.stats, &img.stats, extra)?;
-    if !quiet {
-        summary(&format!("{w}x{h}, {} lights", scene.lights.len()), &img, start, out);
+    let (img, ray_stats) = result?;
+    write_images(&scene, out, png.as_deref(), raw.as_deref(), ao_opts.is_some(), &img, &look)?;
+    write_stats_value(&engine.stats, frame_stats(&scene, &img, ray_stats, ao_opts.as_ref(), bvh_seconds)?, serde_json::json!({}))?;
+    if !look.quiet {
+        let what = match &ao_opts {
+            Some(a) => format!("ambient occlusion {w}x{h} (δ = {})", a.delta),
+            None => format!("{w}x{h}, {} lights", scene.lights.len()),
+        };
+        summary(&what, &img, start, out);
     }
     Ok(())
+}
+
+/// `linespace path`: the frames of a camera path, rendered in turn to numbered images, the
+/// trees of whole receivers kept warm from frame to frame (exact soft shadows).
+#[allow(clippy::too_many_arguments)]
+fn cmd_path(scene_path: &Path, cameras: Option<PathBuf>, out_dir: &Path, png: bool, raw: bool, engine: &EngineArgs, ao: &AoArgs, size: SizeArgs, look: RenderLook, warm_opts: WarmArgs) -> Result<(), String> {
+    let start = Instant::now();
+    let opts = engine.options(None)?;
+    let (scene, bvh, bvh_seconds) = load(scene_path)?;
+    let cams = match &cameras {
+        Some(f) => linespace_scene::scene::load_camera_path(f, scene.camera.as_ref()).map_err(|e| e.to_string())?,
+        None => scene.camera_path.clone(),
+    };
+    if cams.is_empty() {
+        return Err(format!("{}: no camera path: add [[camera_path]] tables (eye, target) to the scene, or give --cameras FILE", scene.path.display()));
+    }
+    let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
+    if ao_opts.is_none() {
+        need_lights(&scene)?;
+    }
+    let warm = !warm_opts.no_warm && ao_opts.is_none() && opts.method == Method::Exact && opts.reuse;
+    if let Some(b) = warm_opts.warm_budget_mb {
+        if !(b > 0.0 && b.is_finite()) {
+            return Err(format!("--warm-budget-mb must be positive, got {b}"));
+        }
+    }
+    let budget = warm_opts.warm_budget_mb.map_or_else(linespace_render::warm::default_warm_budget, |m| (m * 1048576.0) as usize);
+    let cache = Arc::new(linespace_render::warm::TreeCache::new(linespace_render::warm::DEFAULT_KEEP_FRAMES, budget));
+    let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), warm, warm_opts.warm_budget_mb, look.quiet)?;
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let mut frames = Vec::new();
+    for (k, cam) in cams.iter().enumerate() {
+        let t = Instant::now();
+        let (w, h) = (size.width.unwrap_or(cam.width), size.height.unwrap_or(cam.height));
+        if w == 0 || h == 0 {
+            return Err("--width and --height must be positive".into());
+        }
+        let frame = CameraFrame::new(cam, w, h);
+        let counter = Arc::new(linespace_render::Progress::default());
+        let warm_k = warm.then(|| linespace_render::warm::Warm { cache: cache.clone(), frame: k as u64 + 1 });
+        let opts_k = ShadeOptions { progress: Some(counter.clone()), warm: warm_k, ..opts.clone() };
+        let per_pixel = if ao_opts.is_some() { 1 } else { scene.lights.len() as u64 };
+        let bar = progress::Bar::start(look.quiet || driver.is_some(), counter, w as u64 * h as u64 * per_pixel);
+        let result = render_frame(&scene, &bvh, &frame, ao_opts.as_ref(), &opts_k, driver.as_mut(), k as u64 + 1);
+        bar.finish();
+        let (img, ray_stats) = result?;
+        let name = |ext: &str| out_dir.join(format!("frame_{k:04}.{ext}"));
+        write_images(&scene, &name("exr"), png.then(|| name("png")).as_deref(), raw.then(|| name("npy")).as_deref(), ao_opts.is_some(), &img, &look)?;
+        let mut st = frame_stats(&scene, &img, ray_stats, ao_opts.as_ref(), bvh_seconds)?;
+        let seconds = t.elapsed().as_secs_f64();
+        if let Some(o) = st.as_object_mut() {
+            o.insert("frame".into(), k.into());
+            o.insert("frame_seconds".into(), seconds.into());
+            o.remove("per_tree");
+        }
+        if !look.quiet {
+            let reused = st["trees_warm"].as_u64().unwrap_or(0);
+            eprintln!("linespace: frame {k}: {w}x{h} in {seconds:.2} s ({} trees, {reused} warm) -> {}", st["trees"], name("exr").display());
+        }
+        frames.push(st);
+    }
+    let total = start.elapsed().as_secs_f64();
+    let v = serde_json::json!({
+        "frames": frames,
+        "total_seconds": total,
+        "warm": warm,
+        "ray": engine.ray.is_some(),
+        "scene_triangles": scene.triangle_count(),
+    });
+    write_stats_value(&engine.stats, v, serde_json::json!({}))?;
+    if !look.quiet {
+        eprintln!("linespace: {} frames in {total:.2} s{} -> {}", cams.len(), if warm { " (warm trees)" } else { "" }, out_dir.display());
+    }
+    Ok(())
+}
+
+/// Warm trees of `linespace path`.
+#[derive(Args, Clone, Copy, Debug)]
+struct WarmArgs {
+    /// Build every frame's trees anew (by default the trees of whole receivers are kept from
+    /// frame to frame: exact soft shadows, equal to a cold render to rounding).
+    #[arg(long)]
+    no_warm: bool,
+    /// Memory bound of the warm trees in MiB (per process or Ray worker; default: a quarter of
+    /// the machine's memory); past it the least recently used trees go first.
+    #[arg(long)]
+    warm_budget_mb: Option<f64>,
 }
 
 /// `extra` (a JSON object) with the ambient-occlusion settings added, for `--stats`.
@@ -400,57 +663,8 @@ fn with_ao_fields(a: &linespace_render::ao::AoOptions, mut extra: serde_json::Va
     extra
 }
 
-/// The outputs of `render --mode ao`: 1 − AO as the image (times Kd with --albedo), AO raw.
-#[allow(clippy::too_many_arguments)]
-fn write_ao_render(
-    scene: &Scene,
-    out: &Path,
-    png: Option<PathBuf>,
-    raw: Option<PathBuf>,
-    engine: &EngineArgs,
-    ao: &linespace_render::ao::AoOptions,
-    img: &linespace_render::image::Rendered,
-    bvh_seconds: f64,
-    look: RenderLook,
-    start: Instant,
-) -> Result<(), String> {
-    let (w, h) = (img.width, img.height);
-    let rgb: Vec<[f32; 3]> = img
-        .irradiance
-        .iter()
-        .zip(&img.triangle)
-        .map(|(&a, &t)| {
-            if t == u32::MAX {
-                return [0.0; 3];
-            }
-            let k = if look.albedo { scene.triangle_albedo(t as usize).map(|c| c as f32) } else { [1.0; 3] };
-            k.map(|c| c * (1.0 - a))
-        })
-        .collect();
-    let channels = ["R", "G", "B"].iter().enumerate().map(|(c, n)| (n.to_string(), rgb.iter().map(|p| p[c]).collect())).collect();
-    image_out::write_exr(out, w, h, channels)?;
-    if let Some(p) = png {
-        image_out::write_png_exposed(&p, w, h, &rgb, 1.0)?;
-    }
-    if let Some(p) = raw {
-        npy::write_atomic(&p, &npy::npy_f32_bytes(&[h as usize, w as usize], &img.irradiance))?;
-    }
-    let extra = with_ao_fields(ao, serde_json::json!({
-        "bvh_build_seconds": bvh_seconds,
-        "primary_rays_seconds": img.primary_seconds,
-        "scene_triangles": scene.triangle_count(),
-        "width": w,
-        "height": h,
-    }));
-    write_stats(&engine.stats, &img.stats, extra)?;
-    if !look.quiet {
-        summary(&format!("ambient occlusion {w}x{h} (δ = {})", ao.delta), &img, start, out);
-    }
-    Ok(())
-}
-
 /// The closing line of `render`: what was rendered, how long it took, where it went.
-fn summary(what: &str, img: &linespace_render::image::Rendered, start: Instant, out: &Path) {
+fn summary(what: &str, img: &Rendered, start: Instant, out: &Path) {
     eprintln!(
         "linespace: rendered {what}, in {:.2} s ({}; {} trees, primary rays {:.2} s) -> {}",
         start.elapsed().as_secs_f64(),
@@ -493,37 +707,43 @@ fn cmd_queries(scene: &Path, out: &Path, size: SizeArgs, stride: usize, threads:
     Ok(())
 }
 
-fn cmd_shade(scene: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: &AoArgs) -> Result<(), String> {
+fn cmd_shade(scene_path: &Path, queries: &Path, out: &Path, engine: &EngineArgs, ao: &AoArgs) -> Result<(), String> {
     let opts = engine.options(None)?;
-    let (scene, bvh, bvh_seconds) = load(scene)?;
+    let (scene, bvh, bvh_seconds) = load(scene_path)?;
     let qs = load_queries(queries, &scene)?;
-    if ao.mode == ModeArg::Ao {
-        let a = ao.options(&scene)?;
-        let (values, st) = linespace_render::ao::ambient_occlusion(&scene, &bvh, &qs, &a, &opts);
-        if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
-            return Err(format!("internal error: non-finite result at query {bad} (please report)"));
+    let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
+    if ao_opts.is_none() {
+        need_lights(&scene)?;
+    }
+    let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, false)?;
+    let lights = if ao_opts.is_some() { 1 } else { scene.lights.len() };
+    let (values, stats) = match (&mut driver, &ao_opts) {
+        (Some(d), _) => d.shade(&qs, 1, qs.len() * lights)?,
+        (None, Some(a)) => {
+            let (v, st) = linespace_render::ao::ambient_occlusion(&scene, &bvh, &qs, a, &opts);
+            (v, serde_json::to_value(&st).map_err(|e| e.to_string())?)
         }
-        npy::write_atomic(out, &npy::npy_f32_bytes(&[qs.len()], &values))?;
-        let extra = with_ao_fields(&a, serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count()}));
-        write_stats(&engine.stats, &st, extra)?;
-        eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {:.3} s ({}, {} trees)", qs.len(), a.delta, st.wall_seconds, st.method, st.trees);
-        return Ok(());
-    }
-    need_lights(&scene)?;
-    let (values, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
+        (None, None) => {
+            let (v, st) = linespace_render::shade(&scene, &bvh, &qs, &opts);
+            (v, serde_json::to_value(&st).map_err(|e| e.to_string())?)
+        }
+    };
     if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
-        return Err(format!("internal error: non-finite result at query {} (please report)", bad / scene.lights.len()));
+        return Err(format!("internal error: non-finite result at query {} (please report)", bad / lights));
     }
-    npy::write_atomic(out, &npy::npy_f32_bytes(&[qs.len(), scene.lights.len()], &values))?;
-    write_stats(&engine.stats, &st, serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count()}))?;
-    eprintln!(
-        "linespace: shaded {} points × {} lights in {:.3} s ({}, {} trees)",
-        qs.len(),
-        scene.lights.len(),
-        st.wall_seconds,
-        st.method,
-        st.trees
-    );
+    let shape = if ao_opts.is_some() { vec![qs.len()] } else { vec![qs.len(), lights] };
+    npy::write_atomic(out, &npy::npy_f32_bytes(&shape, &values))?;
+    let extra = serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count()});
+    let extra = match &ao_opts {
+        Some(a) => with_ao_fields(a, extra),
+        None => extra,
+    };
+    let (wall, method, trees) = (stats["wall_seconds"].as_f64().unwrap_or(0.0), stats["method"].as_str().unwrap_or("").to_string(), stats["trees"].clone());
+    write_stats_value(&engine.stats, stats, extra)?;
+    match &ao_opts {
+        Some(a) => eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {wall:.3} s ({method}, {trees} trees)", qs.len(), a.delta),
+        None => eprintln!("linespace: shaded {} points × {} lights in {wall:.3} s ({method}, {trees} trees)", qs.len(), scene.lights.len()),
+    }
     Ok(())
 }
 

@@ -183,8 +183,12 @@ struct Engine {
     reuse: bool,
     seed: u64,
     backface_culling: bool,
-    tree_budget_mb: Option<usize>,
+    tree_budget_mb: Option<f64>,
     occluders: linespace_render::Occluders,
+    /// Only these work units of the run's plan (`Scene.plan`).
+    units: Option<Arc<Vec<u32>>>,
+    /// The scene's warm tree cache and the frame, when asked.
+    warm: Option<linespace_render::warm::Warm>,
 }
 
 /// The occluder model of soft shadows: "triangles" (the thesis) or "silhouettes".
@@ -203,13 +207,69 @@ impl Engine {
             reuse: self.reuse,
             backface_culling: self.backface_culling,
             seed: self.seed,
-            tree_budget_bytes: self.tree_budget_mb.map(|m| m << 20).unwrap_or_else(linespace_render::shade::default_tree_budget),
+            tree_budget_bytes: self.tree_budget_mb.map(|m| (m * 1048576.0) as usize).unwrap_or_else(linespace_render::shade::default_tree_budget),
             progress: Some(progress.clone()),
             trace_largest_tree: false,
             clusters: true,
             occluders: self.occluders,
+            units: self.units.clone(),
+            warm: self.warm.clone(),
         }
     }
+}
+
+/// A tree budget in MiB: positive and finite.
+fn budget(mb: Option<f64>) -> PyResult<Option<f64>> {
+    match mb {
+        Some(m) if !(m > 0.0 && m.is_finite()) => Err(value_err(format!("tree_budget_mb must be positive, got {m}"))),
+        m => Ok(m),
+    }
+}
+
+/// `units=`: indices into the run's plan, sorted and deduplicated.
+fn unit_list(py: Python<'_>, units: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Arc<Vec<u32>>>> {
+    let Some(u) = units else { return Ok(None) };
+    let (v, _) = integers(py, u, "units", None)?;
+    let mut out = Vec::with_capacity(v.len());
+    for (i, k) in v.into_iter().enumerate() {
+        if !(0..=u32::MAX as i64).contains(&k) {
+            return Err(value_err(format!("units[{i}] = {k} is not a unit index")));
+        }
+        out.push(k as u32);
+    }
+    out.sort_unstable();
+    out.dedup();
+    Ok(Some(Arc::new(out)))
+}
+
+/// A camera dict (`eye`, `target`, optional `up`, `fov_y`) over the scene's camera.
+fn camera_override(py: Python<'_>, base: Option<&linespace_scene::Camera>, cam: &Bound<'_, PyAny>) -> PyResult<linespace_scene::Camera> {
+    let d = cam.cast::<PyDict>().map_err(|_| value_err("camera must be a dict with eye and target (optional up, fov_y)"))?;
+    for k in d.keys() {
+        let k: String = k.extract()?;
+        if !["eye", "target", "up", "fov_y"].contains(&k.as_str()) {
+            return Err(value_err(format!("camera: unknown key \"{k}\" (eye, target, up, fov_y)")));
+        }
+    }
+    let get = |k: &str| -> PyResult<Option<DVec3>> {
+        match d.get_item(k)? {
+            Some(v) => {
+                let p = points(py, &v, &format!("camera {k}"))?;
+                if p.len() != 1 {
+                    return Err(value_err(format!("camera {k} must be 3 numbers")));
+                }
+                Ok(Some(p[0]))
+            }
+            None => Ok(None),
+        }
+    };
+    let eye = get("eye")?.ok_or_else(|| value_err("camera needs eye"))?;
+    let target = get("target")?.ok_or_else(|| value_err("camera needs target"))?;
+    let up = get("up")?.or(base.map(|c| c.up)).unwrap_or(DVec3::Y);
+    let fov: Option<f64> = d.get_item("fov_y")?.map(|v| v.extract()).transpose()?;
+    let fov = fov.or(base.map(|c| c.fov_y)).unwrap_or(60.0);
+    let (w, h) = base.map_or((640, 480), |c| (c.width, c.height));
+    linespace_scene::scene::camera_from(eye, target, up, fov, w, h).map_err(|m| value_err(m.replace("[camera] ", "camera: ")))
 }
 
 /// AO settings: the arguments over the scene's `ao` settings.
@@ -238,6 +298,8 @@ struct PyScene {
     scene: Arc<Scene>,
     bvh: Arc<SceneBvh>,
     stats: Mutex<Option<String>>,
+    /// The warm tree cache (created by the first call with `warm=True`) and its last frame.
+    warm: Mutex<(Option<Arc<linespace_render::warm::TreeCache>>, u64)>,
 }
 
 impl PyScene {
@@ -248,7 +310,7 @@ impl PyScene {
         let scene = Arc::new(scene);
         let s2 = scene.clone();
         let bvh = guarded(py, move || SceneBvh::build(&s2.triangles()))?;
-        Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None) })
+        Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None), warm: Mutex::new((None, 0)) })
     }
 
     fn record(&self, stats: &ShadeStats, extra: serde_json::Value) {
@@ -275,6 +337,25 @@ impl PyScene {
         }
     }
 
+    /// The warm cache use of a call: `warm=True` takes the scene's cache (made on first use)
+    /// at `frame` (default: the last frame + 1).
+    fn warm_use(&self, warm: bool, frame: Option<u64>) -> PyResult<Option<linespace_render::warm::Warm>> {
+        if !warm {
+            if frame.is_some() {
+                return Err(value_err("frame is for warm=True"));
+            }
+            return Ok(None);
+        }
+        let mut w = self.warm.lock().map_err(|_| PyRuntimeError::new_err("warm lock poisoned"))?;
+        let frame = frame.unwrap_or(w.1 + 1);
+        w.1 = w.1.max(frame);
+        let cache = w
+            .0
+            .get_or_insert_with(|| Arc::new(linespace_render::warm::TreeCache::new(linespace_render::warm::DEFAULT_KEEP_FRAMES, linespace_render::warm::default_warm_budget())))
+            .clone();
+        Ok(Some(linespace_render::warm::Warm { cache, frame }))
+    }
+
     fn need_lights(&self) -> PyResult<()> {
         if self.scene.lights.is_empty() {
             return Err(value_err("the scene has no light: soft shadows need one (ambient occlusion needs none)"));
@@ -282,8 +363,12 @@ impl PyScene {
         Ok(())
     }
 
-    fn frame(&self, width: Option<u32>, height: Option<u32>) -> PyResult<CameraFrame> {
-        let cam = self.scene.camera.clone().ok_or_else(|| value_err("the scene has no camera"))?;
+    /// The frame of the scene's camera, or of `camera` over it.
+    fn frame_for(&self, py: Python<'_>, camera: Option<&Bound<'_, PyAny>>, width: Option<u32>, height: Option<u32>) -> PyResult<CameraFrame> {
+        let cam = match camera {
+            Some(c) => camera_override(py, self.scene.camera.as_ref(), c)?,
+            None => self.scene.camera.clone().ok_or_else(|| value_err("the scene has no camera (pass camera=)"))?,
+        };
         let (w, h) = (width.unwrap_or(cam.width), height.unwrap_or(cam.height));
         if w == 0 || h == 0 {
             return Err(value_err("width and height must be positive"));
@@ -424,7 +509,13 @@ impl PyScene {
     /// `method` is "exact" or "stochastic" (`samples` shadow rays per point and light, 256).
     /// A point on its triangle's boundary or touched by an occluder gets the limit from the
     /// triangle's interior (towards its centroid).
-    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    ///
+    /// `units` (indices into `Scene.plan(...)["units"]`): shade only those work units; the
+    /// other entries are 0 and the units' entries are those of the whole call, bit for bit.
+    /// `warm=True` keeps the trees of whole receivers in the scene's cache for the next call
+    /// (`frame`, default the last + 1; see `Scene.warm_stats`): the values agree with a cold
+    /// call to rounding.
+    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", units=None, warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn irradiance<'py>(
         &self,
@@ -439,15 +530,21 @@ impl PyScene {
         seed: u64,
         threads: Option<usize>,
         backface_culling: bool,
-        tree_budget_mb: Option<usize>,
+        tree_budget_mb: Option<f64>,
         occluders: &str,
+        units: Option<&Bound<'py, PyAny>>,
+        warm: bool,
+        frame: Option<u64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.need_lights()?;
         let m = self::method(method, samples, false)?;
         let silhouettes = occluder_model(occluders)?;
+        if light.is_some() && (units.is_some() || warm) {
+            return Err(value_err("light= cannot be combined with units= or warm=True"));
+        }
         let scene = self.one_light(light)?;
         let qs = queries(py, &scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: silhouettes };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: unit_list(py, units)?, warm: self.warm_use(warm, frame)? };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let bvh = self.bvh.clone();
@@ -463,7 +560,8 @@ impl PyScene {
     /// "exact", "stochastic" (`samples` cosine-weighted rays, 256) or "aov" (no visibility).
     /// A point on its triangle's boundary or touched by an occluder gets the limit from the
     /// triangle's interior (towards its centroid).
-    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None))]
+    /// `units`: as in `irradiance` (with a plan made with mode="ao").
+    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, units=None))]
     #[allow(clippy::too_many_arguments)]
     fn ambient_occlusion<'py>(
         &self,
@@ -481,12 +579,13 @@ impl PyScene {
         seed: u64,
         threads: Option<usize>,
         backface_culling: bool,
-        tree_budget_mb: Option<usize>,
+        tree_budget_mb: Option<f64>,
+        units: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let m = self::method(method, samples, true)?;
         let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: linespace_render::Occluders::Triangles };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: linespace_render::Occluders::Triangles, units: unit_list(py, units)?, warm: None };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -543,7 +642,10 @@ impl PyScene {
     /// "shadows": Σ radiance × irradiance over the lights (divide by π for the radiance leaving
     /// a white Lambertian surface; 0 on the background). Mode "ao": the ambient occlusion (0 on
     /// the background). Other options as in `irradiance` and `ambient_occlusion`.
-    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    /// `camera` (a dict of eye, target and optional up, fov_y) renders from another view than
+    /// the scene's; `warm=True` (soft shadows, exact) keeps trees for the next frame, as in
+    /// `irradiance`.
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", camera=None, warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -561,8 +663,11 @@ impl PyScene {
         seed: u64,
         threads: Option<usize>,
         backface_culling: bool,
-        tree_budget_mb: Option<usize>,
+        tree_budget_mb: Option<f64>,
         occluders: &str,
+        camera: Option<&Bound<'py, PyAny>>,
+        warm: bool,
+        frame: Option<u64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
         let ao = match mode {
@@ -577,8 +682,12 @@ impl PyScene {
             m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
         };
         let m = self::method(method, samples, ao.is_some())?;
-        let frame = self.frame(width, height)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb, occluders: silhouettes };
+        if warm && ao.is_some() {
+            return Err(value_err("warm=True is for mode=\"shadows\" (ambient occlusion trees are cut to each frame's points)"));
+        }
+        let warm = self.warm_use(warm, frame)?;
+        let frame = self.frame_for(py, camera, width, height)?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -593,9 +702,10 @@ impl PyScene {
     /// The camera's primary hits as queries (scan-line order, background pixels left out): a
     /// dict of `triangle` (N,) int64, `position` and `normal` (N, 3) float64 and `pixel` (N, 2)
     /// int64 (column, row) — the arrays `linespace queries` writes.
-    #[pyo3(signature = (*, width=None, height=None, threads=None))]
-    fn camera_queries<'py>(&self, py: Python<'py>, width: Option<u32>, height: Option<u32>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
-        let frame = self.frame(width, height)?;
+    /// `camera`: another view, as in `render`.
+    #[pyo3(signature = (*, width=None, height=None, threads=None, camera=None))]
+    fn camera_queries<'py>(&self, py: Python<'py>, width: Option<u32>, height: Option<u32>, threads: Option<usize>, camera: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        let frame = self.frame_for(py, camera, width, height)?;
         let progress = Arc::new(Progress::default());
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
         let hits = run(py, threads, &progress, || linespace_render::camera::primary_hits(&scene, &bvh, &frame))?;
@@ -615,6 +725,87 @@ impl PyScene {
         d.set_item("normal", rows(py, &nrm)?)?;
         d.set_item("pixel", PyArray1::from_vec(py, pix).reshape([n, 2])?)?;
         Ok(d)
+    }
+
+    /// The work units of a call with these queries and options (for running its parts on other
+    /// workers, e.g. `linespace.distributed`): a dict of `light`, `points` (entries), `cost`
+    /// (points × (1 + candidate occluders of the receiver's shaft)) and `key` (names the same
+    /// receiver in other frames) per unit, and `unit_of`, the unit of each output entry (row-major
+    /// (N, L) for shadows, (N,) for ao). Pass a subset of unit indices as `units=` to
+    /// `irradiance` / `ambient_occlusion` with the same queries and options.
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[allow(clippy::too_many_arguments)]
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        triangle: &Bound<'py, PyAny>,
+        position: &Bound<'py, PyAny>,
+        normal: &Bound<'py, PyAny>,
+        mode: &str,
+        method: &str,
+        samples: Option<u32>,
+        delta: Option<f64>,
+        falloff: Option<bool>,
+        hemisphere: Option<i64>,
+        depth_limit: Option<&str>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+        tree_budget_mb: Option<f64>,
+        occluders: &str,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let silhouettes = occluder_model(occluders)?;
+        let ao = match mode {
+            "shadows" => {
+                self.need_lights()?;
+                None
+            }
+            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
+            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
+        };
+        let m = self::method(method, samples, ao.is_some())?;
+        let qs = queries(py, &self.scene, triangle, position, normal)?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
+        let progress = Arc::new(Progress::default());
+        let opts = engine.options(&progress);
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let p = run(py, threads, &progress, || {
+            let mode = match &ao {
+                Some(a) => linespace_render::plan::Mode::Ao(a),
+                None => linespace_render::plan::Mode::Shadows,
+            };
+            linespace_render::plan::plan(&scene, &bvh, &qs, mode, &opts)
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("light", PyArray1::from_vec(py, p.units.iter().map(|u| u.light).collect::<Vec<u32>>()))?;
+        d.set_item("points", PyArray1::from_vec(py, p.units.iter().map(|u| u.points).collect::<Vec<u32>>()))?;
+        d.set_item("cost", PyArray1::from_vec(py, p.units.iter().map(|u| u.cost).collect::<Vec<f64>>()))?;
+        d.set_item("key", PyArray1::from_vec(py, p.units.iter().map(|u| u.key).collect::<Vec<u64>>()))?;
+        d.set_item("unit_of", PyArray1::from_vec(py, p.unit_of))?;
+        Ok(d)
+    }
+
+    /// The warm tree cache's counters (a dict: frame, reused, built, evicted_age,
+    /// evicted_budget, cleared, trees, bytes, keep_frames, budget_bytes), or None before the
+    /// first call with `warm=True`.
+    #[getter]
+    fn warm_stats<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let w = self.warm.lock().map_err(|_| PyRuntimeError::new_err("warm lock poisoned"))?;
+        let Some(c) = &w.0 else { return Ok(None) };
+        let text = serde_json::to_string(&c.stats()).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok(Some(py.import("json")?.call_method1("loads", (text,))?))
+    }
+
+    /// Set up (or reset) the warm tree cache: trees unused for more than `keep_frames` frames
+    /// are dropped, and past `budget_mb` (default: a quarter of the machine's memory) the least
+    /// recently used go first. Drops the trees held.
+    #[pyo3(signature = (*, keep_frames=2, budget_mb=None))]
+    fn warm_trees(&self, keep_frames: u64, budget_mb: Option<f64>) -> PyResult<()> {
+        let b = budget(budget_mb)?.map_or_else(linespace_render::warm::default_warm_budget, |m| (m * 1048576.0) as usize);
+        let mut w = self.warm.lock().map_err(|_| PyRuntimeError::new_err("warm lock poisoned"))?;
+        *w = (Some(Arc::new(linespace_render::warm::TreeCache::new(keep_frames, b))), 0);
+        Ok(())
     }
 
     /// Statistics of the last call (a dict, as `--stats` writes), or None before any.
@@ -720,11 +911,19 @@ fn ray_tracer() -> &'static str {
     }
 }
 
+/// The default memory budget of one tree, in bytes (it depends on the machine: pass it as
+/// `tree_budget_mb=default_tree_budget() / 2**20` to get the same results on another).
+#[pyfunction]
+fn default_tree_budget() -> usize {
+    linespace_render::shade::default_tree_budget()
+}
+
 #[pymodule]
 fn _linespace(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
     m.add("SceneError", m.py().get_type::<SceneError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(ray_tracer, m)?)?;
+    m.add_function(wrap_pyfunction!(default_tree_budget, m)?)?;
     Ok(())
 }

@@ -22,8 +22,18 @@ pub struct Rendered {
     pub primary_seconds: f64,
 }
 
-/// The primary hits as queries: (queries, pixel of each query, triangle per pixel, seconds).
-fn camera_queries(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame) -> (Vec<Query>, Vec<usize>, Vec<u32>, f64) {
+/// The primary hits of a camera frame as queries.
+pub struct CameraQueries {
+    pub queries: Vec<Query>,
+    /// The pixel (row-major index) of each query.
+    pub pixel_of: Vec<usize>,
+    /// The triangle seen at each pixel (u32::MAX for the background).
+    pub triangle: Vec<u32>,
+    pub primary_seconds: f64,
+}
+
+/// The primary hits as queries, in scan-line order.
+pub fn camera_queries(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame) -> CameraQueries {
     let t = Instant::now();
     let hits = primary_hits(scene, bvh, frame);
     let primary_seconds = t.elapsed().as_secs_f64();
@@ -37,26 +47,22 @@ fn camera_queries(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame) -> (Vec<Qu
             queries.push(Query { triangle: h.triangle, position: h.position, normal: h.normal });
         }
     }
-    (queries, pixel_of, triangle, primary_seconds)
+    CameraQueries { queries, pixel_of, triangle, primary_seconds }
 }
 
-/// Ambient occlusion of the camera view: `irradiance` holds the AO per pixel (0 open, 1
-/// occluded; 0 for the background), `per_light` is empty.
-pub fn render_ao(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame, ao: &AoOptions, opts: &ShadeOptions) -> Rendered {
-    let (queries, pixel_of, triangle, primary_seconds) = camera_queries(scene, bvh, frame);
-    let (values, stats) = ambient_occlusion(scene, bvh, &queries, ao, opts);
-    let mut image = vec![0f32; triangle.len()];
-    for (q, &k) in pixel_of.iter().enumerate() {
-        image[k] = values[q];
-    }
-    Rendered { width: frame.width, height: frame.height, irradiance: image, per_light: Vec::new(), triangle, stats, primary_seconds }
-}
-
-pub fn render(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame, opts: &ShadeOptions) -> Rendered {
-    let (queries, pixel_of, triangle, primary_seconds) = camera_queries(scene, bvh, frame);
-    let (values, stats) = shade(scene, bvh, &queries, opts);
-    let nl = scene.lights.len();
+/// The image of shaded camera queries: `values` as `shade` returns them for `lights` lights
+/// ((N, lights), summed over the lights in f64), or as `ambient_occlusion` does (`lights` = 0:
+/// (N,), the AO per pixel).
+pub fn assemble(frame: &CameraFrame, cq: CameraQueries, values: &[f32], lights: usize, stats: ShadeStats) -> Rendered {
+    let CameraQueries { pixel_of, triangle, primary_seconds, .. } = cq;
     let mut irradiance = vec![0f32; triangle.len()];
+    if lights == 0 {
+        for (q, &k) in pixel_of.iter().enumerate() {
+            irradiance[k] = values[q];
+        }
+        return Rendered { width: frame.width, height: frame.height, irradiance, per_light: Vec::new(), triangle, stats, primary_seconds };
+    }
+    let nl = lights;
     let mut per_light = vec![vec![0f32; triangle.len()]; nl];
     for (q, &k) in pixel_of.iter().enumerate() {
         let row = &values[q * nl..(q + 1) * nl];
@@ -66,4 +72,18 @@ pub fn render(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame, opts: &ShadeOp
         }
     }
     Rendered { width: frame.width, height: frame.height, irradiance, per_light, triangle, stats, primary_seconds }
+}
+
+/// Ambient occlusion of the camera view: `irradiance` holds the AO per pixel (0 open, 1
+/// occluded; 0 for the background), `per_light` is empty.
+pub fn render_ao(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame, ao: &AoOptions, opts: &ShadeOptions) -> Rendered {
+    let cq = camera_queries(scene, bvh, frame);
+    let (values, stats) = ambient_occlusion(scene, bvh, &cq.queries, ao, opts);
+    assemble(frame, cq, &values, 0, stats)
+}
+
+pub fn render(scene: &Scene, bvh: &SceneBvh, frame: &CameraFrame, opts: &ShadeOptions) -> Rendered {
+    let cq = camera_queries(scene, bvh, frame);
+    let (values, stats) = shade(scene, bvh, &cq.queries, opts);
+    assemble(frame, cq, &values, scene.lights.len(), stats)
 }

@@ -16,6 +16,9 @@
 //! fov_y = 60.0                        # vertical, degrees
 //! width = 1280
 //! height = 720
+//! [[camera_path]]                     # optional: the frames of `linespace path`, in order
+//! eye = [0, 1, 3]                     # up, fov_y default to [camera]'s (or [0, 1, 0], 60);
+//! target = [0, 1, 0]                  # the image size is [camera]'s
 //! [ao]                                # ambient occlusion (render/shade --mode ao)
 //! delta = 2.0                         # occlusion distance δ, scene units
 //! falloff = false                     # weight fragments by 1 − √(d/δ)
@@ -80,7 +83,59 @@ struct SceneSpec {
     #[serde(default)]
     light: Vec<LightSpec>,
     camera: Option<CameraSpec>,
+    #[serde(default)]
+    camera_path: Vec<PathCameraSpec>,
     ao: Option<AoSpec>,
+}
+
+/// A frame of a camera path: eye and target, the rest from the scene's camera.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+struct PathCameraSpec {
+    eye: [f64; 3],
+    target: [f64; 3],
+    up: Option<[f64; 3]>,
+    fov_y: Option<f64>,
+}
+
+/// A camera path file: `[[camera_path]]` tables, as in a scene file.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathFileSpec {
+    camera_path: Vec<PathCameraSpec>,
+}
+
+/// The cameras of `[[camera_path]]` tables over a base camera (up, fov_y, image size).
+fn path_cameras(specs: &[PathCameraSpec], base: Option<&Camera>) -> Result<Vec<Camera>, String> {
+    specs
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let c = CameraSpec {
+                eye: f.eye,
+                target: f.target,
+                up: f.up.or(base.map(|b| b.up.to_array())).unwrap_or([0.0, 1.0, 0.0]),
+                fov_y: f.fov_y.or(base.map(|b| b.fov_y)).unwrap_or(60.0),
+                width: base.map_or(640, |b| b.width),
+                height: base.map_or(480, |b| b.height),
+            };
+            make_camera(&c).map_err(|m| m.replace("[camera]", &format!("[[camera_path]] frame {k}")))
+        })
+        .collect()
+}
+
+/// A camera path file (TOML with `[[camera_path]]` tables: eye, target, optional up and fov_y,
+/// which default to `base`'s, as does the image size). Errors name the file and the frame.
+pub fn load_camera_path(path: &Path, base: Option<&Camera>) -> Result<Vec<Camera>, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))?;
+    let spec: PathFileSpec = toml::from_str(&text).map_err(|e| {
+        let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1).unwrap_or(0);
+        SceneError::parse(path, line, e.message().to_string())
+    })?;
+    if spec.camera_path.is_empty() {
+        return Err(SceneError::invalid(path, "[[camera_path]] lists no frame"));
+    }
+    path_cameras(&spec.camera_path, base).map_err(|m| SceneError::invalid(path, m))
 }
 
 /// A uniform, one-sided Lambertian polygonal emitter.
@@ -122,6 +177,8 @@ pub struct Scene {
     pub mesh: Mesh,
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
+    /// The frames of `[[camera_path]]` (TOML scenes), in order; empty when there is none.
+    pub camera_path: Vec<Camera>,
     pub ao: Option<AoSettings>,
     /// Diffuse colour (`Kd`) by material index of `mesh.material_names`; white when unknown.
     pub albedo: Vec<[f64; 3]>,
@@ -194,6 +251,7 @@ impl Scene {
             Some(c) => Some(make_camera(&c).map_err(|m| SceneError::invalid(path, m))?),
             None => file_camera.map(|c| camera_from_gltf(&c)).transpose().map_err(|m| SceneError::invalid(path, m))?,
         };
+        let camera_path = path_cameras(&spec.camera_path, camera.as_ref()).map_err(|m| SceneError::invalid(path, m))?;
         let ao = match spec.ao {
             Some(a) => Some(make_ao(a.delta, a.falloff, a.hemisphere, a.depth_limit.as_deref()).map_err(|m| SceneError::invalid(path, m))?),
             None => None,
@@ -205,7 +263,7 @@ impl Scene {
         };
         let albedo = albedo(&mesh, &libs, files)?;
         let warnings = std::mem::take(&mut mesh.warnings);
-        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, ao, albedo, warnings })
+        Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, camera_path, ao, albedo, warnings })
     }
 
     /// The triangles of the meshes' material `name` (empty when there is none).
@@ -229,7 +287,7 @@ impl Scene {
 
     /// Build a scene from parts (tests, bindings).
     pub fn from_parts(mesh: Mesh, lights: Vec<Light>, camera: Option<Camera>) -> Scene {
-        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, ao: None, albedo: Vec::new(), warnings: Vec::new() }
+        Scene { path: PathBuf::from("<memory>"), mesh, lights, camera, camera_path: Vec::new(), ao: None, albedo: Vec::new(), warnings: Vec::new() }
     }
 
     /// The three vertices of triangle `i`.

@@ -1,0 +1,447 @@
+"""Renders, point queries and camera paths on a Ray cluster (https://www.ray.io).
+
+The work of a call is split into the engine's *work units* (``Scene.plan``): for exact soft
+shadows one receiving triangle's side (or a cluster of small receivers) for one light, for exact
+ambient occlusion one receiving triangle's side, for the stochastic methods a block of queries.
+A unit's values depend only on the whole call's queries and options, so the units computed on
+different workers assemble into the single-process result **bit for bit**, whatever the number
+of workers or nodes.
+
+- Workers are Ray actors (``num_cpus`` = their threads), each with the scene loaded once (from
+  a path every node can read) and its BVH built once.
+- Units go to workers by their cost estimate (points × candidate occluders of the receiver's
+  shaft), largest first to the least loaded worker. With ``warm=True`` (camera paths, exact soft
+  shadows) the partition is *sticky*: a receiver that a worker had in an earlier frame goes to
+  the same worker, which still holds its tree (``Scene.warm_trees``), so a frame pays only for
+  new points and new trees. Warm values agree with cold ones to rounding, and a warm sequence
+  is deterministic for any cluster size (see the render crate's ``warm`` module).
+- Faults: actors restart (``max_restarts``) and Ray re-runs the calls they had not finished
+  (``max_task_retries``); the result is the same (a restarted worker has lost its warm trees:
+  you are told, and its receivers' next frames are exact, cold).
+- Ctrl-C kills the actors (the cluster's work stops) and raises ``KeyboardInterrupt``.
+
+``python -m linespace.distributed serve ...`` is the process the ``linespace`` CLI starts for
+``--ray``; it reads one request per line on stdin and answers on stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+import warnings
+from typing import Any, Dict, Iterable, List, Optional, Sequence
+
+import numpy as np
+
+import linespace
+
+#: Calls per worker per frame: more calls, finer progress and retries of less work.
+CHUNKS_PER_WORKER = 8
+
+#: Option names the engine takes (everything else is the driver's).
+SHADOW_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "occluders")
+AO_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "delta", "falloff", "hemisphere", "depth_limit")
+
+_SUMMED = (
+    "time_select_seconds", "time_init_seconds", "time_query_seconds", "trees", "clusters", "cluster_points",
+    "tree_resets", "polytopes_total", "nodes_total", "expansions", "plane_tests", "splits", "fragments",
+    "locate_tests", "depth_tests", "depth_pieces", "far_cutoffs", "edges_total", "event_edges_total", "probes",
+    "event_tests", "rays", "trees_warm", "units_run",
+)
+_MAXED = ("occluders_max", "nodes_max", "peak_tree_bytes")
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise RuntimeError("linespace.distributed needs Ray: pip install ray") from e
+    return ray
+
+
+class _Worker:
+    """A Ray actor: the scene loaded once, its warm trees kept between calls."""
+
+    def __init__(self, scene_path: str, threads: int, warm_keep: int, warm_budget_mb: Optional[float]):
+        import linespace as ls
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.scene = ls.Scene.load(scene_path)
+        self.threads = threads
+        self.scene.warm_trees(keep_frames=warm_keep, budget_mb=warm_budget_mb)
+
+    def info(self) -> Dict[str, Any]:
+        import ray
+
+        return {"pid": os.getpid(), "node": ray.get_runtime_context().get_node_id()}
+
+    def run(self, queries, unit_of, units, frame, mode, opts, warm) -> Dict[str, Any]:
+        t = time.perf_counter()
+        units = np.asarray(units, dtype=np.int64)
+        tri, pos, nrm = queries["triangle"], queries["position"], queries["normal"]
+        if mode == "shadows":
+            kw = {"warm": True, "frame": frame} if warm else {}
+            v = self.scene.irradiance(tri, pos, nrm, units=units, threads=self.threads, **opts, **kw)
+        else:
+            v = self.scene.ambient_occlusion(tri, pos, nrm, units=units, threads=self.threads, **opts)
+        idx = np.flatnonzero(np.isin(unit_of, units))
+        return {
+            "values": np.ascontiguousarray(v.reshape(-1)[idx]),
+            "stats": self.scene.stats,
+            "warm": self.scene.warm_stats if warm else None,
+            "pid": os.getpid(),
+            "seconds": time.perf_counter() - t,
+        }
+
+
+def connect(address: Optional[str] = "auto", *, num_cpus: Optional[int] = None):
+    """Join the Ray cluster at ``address`` ("auto": a running local instance, else start one);
+    ``ray.init`` is not called again when Ray is already initialised. Returns the module."""
+    ray = _ray()
+    if ray.is_initialized():
+        return ray
+    quiet = {"logging_level": logging.WARNING, "log_to_driver": False, "include_dashboard": False}
+    if address in (None, "", "local"):
+        ray.init(num_cpus=num_cpus, **quiet)
+    elif address == "auto":
+        try:
+            ray.init(address="auto", **quiet)
+        except (ConnectionError, RuntimeError):
+            ray.init(num_cpus=num_cpus, **quiet)
+    else:
+        ray.init(address=address, **quiet)
+    return ray
+
+
+class _Bar:
+    """Progress of the whole cluster's work on stderr: a bar on a terminal, else nothing."""
+
+    def __init__(self, total: int, quiet: bool, what: str):
+        self.total, self.done, self.t0, self.what = max(total, 1), 0, time.perf_counter(), what
+        self.on = not quiet and sys.stderr.isatty()
+        self.last = 0.0
+
+    def add(self, n: int, workers: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if not self.on or (now - self.last < 0.1 and self.done < self.total):
+            return
+        self.last = now
+        f = self.done / self.total
+        el = now - self.t0
+        left = el / f - el if f > 0 else 0.0
+        bar = "#" * int(40 * f)
+        sys.stderr.write(f"\r{bar:<40} {self.done}/{self.total} {self.what}, {workers} workers, {el:.0f} s elapsed, {left:.0f} s left")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.on:
+            sys.stderr.write("\r" + " " * 100 + "\r")
+            sys.stderr.flush()
+
+
+class Cluster:
+    """Workers on a Ray cluster for one scene.
+
+    ``scene``: the path of a scene file every node can read. ``address``: "auto" (a running
+    local Ray instance, else a new one), "local" (always a new one), or a cluster address.
+    ``workers``: actors (default: the cluster's CPUs over ``threads``); ``threads``: threads per
+    worker. ``warm=True`` keeps trees across calls (frames) with a sticky partition.
+    ``max_retries``: restarts of a worker and re-runs of its unfinished calls.
+    """
+
+    def __init__(
+        self,
+        scene: str,
+        *,
+        address: Optional[str] = "auto",
+        workers: Optional[int] = None,
+        threads: int = 1,
+        warm: bool = False,
+        keep_frames: int = 2,
+        warm_budget_mb: Optional[float] = None,
+        max_retries: int = 3,
+        quiet: bool = True,
+        num_cpus: Optional[int] = None,
+    ):
+        if threads < 1:
+            raise ValueError("threads must be at least 1")
+        self.scene_path = os.path.abspath(os.fspath(scene))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self.scene = linespace.Scene.load(self.scene_path)
+        self.ray = connect(address, num_cpus=num_cpus)
+        cpus = int(self.ray.cluster_resources().get("CPU", 1))
+        n = workers if workers is not None else max(1, cpus // threads)
+        if n < 1:
+            raise ValueError("workers must be at least 1")
+        self.threads, self.warm, self.quiet = threads, warm, quiet
+        # The tree budget of this machine, for every worker: the same results on any node.
+        self.tree_budget_mb = linespace.default_tree_budget() / 2**20
+        actor = self.ray.remote(_Worker)
+        self.workers = [
+            actor.options(num_cpus=threads, max_restarts=max_retries, max_task_retries=max_retries, scheduling_strategy="SPREAD").remote(
+                self.scene_path, threads, keep_frames, warm_budget_mb
+            )
+            for _ in range(n)
+        ]
+        self.info = self.ray.get([w.info.remote() for w in self.workers])
+        self.pids = [i["pid"] for i in self.info]
+        self.owner: Dict[int, int] = {}  # receiver key -> worker (sticky partition)
+        self.frame = 0
+        self.stats: Optional[Dict[str, Any]] = None
+        self.restarts = 0
+
+    # -- context manager ------------------------------------------------------------------
+    def __enter__(self) -> "Cluster":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the workers (the Ray instance stays up)."""
+        for w in self.workers:
+            try:
+                self.ray.kill(w, no_restart=True)
+            except Exception:  # already gone
+                pass
+        self.workers = []
+
+    # -- work -----------------------------------------------------------------------------
+    def _engine(self, mode: str, opts: Dict[str, Any]) -> Dict[str, Any]:
+        allowed = SHADOW_OPTIONS if mode == "shadows" else AO_OPTIONS
+        bad = sorted(set(opts) - set(allowed))
+        if bad:
+            raise ValueError(f"unknown option(s) for mode={mode!r}: {', '.join(bad)}")
+        out = {k: v for k, v in opts.items() if v is not None}
+        out.setdefault("tree_budget_mb", self.tree_budget_mb)
+        return out
+
+    def _assign(self, plan: Dict[str, np.ndarray], sticky: bool) -> List[List[int]]:
+        """Units per worker: largest cost first to the least loaded; sticky keys keep theirs."""
+        n = len(self.workers)
+        load = np.zeros(n)
+        mine: List[List[int]] = [[] for _ in range(n)]
+        cost, key = plan["cost"], plan["key"]
+        order = sorted(range(len(cost)), key=lambda u: (-cost[u], u))
+        if sticky:
+            for u in order:
+                w = self.owner.get(int(key[u]))
+                if w is not None and w < n:
+                    mine[w].append(u)
+                    load[w] += cost[u]
+        for u in order:
+            if sticky and int(key[u]) in self.owner and self.owner[int(key[u])] < n:
+                continue
+            w = int(np.argmin(load))
+            mine[w].append(u)
+            load[w] += cost[u]
+            if sticky:
+                self.owner[int(key[u])] = w
+        return mine
+
+    def shade(self, triangle, position, normal, *, mode: str = "shadows", frame: Optional[int] = None, **opts) -> np.ndarray:
+        """``Scene.irradiance`` (mode "shadows", (N, L)) or ``Scene.ambient_occlusion`` (mode
+        "ao", (N,)) of the queries, on the cluster; the same values bit for bit. Statistics of
+        the call in ``self.stats``."""
+        if mode not in ("shadows", "ao"):
+            raise ValueError(f'mode must be "shadows" or "ao", got "{mode}"')
+        if not self.workers:
+            raise RuntimeError("the cluster was closed")
+        t0 = time.perf_counter()
+        engine = self._engine(mode, opts)
+        warm = self.warm and mode == "shadows" and engine.get("method", "exact") == "exact" and engine.get("reuse", True)
+        self.frame = frame if frame is not None else self.frame + 1
+        q = {
+            "triangle": np.ascontiguousarray(triangle, dtype=np.int64),
+            "position": np.ascontiguousarray(position, dtype=np.float64),
+            "normal": np.ascontiguousarray(normal, dtype=np.float64),
+        }
+        plan = self.scene.plan(q["triangle"], q["position"], q["normal"], mode=mode, **engine)
+        plan_seconds = time.perf_counter() - t0
+        unit_of = plan["unit_of"]
+        lights = len(self.scene.lights) if mode == "shadows" else 1
+        out = np.zeros(unit_of.shape[0], dtype=np.float32)
+        q_ref, u_ref = self.ray.put(q), self.ray.put(unit_of)
+        per_worker = self._assign(plan, warm)
+        calls = []  # (future, worker, units)
+        for w, units in enumerate(per_worker):
+            for chunk in _chunks(units, plan["cost"], CHUNKS_PER_WORKER):
+                f = self.workers[w].run.remote(q_ref, u_ref, chunk, self.frame, mode, engine, warm)
+                calls.append((f, w, chunk))
+        bar = _Bar(int(plan["points"].sum()), self.quiet, "points·lights" if mode == "shadows" else "points")
+        pending = {c[0]: c for c in calls}
+        results = []
+        try:
+            while pending:
+                done, _ = self.ray.wait(list(pending), num_returns=1)
+                for f in done:
+                    _, w, chunk = pending.pop(f)
+                    r = self.ray.get(f)
+                    idx = np.flatnonzero(np.isin(unit_of, chunk))
+                    out[idx] = r["values"]
+                    results.append((w, chunk, r))
+                    bar.add(int(plan["points"][chunk].sum()), len(self.workers))
+        except KeyboardInterrupt:
+            bar.close()
+            self.close()
+            raise
+        bar.close()
+        self._note_restarts(results, warm)
+        self.stats = _merge_stats(results, plan, len(self.workers), time.perf_counter() - t0, plan_seconds, self.frame)
+        self.stats["lights"] = lights if mode == "shadows" else 0
+        self.stats["queries"] = int(q["triangle"].shape[0])
+        return out.reshape(-1, lights) if mode == "shadows" else out
+
+    def _note_restarts(self, results, warm: bool) -> None:
+        for w, _, r in results:
+            if r["pid"] != self.pids[w]:
+                self.restarts += 1
+                msg = f"linespace: worker {w} restarted (process {self.pids[w]} ended); Ray re-ran its unfinished units: the result is unchanged"
+                if warm:
+                    msg += "; its warm trees were lost (its receivers' trees start cold again: exact, equal to rounding)"
+                warnings.warn(msg, RuntimeWarning, stacklevel=3)
+                self.pids[w] = r["pid"]
+
+    def render(self, mode: str = "shadows", *, width=None, height=None, camera=None, frame=None, **opts) -> np.ndarray:
+        """``Scene.render`` on the cluster: float32 (H, W), the same bits."""
+        q = self.scene.camera_queries(width=width, height=height, camera=camera)
+        cam = self.scene.camera or {}
+        w = width or cam.get("width")
+        h = height or cam.get("height")
+        v = self.shade(q["triangle"], q["position"], q["normal"], mode=mode, frame=frame, **opts)
+        img = np.zeros((h, w), dtype=np.float32)
+        if mode == "shadows":
+            acc = np.zeros(v.shape[0], dtype=np.float64)
+            for l in range(v.shape[1]):  # the engine's order: Σ over lights in f64
+                acc += v[:, l].astype(np.float64)
+            vals = acc.astype(np.float32)
+        else:
+            vals = v
+        img[q["pixel"][:, 1], q["pixel"][:, 0]] = vals
+        return img
+
+    def render_path(self, cameras: Iterable[Dict[str, Any]], mode: str = "shadows", **opts):
+        """Render each camera (dicts of eye, target, optional up, fov_y) in turn: yields
+        (frame index, image, stats). With ``warm=True`` the trees stay on their workers."""
+        for k, cam in enumerate(cameras):
+            img = self.render(mode, camera=cam, frame=self.frame + 1, **opts)
+            yield k, img, self.stats
+
+
+def _chunks(units: Sequence[int], cost: np.ndarray, n: int) -> List[List[int]]:
+    """Split a worker's units (largest first) into at most n calls of similar cost."""
+    if not units:
+        return []
+    total = float(sum(cost[u] for u in units))
+    out, cur, acc = [], [], 0.0
+    for u in units:
+        cur.append(int(u))
+        acc += float(cost[u])
+        if acc >= total / n * (len(out) + 1) and len(out) < n - 1:
+            out.append(cur)
+            cur = []
+    if cur:
+        out.append(cur)
+    return out
+
+
+def _merge_stats(results, plan, workers: int, wall: float, plan_seconds: float, frame: int) -> Dict[str, Any]:
+    s: Dict[str, Any] = {"method": None, "wall_seconds": wall, "plan_seconds": plan_seconds, "frame": frame}
+    for k in _SUMMED:
+        s[k] = 0
+    for k in _MAXED:
+        s[k] = 0
+    per_unit, per_worker = [], {}
+    for w, chunk, r in results:
+        st = r["stats"] or {}
+        s["method"] = st.get("method", s["method"])
+        s["occluders"] = st.get("occluders", s.get("occluders"))
+        s["tracer"] = st.get("tracer", s.get("tracer"))
+        for k in _SUMMED:
+            s[k] += st.get(k, 0) or 0
+        for k in _MAXED:
+            s[k] = max(s[k], st.get(k, 0) or 0)
+        per_unit.extend(st.get("per_unit", []))
+        pw = per_worker.setdefault(w, {"worker": w, "pid": r["pid"], "calls": 0, "units": 0, "points": 0, "seconds": 0.0, "warm": None})
+        pw["calls"] += 1
+        pw["units"] += len(chunk)
+        pw["points"] += int(plan["points"][chunk].sum())
+        pw["seconds"] += r["seconds"]
+        if r["warm"] is not None:
+            pw["warm"] = r["warm"]
+        pw["pid"] = r["pid"]
+    per_unit.sort(key=lambda u: u["unit"])
+    s["units_total"] = int(len(plan["cost"]))
+    s["per_unit"] = per_unit
+    s["workers"] = [per_worker[k] for k in sorted(per_worker)]
+    s["ray_workers"] = workers
+    secs = [p["seconds"] for p in s["workers"]] or [0.0]
+    s["worker_seconds_max"], s["worker_seconds_sum"] = max(secs), sum(secs)
+    return s
+
+
+# -- the CLI's driver process -------------------------------------------------------------
+def _serve(argv: List[str]) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m linespace.distributed serve")
+    ap.add_argument("--scene", required=True)
+    ap.add_argument("--address", default="auto")
+    ap.add_argument("--workers", type=int)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--mode", choices=["shadows", "ao"], default="shadows")
+    ap.add_argument("--options", default="{}", help="engine options as JSON")
+    ap.add_argument("--warm", action="store_true")
+    ap.add_argument("--warm-budget-mb", type=float)
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    opts = json.loads(a.options)
+    try:
+        cl = Cluster(a.scene, address=a.address, workers=a.workers, threads=a.threads, warm=a.warm, warm_budget_mb=a.warm_budget_mb, quiet=a.quiet)
+    except Exception as e:  # noqa: BLE001 - reported to the CLI, which exits non-zero
+        print(json.dumps({"ok": False, "error": f"could not start the Ray workers: {e}"}), flush=True)
+        return 1
+    print(json.dumps({"ok": True, "workers": len(cl.workers), "nodes": len({i["node"] for i in cl.info})}), flush=True)
+    try:
+        for line in sys.stdin:
+            if not line.strip():
+                continue
+            req = json.loads(line)
+            try:
+                with np.load(req["queries"]) as z:
+                    tri, pos, nrm = z["triangle"], z["position"], z["normal"]
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    v = cl.shade(tri, pos, nrm, mode=a.mode, frame=req.get("frame"), **opts)
+                for w in caught:
+                    print(str(w.message), file=sys.stderr, flush=True)
+                tmp = req["out"] + ".part"
+                v.astype("<f4").tofile(tmp)
+                os.replace(tmp, req["out"])
+                print(json.dumps({"ok": True, "stats": cl.stats}), flush=True)
+            except Exception as e:  # noqa: BLE001
+                print(json.dumps({"ok": False, "error": f"{type(e).__name__}: {e}"}), flush=True)
+    except KeyboardInterrupt:
+        cl.close()
+        return 130
+    cl.close()
+    return 0
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "serve":
+        print("usage: python -m linespace.distributed serve --scene SCENE [--address A] [--workers N] ...\n"
+              "(the linespace CLI starts this for --ray; from Python use linespace.distributed.Cluster)", file=sys.stderr)
+        return 2
+    return _serve(argv[1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
