@@ -245,10 +245,10 @@ class Cluster:
                 self.owner[int(key[u])] = w
         return mine
 
-    def shade(self, triangle, position, normal, *, mode: str = "shadows", frame: Optional[int] = None, **opts) -> np.ndarray:
+    def shade(self, triangle, position, normal, *, mode: str = "shadows", frame: Optional[int] = None, on_progress=None, **opts) -> np.ndarray:
         """``Scene.irradiance`` (mode "shadows", (N, L)) or ``Scene.ambient_occlusion`` (mode
         "ao", (N,)) of the queries, on the cluster; the same values bit for bit. Statistics of
-        the call in ``self.stats``."""
+        the call in ``self.stats``. ``on_progress(done, total)`` is called as parts finish."""
         if mode not in ("shadows", "ao"):
             raise ValueError(f'mode must be "shadows" or "ao", got "{mode}"')
         if not self.workers:
@@ -287,6 +287,8 @@ class Cluster:
                     out[idx] = r["values"]
                     results.append((w, chunk, r))
                     bar.add(int(plan["points"][chunk].sum()), len(self.workers))
+                    if on_progress is not None:
+                        on_progress(bar.done, bar.total)
         except KeyboardInterrupt:
             bar.close()
             self.close()
@@ -308,13 +310,13 @@ class Cluster:
                 warnings.warn(msg, RuntimeWarning, stacklevel=3)
                 self.pids[w] = r["pid"]
 
-    def render(self, mode: str = "shadows", *, width=None, height=None, camera=None, frame=None, **opts) -> np.ndarray:
+    def render(self, mode: str = "shadows", *, width=None, height=None, camera=None, frame=None, on_progress=None, **opts) -> np.ndarray:
         """``Scene.render`` on the cluster: float32 (H, W), the same bits."""
         q = self.scene.camera_queries(width=width, height=height, camera=camera)
-        cam = self.scene.camera or {}
-        w = width or cam.get("width")
-        h = height or cam.get("height")
-        v = self.shade(q["triangle"], q["position"], q["normal"], mode=mode, frame=frame, **opts)
+        cam = self.scene.camera or {"width": 640, "height": 480}  # camera=: the size defaults of Scene.render
+        w = width or cam["width"]
+        h = height or cam["height"]
+        v = self.shade(q["triangle"], q["position"], q["normal"], mode=mode, frame=frame, on_progress=on_progress, **opts)
         img = np.zeros((h, w), dtype=np.float32)
         if mode == "shadows":
             acc = np.zeros(v.shape[0], dtype=np.float64)

@@ -69,6 +69,10 @@ pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &
         Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),
         Method::Stochastic { samples } => stochastic(scene, bvh, queries, ao, samples, opts, &mut out),
     };
+    if let Method::Stochastic { .. } = opts.method {
+        stats.units_total = queries.len().div_ceil(crate::plan::STOCHASTIC_UNIT_POINTS);
+        stats.units_run = (0..stats.units_total).filter(|&k| opts.runs_unit(k)).count();
+    }
     stats.queries = queries.len();
     stats.threads = rayon::current_num_threads();
     stats.reuse = opts.reuse;

@@ -215,6 +215,10 @@ pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptio
         Method::Exact | Method::Aov => shade_exact(scene, bvh, queries, opts, &mut out),
         Method::Stochastic { samples } => stochastic::shade(scene, bvh, queries, samples, opts, &mut out),
     };
+    if let Method::Stochastic { .. } = opts.method {
+        stats.units_total = queries.len().div_ceil(crate::plan::STOCHASTIC_UNIT_POINTS);
+        stats.units_run = (0..stats.units_total).filter(|&k| opts.runs_unit(k)).count();
+    }
     stats.queries = queries.len();
     stats.lights = nl;
     stats.threads = rayon::current_num_threads();
