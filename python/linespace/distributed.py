@@ -41,6 +41,9 @@ import linespace
 #: Calls per worker per frame: more calls, finer progress and retries of less work.
 CHUNKS_PER_WORKER = 8
 
+#: The most parts a large unit is cut into (its pieces are its tiles; see ``Scene.shade_part``).
+MAX_PARTS = 64
+
 #: Option names the engine takes (everything else is the driver's).
 SHADOW_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "occluders")
 AO_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "delta", "falloff", "hemisphere", "depth_limit")
@@ -79,18 +82,16 @@ class _Worker:
 
         return {"pid": os.getpid(), "node": ray.get_runtime_context().get_node_id()}
 
-    def run(self, queries, unit_of, units, frame, mode, opts, warm) -> Dict[str, Any]:
+    def run(self, queries, items, frame, mode, opts, warm) -> Dict[str, Any]:
         t = time.perf_counter()
-        units = np.asarray(units, dtype=np.int64)
+        units = np.array([i for i in items if isinstance(i, int)], dtype=np.int64)
+        pieces = np.array([i for i in items if not isinstance(i, int)], dtype=np.int64).reshape(-1, 3)
         tri, pos, nrm = queries["triangle"], queries["position"], queries["normal"]
-        if mode == "shadows":
-            kw = {"warm": True, "frame": frame} if warm else {}
-            v = self.scene.irradiance(tri, pos, nrm, units=units, threads=self.threads, **opts, **kw)
-        else:
-            v = self.scene.ambient_occlusion(tri, pos, nrm, units=units, threads=self.threads, **opts)
-        idx = np.flatnonzero(np.isin(unit_of, units))
+        kw = {"warm": True, "frame": frame} if warm else {}
+        idx, v = self.scene.shade_part(tri, pos, nrm, mode=mode, units=units, pieces=pieces, threads=self.threads, **opts, **kw)
         return {
-            "values": np.ascontiguousarray(v.reshape(-1)[idx]),
+            "entries": idx,
+            "values": v,
             "stats": self.scene.stats,
             "warm": self.scene.warm_stats if warm else None,
             "pid": os.getpid(),
@@ -152,6 +153,7 @@ class Cluster:
     ``workers``: actors (default: the cluster's CPUs over ``threads``); ``threads``: threads per
     worker. ``warm=True`` keeps trees across calls (frames) with a sticky partition.
     ``max_retries``: restarts of a worker and re-runs of its unfinished calls.
+    ``runtime_env``: Ray's runtime environment of the workers (e.g. ``{"env_vars": {...}}``).
     """
 
     def __init__(
@@ -167,6 +169,7 @@ class Cluster:
         max_retries: int = 3,
         quiet: bool = True,
         num_cpus: Optional[int] = None,
+        runtime_env: Optional[Dict[str, Any]] = None,
     ):
         if threads < 1:
             raise ValueError("threads must be at least 1")
@@ -184,7 +187,7 @@ class Cluster:
         self.tree_budget_mb = linespace.default_tree_budget() / 2**20
         actor = self.ray.remote(_Worker)
         self.workers = [
-            actor.options(num_cpus=threads, max_restarts=max_retries, max_task_retries=max_retries, scheduling_strategy="SPREAD").remote(
+            actor.options(num_cpus=threads, max_restarts=max_retries, max_task_retries=max_retries, scheduling_strategy="SPREAD", runtime_env=runtime_env).remote(
                 self.scene_path, threads, keep_frames, warm_budget_mb
             )
             for _ in range(n)
@@ -222,27 +225,50 @@ class Cluster:
         out.setdefault("tree_budget_mb", self.tree_budget_mb)
         return out
 
-    def _assign(self, plan: Dict[str, np.ndarray], sticky: bool) -> List[List[int]]:
-        """Units per worker: largest cost first to the least loaded; sticky keys keep theirs."""
+    def _items(self, plan: Dict[str, np.ndarray]):
+        """The work items: whole units, and large splittable units cut into parts (unit, j, m)
+        so that no item holds much more than a quarter of a worker's share. Returns (item,
+        cost, entries) rows."""
+        n = len(self.workers)
+        cost, pts, split = plan["cost"], plan["points"], plan.get("splittable", np.zeros(len(plan["cost"]), bool))
+        target = float(cost.sum()) / (4 * n) if n > 1 else float("inf")
+        rows = []
+        for u in range(len(cost)):
+            c = float(cost[u])
+            if split[u] and c > target:
+                m = int(min(MAX_PARTS, np.ceil(c / target)))
+                rows.extend(((u, j, m), c / m, pts[u] / m) for j in range(m))
+            else:
+                rows.append((u, c, float(pts[u])))
+        return rows
+
+    def _assign(self, plan: Dict[str, np.ndarray], sticky: bool):
+        """Items per worker: largest cost first to the least loaded; with `sticky`, a whole
+        unit whose receiver a worker had before goes to it again (it holds the warm tree)."""
         n = len(self.workers)
         load = np.zeros(n)
-        mine: List[List[int]] = [[] for _ in range(n)]
-        cost, key = plan["cost"], plan["key"]
-        order = sorted(range(len(cost)), key=lambda u: (-cost[u], u))
+        rows = self._items(plan)
+        mine: List[list] = [[] for _ in range(n)]
+        key = plan["key"]
+        order = sorted(range(len(rows)), key=lambda r: (-rows[r][1], r))
+        placed = set()
         if sticky:
-            for u in order:
-                w = self.owner.get(int(key[u]))
-                if w is not None and w < n:
-                    mine[w].append(u)
-                    load[w] += cost[u]
-        for u in order:
-            if sticky and int(key[u]) in self.owner and self.owner[int(key[u])] < n:
+            for r in order:
+                item = rows[r][0]
+                if isinstance(item, int):
+                    w = self.owner.get(int(key[item]))
+                    if w is not None and w < n:
+                        mine[w].append(rows[r])
+                        load[w] += rows[r][1]
+                        placed.add(r)
+        for r in order:
+            if r in placed:
                 continue
             w = int(np.argmin(load))
-            mine[w].append(u)
-            load[w] += cost[u]
-            if sticky:
-                self.owner[int(key[u])] = w
+            mine[w].append(rows[r])
+            load[w] += rows[r][1]
+            if sticky and isinstance(rows[r][0], int):
+                self.owner[int(key[rows[r][0]])] = w
         return mine
 
     def shade(self, triangle, position, normal, *, mode: str = "shadows", frame: Optional[int] = None, on_progress=None, **opts) -> np.ndarray:
@@ -264,15 +290,15 @@ class Cluster:
         }
         plan = self.scene.plan(q["triangle"], q["position"], q["normal"], mode=mode, **engine)
         plan_seconds = time.perf_counter() - t0
-        unit_of = plan["unit_of"]
         lights = len(self.scene.lights) if mode == "shadows" else 1
-        out = np.zeros(unit_of.shape[0], dtype=np.float32)
-        q_ref, u_ref = self.ray.put(q), self.ray.put(unit_of)
+        out = np.zeros(plan["unit_of"].shape[0], dtype=np.float32)
+        seen = np.zeros(out.shape[0], dtype=bool)
+        q_ref = self.ray.put(q)
         per_worker = self._assign(plan, warm)
-        calls = []  # (future, worker, units)
-        for w, units in enumerate(per_worker):
-            for chunk in _chunks(units, plan["cost"], CHUNKS_PER_WORKER):
-                f = self.workers[w].run.remote(q_ref, u_ref, chunk, self.frame, mode, engine, warm)
+        calls = []  # (future, worker, rows)
+        for w, rows in enumerate(per_worker):
+            for chunk in _chunks(rows, CHUNKS_PER_WORKER):
+                f = self.workers[w].run.remote(q_ref, [r[0] for r in chunk], self.frame, mode, engine, warm)
                 calls.append((f, w, chunk))
         bar = _Bar(int(plan["points"].sum()), self.quiet, "points·lights" if mode == "shadows" else "points")
         pending = {c[0]: c for c in calls}
@@ -283,10 +309,10 @@ class Cluster:
                 for f in done:
                     _, w, chunk = pending.pop(f)
                     r = self.ray.get(f)
-                    idx = np.flatnonzero(np.isin(unit_of, chunk))
-                    out[idx] = r["values"]
+                    out[r["entries"]] = r["values"]
+                    seen[r["entries"]] = True
                     results.append((w, chunk, r))
-                    bar.add(int(plan["points"][chunk].sum()), len(self.workers))
+                    bar.add(int(round(sum(c[2] for c in chunk))), len(self.workers))
                     if on_progress is not None:
                         on_progress(bar.done, bar.total)
         except KeyboardInterrupt:
@@ -294,6 +320,8 @@ class Cluster:
             self.close()
             raise
         bar.close()
+        if not seen.all():
+            raise RuntimeError(f"linespace: {int((~seen).sum())} entries were not shaded by any worker (a bug; please report)")
         self._note_restarts(results, warm)
         self.stats = _merge_stats(results, plan, len(self.workers), time.perf_counter() - t0, plan_seconds, self.frame)
         self.stats["lights"] = lights if mode == "shadows" else 0
@@ -336,15 +364,15 @@ class Cluster:
             yield k, img, self.stats
 
 
-def _chunks(units: Sequence[int], cost: np.ndarray, n: int) -> List[List[int]]:
-    """Split a worker's units (largest first) into at most n calls of similar cost."""
-    if not units:
+def _chunks(rows: Sequence[tuple], n: int) -> List[list]:
+    """Split a worker's items (largest first) into at most n calls of similar cost."""
+    if not rows:
         return []
-    total = float(sum(cost[u] for u in units))
+    total = float(sum(r[1] for r in rows))
     out, cur, acc = [], [], 0.0
-    for u in units:
-        cur.append(int(u))
-        acc += float(cost[u])
+    for r in rows:
+        cur.append(r)
+        acc += float(r[1])
         if acc >= total / n * (len(out) + 1) and len(out) < n - 1:
             out.append(cur)
             cur = []
@@ -373,12 +401,12 @@ def _merge_stats(results, plan, workers: int, wall: float, plan_seconds: float, 
         pw = per_worker.setdefault(w, {"worker": w, "pid": r["pid"], "calls": 0, "units": 0, "points": 0, "seconds": 0.0, "warm": None})
         pw["calls"] += 1
         pw["units"] += len(chunk)
-        pw["points"] += int(plan["points"][chunk].sum())
+        pw["points"] += int(round(sum(c[2] for c in chunk)))
         pw["seconds"] += r["seconds"]
         if r["warm"] is not None:
             pw["warm"] = r["warm"]
         pw["pid"] = r["pid"]
-    per_unit.sort(key=lambda u: u["unit"])
+    per_unit.sort(key=lambda u: (u["unit"], -u["points"]))
     s["units_total"] = int(len(plan["cost"]))
     s["per_unit"] = per_unit
     s["workers"] = [per_worker[k] for k in sorted(per_worker)]

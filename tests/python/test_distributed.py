@@ -90,9 +90,42 @@ def test_partition_balances_cost(local_ray, scene):
     plan = scene.plan(q["triangle"], q["position"], q["normal"])
     with distributed.Cluster(CORNELL, workers=2) as cl:
         parts = cl._assign(plan, sticky=False)
-        assert sorted(u for p in parts for u in p) == list(range(len(plan["cost"])))
-        loads = [plan["cost"][p].sum() for p in parts]
-        assert max(loads) <= 0.5 * sum(loads) + plan["cost"].max()  # greedy bound
+        items = [r[0] for p in parts for r in p]
+        whole = [i for i in items if isinstance(i, int)]
+        split = {i[0] for i in items if not isinstance(i, int)}
+        assert sorted(whole + sorted(split)) == list(range(len(plan["cost"])))
+        loads = [sum(r[1] for r in p) for p in parts]
+        assert max(loads) <= 0.5 * sum(loads) + max(r[1] for p in parts for r in p)  # greedy bound
+
+
+def test_split_units_assemble_bit_for_bit(local_ray, monkeypatch):
+    """Large units cut into parts (their tiles) on different calls give the whole call's bits;
+    tiling forced down to a few occluders per tile so that Cornell's receivers have many."""
+    monkeypatch.setenv("LINESPACE_TILE_MAX_OCCLUDERS", "2")
+    monkeypatch.setenv("LINESPACE_TILE_MIN_POINTS", "2")
+    scene = linespace.Scene.load(CORNELL)
+    q = scene.camera_queries(width=48, height=48)
+    t, p, n = q["triangle"], q["position"], q["normal"]
+    for mode, kw in (("shadows", {}), ("ao", {"delta": 0.5})):
+        whole = (scene.irradiance(t, p, n) if mode == "shadows" else scene.ambient_occlusion(t, p, n, **kw)).reshape(-1)
+        plan = scene.plan(t, p, n, mode=mode, **kw)
+        assert plan["splittable"].any()
+        out = np.full(whole.shape, np.nan, dtype=np.float32)
+        units = np.flatnonzero(~plan["splittable"])
+        e, v = scene.shade_part(t, p, n, mode=mode, units=units, **kw)
+        out[e] = v
+        for j in range(3):
+            pieces = [(u, j, 3) for u in np.flatnonzero(plan["splittable"])]
+            e, v = scene.shade_part(t, p, n, mode=mode, pieces=pieces, **kw)
+            assert np.isnan(out[e]).all(), "an entry shaded by two parts"
+            out[e] = v
+        assert same_bits(out, whole), mode
+    # Through the cluster too (the workers get the same tiling).
+    env = {"env_vars": {"LINESPACE_TILE_MAX_OCCLUDERS": "2", "LINESPACE_TILE_MIN_POINTS": "2"}}
+    with distributed.Cluster(CORNELL, workers=2, runtime_env=env) as cl:
+        got = cl.shade(t, p, n)
+        assert same_bits(got, scene.irradiance(t, p, n))
+        assert any(isinstance(r[0], tuple) for w in cl._assign(scene.plan(t, p, n), False) for r in w)
 
 
 def test_killed_worker_is_restarted_and_result_unchanged(local_ray, scene):

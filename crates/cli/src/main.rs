@@ -186,6 +186,7 @@ impl EngineArgs {
                 OccludersArg::Silhouettes => linespace_render::Occluders::Silhouettes,
             },
             units: None,
+            pieces: None,
             warm: None,
         })
     }

@@ -213,6 +213,7 @@ impl Engine {
             clusters: true,
             occluders: self.occluders,
             units: self.units.clone(),
+            pieces: None,
             warm: self.warm.clone(),
         }
     }
@@ -300,6 +301,9 @@ struct PyScene {
     stats: Mutex<Option<String>>,
     /// The warm tree cache (created by the first call with `warm=True`) and its last frame.
     warm: Mutex<(Option<Arc<linespace_render::warm::TreeCache>>, u64)>,
+    /// The last run prepared by `shade_part` (boundary moves, work units), by a hash of its
+    /// queries and options: the parts of one frame sent to a worker prepare it once.
+    prepared: Mutex<Option<(u64, Arc<linespace_render::shade::Prepared>)>>,
 }
 
 impl PyScene {
@@ -310,7 +314,7 @@ impl PyScene {
         let scene = Arc::new(scene);
         let s2 = scene.clone();
         let bvh = guarded(py, move || SceneBvh::build(&s2.triangles()))?;
-        Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None), warm: Mutex::new((None, 0)) })
+        Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None), warm: Mutex::new((None, 0)), prepared: Mutex::new(None) })
     }
 
     fn record(&self, stats: &ShadeStats, extra: serde_json::Value) {
@@ -782,8 +786,114 @@ impl PyScene {
         d.set_item("points", PyArray1::from_vec(py, p.units.iter().map(|u| u.points).collect::<Vec<u32>>()))?;
         d.set_item("cost", PyArray1::from_vec(py, p.units.iter().map(|u| u.cost).collect::<Vec<f64>>()))?;
         d.set_item("key", PyArray1::from_vec(py, p.units.iter().map(|u| u.key).collect::<Vec<u64>>()))?;
+        d.set_item("splittable", PyArray1::from_vec(py, p.units.iter().map(|u| u.splittable).collect::<Vec<bool>>()))?;
         d.set_item("unit_of", PyArray1::from_vec(py, p.unit_of))?;
         Ok(d)
+    }
+
+    /// A part of a call, for distributed workers: the entries of work units `units` and of the
+    /// unit parts `pieces` (rows `(unit, j, m)`: of that unit only the pieces p with p % m == j,
+    /// a piece being a tile of its points with all its light parts) of the call `irradiance`
+    /// (mode "shadows") or `ambient_occlusion` (mode "ao") would make with these queries and
+    /// options. Returns `(entries, values)`: the flat indices into the call's (N, L) or (N,)
+    /// output and their values, bit for bit the call's. The queries' preparation (boundary
+    /// points, work units) is kept for the next part of the same call.
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", warm=false, frame=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn shade_part<'py>(
+        &self,
+        py: Python<'py>,
+        triangle: &Bound<'py, PyAny>,
+        position: &Bound<'py, PyAny>,
+        normal: &Bound<'py, PyAny>,
+        mode: &str,
+        units: Option<&Bound<'py, PyAny>>,
+        pieces: Option<&Bound<'py, PyAny>>,
+        method: &str,
+        samples: Option<u32>,
+        delta: Option<f64>,
+        falloff: Option<bool>,
+        hemisphere: Option<i64>,
+        depth_limit: Option<&str>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+        tree_budget_mb: Option<f64>,
+        occluders: &str,
+        warm: bool,
+        frame: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let silhouettes = occluder_model(occluders)?;
+        let ao = match mode {
+            "shadows" => {
+                self.need_lights()?;
+                None
+            }
+            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
+            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
+        };
+        if warm && ao.is_some() {
+            return Err(value_err("warm=True is for mode=\"shadows\""));
+        }
+        let m = self::method(method, samples, ao.is_some())?;
+        let qs = queries(py, &self.scene, triangle, position, normal)?;
+        let mut units = unit_list(py, units)?;
+        if units.is_none() && pieces.is_none() {
+            units = Some(Arc::new(Vec::new()));
+        }
+        let pieces = match pieces {
+            None => None,
+            Some(p) => {
+                let (v, _) = integers(py, p, "pieces", Some(3))?;
+                let mut rows = Vec::with_capacity(v.len() / 3);
+                for (i, r) in v.chunks_exact(3).enumerate() {
+                    if r.iter().any(|x| !(0..=u32::MAX as i64).contains(x)) || r[2] == 0 || r[1] >= r[2] {
+                        return Err(value_err(format!("pieces[{i}] = {r:?} is not (unit, j, m) with 0 <= j < m")));
+                    }
+                    rows.push((r[0] as u32, r[1] as u32, r[2] as u32));
+                }
+                rows.sort_unstable();
+                Some(Arc::new(rows))
+            }
+        };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units, warm: self.warm_use(warm, frame)? };
+        let progress = Arc::new(Progress::default());
+        let mut opts = engine.options(&progress);
+        opts.pieces = pieces;
+        // The preparation of this call, reused when the queries and options match.
+        let key = {
+            let mut words: Vec<u64> = Vec::with_capacity(qs.len() * 7 + 4);
+            for q in &qs {
+                words.push(q.triangle as u64);
+                words.extend(q.position.to_array().iter().chain(q.normal.to_array().iter()).map(|c| c.to_bits()));
+            }
+            words.push(ao.as_ref().map_or(u64::MAX, |a| a.delta.to_bits()));
+            words.push(matches!(m, Method::Stochastic { .. }) as u64);
+            linespace_geom::rng::SplitMix64::from_parts(&words).next_u64()
+        };
+        let cached = self.prepared.lock().ok().and_then(|c| c.as_ref().filter(|(k, _)| *k == key).map(|(_, p)| p.clone()));
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let (stats, values, prep) = run(py, threads, &progress, || {
+            let prep = cached.unwrap_or_else(|| {
+                Arc::new(match &ao {
+                    Some(a) => linespace_render::ao::prepare_ao(&scene, &bvh, &qs, a),
+                    None => linespace_render::shade::prepare(&scene, &bvh, &qs, &opts),
+                })
+            });
+            let (out, stats) = match &ao {
+                Some(a) => linespace_render::ao::ambient_occlusion_prepared(&scene, &bvh, &prep, a, &opts),
+                None => linespace_render::shade::shade_prepared(&scene, &bvh, &prep, &opts),
+            };
+            let values: Vec<f32> = stats.covered.iter().map(|&i| out[i as usize]).collect();
+            (stats, values, prep)
+        })?;
+        if let Ok(mut c) = self.prepared.lock() {
+            *c = Some((key, prep));
+        }
+        let entries: Vec<i64> = stats.covered.iter().map(|&i| i as i64).collect();
+        self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count()}));
+        Ok((PyArray1::from_vec(py, entries).into_any(), PyArray1::from_vec(py, values).into_any()))
     }
 
     /// The warm tree cache's counters (a dict: frame, reused, built, evicted_age,

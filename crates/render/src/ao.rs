@@ -14,7 +14,7 @@
 //! back-face culling is asked. Receivers with more candidates than the tiling threshold are
 //! tiled as for soft shadows.
 
-use crate::shade::{finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
+use crate::shade::{Prepared, finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
 use crate::stats::UnitRow;
 use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
@@ -59,19 +59,36 @@ impl From<&AoSettings> for AoOptions {
 /// result does not depend on the number of threads.
 pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
     let start = Instant::now();
+    let p = prepare_ao(scene, bvh, queries, ao);
+    let (out, mut stats) = ambient_occlusion_prepared(scene, bvh, &p, ao, opts);
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    (out, stats)
+}
+
+/// Prepare an ambient-occlusion run (see [`Prepared`]): the queries on their triangle's
+/// boundary or touched by an occluder moved inside.
+pub fn prepare_ao(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions) -> Prepared {
+    let moved = crate::limit::interior_limit(scene, bvh, queries, |_| ao.delta).into_owned();
+    Prepared { queries: moved, exact: None, made_for: (false, false), ao_delta: Some(ao.delta.to_bits()) }
+}
+
+/// [`ambient_occlusion`] of a prepared run (prepared with the same δ; else it is prepared again).
+pub fn ambient_occlusion_prepared(scene: &Scene, bvh: &SceneBvh, p: &Prepared, ao: &AoOptions, opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
+    let start = Instant::now();
+    if p.ao_delta != Some(ao.delta.to_bits()) {
+        return ambient_occlusion_prepared(scene, bvh, &prepare_ao(scene, bvh, &p.queries, ao), ao, opts);
+    }
+    let queries = &p.queries[..];
     if let Some(p) = &opts.progress {
         p.total.store(queries.len() as u64, std::sync::atomic::Ordering::Relaxed);
     }
     let mut out = vec![0f32; queries.len()];
-    // Queries on their triangle's boundary or touched by an occluder: the limit from inside.
-    let queries = &*crate::limit::interior_limit(scene, bvh, queries, |_| ao.delta);
     let mut stats = match opts.method {
         Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),
         Method::Stochastic { samples } => stochastic(scene, bvh, queries, ao, samples, opts, &mut out),
     };
     if let Method::Stochastic { .. } = opts.method {
-        stats.units_total = queries.len().div_ceil(crate::plan::STOCHASTIC_UNIT_POINTS);
-        stats.units_run = (0..stats.units_total).filter(|&k| opts.runs_unit(k)).count();
+        crate::plan::stochastic_parts(&mut stats, queries.len(), 1, opts);
     }
     stats.queries = queries.len();
     stats.threads = rayon::current_num_threads();
@@ -258,7 +275,17 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
     let groups = groups(scene, queries);
     let units_total = groups.len();
     let run: Vec<(usize, &Vec<u32>)> = groups.iter().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
-    let mut all: Vec<AoTile> = run.par_iter().flat_map_iter(|(k, g)| tiles(scene, bvh, queries, g, ao, opts).into_iter().map(move |mut t| { t.unit = *k as u32; t })).collect();
+    let mut all: Vec<AoTile> = run
+        .par_iter()
+        .flat_map_iter(|(k, g)| {
+            // A part of a unit (see `ShadeOptions::pieces`): its tiles with index % m == j.
+            let part = opts.piece_of(*k);
+            tiles(scene, bvh, queries, g, ao, opts).into_iter().filter(move |t| part.is_none_or(|(j, m)| t.index % m == j)).map(move |mut t| {
+                t.unit = *k as u32;
+                t
+            })
+        })
+        .collect();
     all.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.triangle, t.side, t.index));
     let hemi = Hemisphere::new(ao.rings);
     let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth };
@@ -316,9 +343,13 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
         .collect();
     // Per unit: points, the largest shaft, seconds.
     let mut rows: std::collections::BTreeMap<u32, UnitRow> = std::collections::BTreeMap::new();
+    let mut covered = Vec::new();
     for (tile, (r, secs)) in all.iter().zip(results) {
         for (i, v) in r {
             out[i as usize] = v;
+            if opts.partial() {
+                covered.push(i);
+            }
         }
         let row = rows.entry(tile.unit).or_insert(UnitRow { unit: tile.unit, ..Default::default() });
         row.points += tile.points.len() as u32;
@@ -329,6 +360,8 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
     s.hemisphere_faces = hemi.len();
     s.per_unit = rows.into_values().map(|r| UnitRow { cost: unit_cost(r.points as usize, r.cost as usize), ..r }).collect();
     (s.units_total, s.units_run) = (units_total, run.len());
+    covered.sort_unstable();
+    s.covered = covered;
     s
 }
 

@@ -19,6 +19,19 @@ use rayon::prelude::*;
 /// Queries per unit of the stochastic methods.
 pub const STOCHASTIC_UNIT_POINTS: usize = 1024;
 
+/// The unit counters and covered entries of a stochastic run (`entries` per query).
+pub(crate) fn stochastic_parts(stats: &mut crate::stats::ShadeStats, queries: usize, entries: usize, opts: &ShadeOptions) {
+    stats.units_total = queries.div_ceil(STOCHASTIC_UNIT_POINTS);
+    stats.units_run = (0..stats.units_total).filter(|&k| opts.runs_unit(k)).count();
+    if opts.partial() {
+        stats.covered = (0..stats.units_total)
+            .filter(|&k| opts.runs_unit(k))
+            .flat_map(|k| (k * STOCHASTIC_UNIT_POINTS * entries)..((k + 1) * STOCHASTIC_UNIT_POINTS * entries).min(queries * entries))
+            .map(|i| i as u32)
+            .collect();
+    }
+}
+
 /// What a plan is for.
 #[derive(Clone, Copy, Debug)]
 pub enum Mode<'a> {
@@ -39,6 +52,9 @@ pub struct PlanUnit {
     /// A key that names the same receiver in another frame (light, triangle, side; a
     /// cluster by its first triangle), for sticky partitions that keep trees warm.
     pub key: u64,
+    /// Whether the unit is likely to have several pieces (tiles; see `ShadeOptions::pieces`)
+    /// and no warm tree, so that it may be split over workers.
+    pub splittable: bool,
 }
 
 /// The units of a run and the unit of each output entry.
@@ -65,7 +81,7 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
         let units = (0..n)
             .map(|k| {
                 let pts = (queries.len() - k * STOCHASTIC_UNIT_POINTS).min(STOCHASTIC_UNIT_POINTS);
-                PlanUnit { light: 0, points: (pts * entries) as u32, cost: (pts * entries) as f64, key: k as u64 }
+                PlanUnit { light: 0, points: (pts * entries) as u32, cost: (pts * entries) as f64, key: k as u64, splittable: false }
             })
             .collect();
         let unit_of = (0..queries.len() * entries).map(|i| (i / entries / STOCHASTIC_UNIT_POINTS) as u32).collect();
@@ -93,6 +109,7 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
                 .units
                 .par_iter()
                 .map(|(l, n, u)| {
+                    let (max_occ, min_pts) = crate::shade::tile_limits();
                     let (cands, key) = match u {
                         Unit::Group(g) => {
                             let grp = &eu.groups[*g];
@@ -111,7 +128,8 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
                             (cands, SplitMix64::from_parts(&[*l as u64, t as u64, 0xc1]).next_u64())
                         }
                     };
-                    PlanUnit { light: *l as u32, points: *n as u32, cost: unit_cost(*n, cands), key }
+                    let tiled = matches!(u, Unit::Group(_)) && cands > max_occ && (*n >= min_pts || cands > crate::shade::TILE_HUGE_FACTOR * max_occ);
+                    PlanUnit { light: *l as u32, points: *n as u32, cost: unit_cost(*n, cands), key, splittable: tiled }
                 })
                 .collect();
             Plan { units, unit_of }
@@ -129,7 +147,7 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
                 .map(|g| {
                     let cands = crate::ao::group_candidates(scene, bvh, queries, g, a, opts);
                     let (t, s) = side(g);
-                    PlanUnit { light: 0, points: g.len() as u32, cost: unit_cost(g.len(), cands), key: SplitMix64::from_parts(&[t as u64, s]).next_u64() }
+                    PlanUnit { light: 0, points: g.len() as u32, cost: unit_cost(g.len(), cands), key: SplitMix64::from_parts(&[t as u64, s]).next_u64(), splittable: g.len() > 1 }
                 })
                 .collect();
             Plan { units, unit_of }

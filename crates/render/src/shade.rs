@@ -67,6 +67,12 @@ pub struct ShadeOptions {
     /// the other entries of the output stay 0. The units' values are those of the whole run,
     /// bit for bit, so parts run on different workers assemble into the single-process result.
     pub units: Option<Arc<Vec<u32>>>,
+    /// Parts of work units (sorted by unit): `(unit, j, m)` shades the pieces `p` of `unit` with
+    /// `p % m == j`, a piece being one tile of its points with all its light parts (exact
+    /// methods; a cluster is one piece). Entries belong to one piece, so the parts of a large
+    /// unit can run on different workers and still assemble bit for bit. With `units`, both
+    /// are run; without either, everything.
+    pub pieces: Option<Arc<Vec<(u32, u32, u32)>>>,
     /// Keep the trees of whole receivers in a cache across runs (soft shadows, exact; see
     /// [`crate::warm`]).
     pub warm: Option<crate::warm::Warm>,
@@ -95,6 +101,7 @@ impl Default for ShadeOptions {
             clusters: true,
             occluders: Occluders::Triangles,
             units: None,
+            pieces: None,
             warm: None,
         }
     }
@@ -123,7 +130,25 @@ impl ShadeOptions {
 
     /// Whether work unit `k` of the run's plan is to be shaded (see [`ShadeOptions::units`]).
     pub(crate) fn runs_unit(&self, k: usize) -> bool {
-        self.units.as_ref().is_none_or(|u| u.binary_search(&(k as u32)).is_ok())
+        if self.units.is_none() && self.pieces.is_none() {
+            return true;
+        }
+        self.units.as_ref().is_some_and(|u| u.binary_search(&(k as u32)).is_ok()) || self.piece_of(k).is_some()
+    }
+
+    /// The part `(j, m)` of unit `k` to shade when only a part of it is asked (see `pieces`).
+    pub(crate) fn piece_of(&self, k: usize) -> Option<(u32, u32)> {
+        if self.units.as_ref().is_some_and(|u| u.binary_search(&(k as u32)).is_ok()) {
+            return None;
+        }
+        let p = self.pieces.as_ref()?;
+        let i = p.partition_point(|e| e.0 < k as u32);
+        p.get(i).filter(|e| e.0 == k as u32).map(|e| (e.1, e.2.max(1)))
+    }
+
+    /// Whether the run records the entries it shades (a part of the run was asked).
+    pub(crate) fn partial(&self) -> bool {
+        self.units.is_some() || self.pieces.is_some()
     }
 
     /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
@@ -204,20 +229,60 @@ pub(crate) fn groups(scene: &Scene, queries: &[Query]) -> Vec<Vec<u32>> {
 /// number of threads (each tree's random choices are seeded by its light and triangle).
 pub fn shade(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
     let start = Instant::now();
+    let p = prepare(scene, bvh, queries, opts);
+    let (out, mut stats) = shade_prepared(scene, bvh, &p, opts);
+    stats.wall_seconds = start.elapsed().as_secs_f64();
+    (out, stats)
+}
+
+/// A soft-shadow run's preparation: its queries as shaded (points on their triangle's boundary
+/// or touched by an occluder moved inside: the limit from the interior) and, for the exact
+/// method, its work units. Made once, it serves several calls of the same run with different
+/// [`ShadeOptions::units`] (the parts of a frame one worker shades).
+pub struct Prepared {
+    pub queries: Vec<Query>,
+    pub(crate) exact: Option<ExactUnits>,
+    /// The options it was made with (method kind, clusters).
+    pub(crate) made_for: (bool, bool),
+    /// The scale of its boundary rule: `None` for soft shadows, δ's bits for ambient occlusion.
+    pub(crate) ao_delta: Option<u64>,
+}
+
+/// Prepare a soft-shadow run (see [`Prepared`]).
+pub fn prepare(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions) -> Prepared {
+    let moved = crate::limit::interior_limit(scene, bvh, queries, |q| crate::limit::shadow_scale(scene, q.position)).into_owned();
+    let exact_method = !matches!(opts.method, Method::Stochastic { .. });
+    let exact = exact_method.then(|| exact_units(scene, &moved, opts));
+    Prepared { queries: moved, exact, made_for: (exact_method, opts.clusters), ao_delta: None }
+}
+
+/// [`shade`] of a prepared run (made with the same options; else it is prepared again).
+pub fn shade_prepared(scene: &Scene, bvh: &SceneBvh, p: &Prepared, opts: &ShadeOptions) -> (Vec<f32>, ShadeStats) {
+    assert!(p.ao_delta.is_none(), "an ambient-occlusion preparation given to shade_prepared");
+    let start = Instant::now();
+    let queries = &p.queries[..];
     let nl = scene.lights.len();
-    if let Some(p) = &opts.progress {
-        p.total.store((queries.len() * nl) as u64, Ordering::Relaxed);
+    if let Some(pr) = &opts.progress {
+        pr.total.store((queries.len() * nl) as u64, Ordering::Relaxed);
     }
     let mut out = vec![0f32; queries.len() * nl];
-    // Queries on their triangle's boundary or touched by an occluder: the limit from inside.
-    let queries = &*crate::limit::interior_limit(scene, bvh, queries, |q| crate::limit::shadow_scale(scene, q.position));
+    let fits = p.made_for == (!matches!(opts.method, Method::Stochastic { .. }), opts.clusters);
     let mut stats = match opts.method {
-        Method::Exact | Method::Aov => shade_exact(scene, bvh, queries, opts, &mut out),
+        Method::Exact | Method::Aov => {
+            let owned;
+            let eu = match (&p.exact, fits) {
+                (Some(e), true) => e,
+                _ => {
+                    owned = exact_units(scene, queries, opts);
+                    &owned
+                }
+            };
+            shade_exact(scene, bvh, queries, eu, opts, &mut out)
+        }
         Method::Stochastic { samples } => stochastic::shade(scene, bvh, queries, samples, opts, &mut out),
     };
     if let Method::Stochastic { .. } = opts.method {
-        stats.units_total = queries.len().div_ceil(crate::plan::STOCHASTIC_UNIT_POINTS);
-        stats.units_run = (0..stats.units_total).filter(|&k| opts.runs_unit(k)).count();
+        crate::plan::stochastic_parts(&mut stats, queries.len(), nl, opts);
     }
     stats.queries = queries.len();
     stats.lights = nl;
@@ -597,14 +662,14 @@ impl ExactUnits {
     }
 }
 
-fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     // Work units: one receiver group or cluster each, for one light. Each unit selects its
     // occluders and tiles its points when it starts, and frees them when done: only the units
     // in flight hold candidate lists (a 1280 x 720 render of a dense mesh has 10^5 tiles of
     // 10^3 candidates).
-    let ExactUnits { groups, clusters, units } = exact_units(scene, queries, opts);
+    let ExactUnits { groups, clusters, units } = eu;
     let units_total = units.len();
-    let units: Vec<(usize, (usize, usize, Unit))> = units.into_iter().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
+    let units: Vec<(usize, (usize, usize, Unit))> = units.iter().copied().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
     let cluster_points = units.iter().map(|(_, (_, n, u))| if matches!(u, Unit::Cluster(_)) { *n } else { 0 }).sum();
     let nl = scene.lights.len();
     let warm = opts.warm.as_ref().filter(|_| opts.reuse && matches!(opts.method, Method::Exact));
@@ -701,10 +766,24 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
             }
             let t0 = Instant::now();
             // Occluder selection and receiver tiling, then the unit's trees one by one.
-            let tiles = match u {
+            let mut tiles = match u {
                 Unit::Group(g) => tile_group(scene, bvh, queries, *l, &groups[*g], opts),
                 Unit::Cluster(k) => tile_cluster(scene, bvh, queries, *l, &clusters[*k].1, &groups, opts),
             };
+            if let Some((j, m)) = opts.piece_of(*k) {
+                // Pieces: a tile of points with its light parts (which follow its first part).
+                let mut piece = 0u32;
+                let mut keep = Vec::with_capacity(tiles.len());
+                for (i, t) in tiles.into_iter().enumerate() {
+                    if t.first_part && i > 0 {
+                        piece += 1;
+                    }
+                    if piece % m == j {
+                        keep.push(t);
+                    }
+                }
+                tiles = keep;
+            }
             let cost = unit_cost(*n, tiles.iter().map(|t| t.cands.len()).max().unwrap_or(0));
             // The unit's trees in parallel too (a large receiver has hundreds of tiles).
             let res: Vec<Vec<(u32, f32)>> = tiles.par_iter().with_max_len(1).map(|t| if opts.cancelled() { Vec::new() } else { run_tile(t) }).collect();
@@ -712,12 +791,18 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
         })
         .collect();
     let mut per_unit = Vec::with_capacity(results.len());
+    let mut covered = Vec::new();
     for (r, row) in results {
         for (i, v) in r {
             out[i as usize] += v; // a point split over light parts gets one value per part
+            if opts.partial() {
+                covered.push(i);
+            }
         }
         per_unit.push(row);
     }
+    covered.sort_unstable();
+    covered.dedup();
     let mut stats = finish_stats(total, &peaks);
     stats.tree_trace = trace.into_inner().unwrap().map(|(_, r)| r);
     stats.clusters = units.iter().filter(|(_, (_, _, u))| matches!(u, Unit::Cluster(_))).count();
@@ -725,6 +810,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOpt
     stats.per_unit = per_unit;
     (stats.units_total, stats.units_run) = (units_total, units.len());
     stats.trees_warm = trees_warm.into_inner();
+    stats.covered = covered;
     stats.warm = warm.map(|w| w.cache.stats());
     stats
 }

@@ -64,6 +64,9 @@ pub struct ShadeStats {
     /// run shaded.
     pub units_total: usize,
     pub units_run: usize,
+    /// Parts of a run: the output entries it shaded (sorted; not written to `--stats`).
+    #[serde(skip)]
+    pub covered: Vec<u32>,
     /// One row per work unit (exact methods): what scheduling over workers sees.
     pub per_unit: Vec<UnitRow>,
     /// Ambient occlusion: faces of the polygonal hemisphere.
