@@ -88,28 +88,36 @@ def main():
         }
         res["paths"].append(row)
         print(row, flush=True)
-    # Makespan from the largest render's per-unit (and per-tree) rows.
-    name = renders[-1][0]
-    st = json.loads((tmp / f"{name}-local.json").read_text())
-    units = st["per_unit"]
-    cost = np.array([u["cost"] for u in units])
-    secs = np.array([u["seconds"] for u in units])
-    trees = np.array([t["seconds"] for t in st["per_tree"]])
-    tree_pts = np.array([t["points"] * (1 + t["occluders"]) for t in st["per_tree"]], dtype=float)
-    total = float(secs.sum())
-    dist = {"scene": name, "units": len(units), "total_unit_seconds": total, "largest_unit_seconds": float(secs.max()),
-            "unit_seconds_percentiles": {p: float(np.percentile(secs, p)) for p in (50, 90, 99, 99.9)},
-            "cost_seconds_log_correlation": float(np.corrcoef(np.log1p(cost), np.log1p(secs))[0, 1]),
-            "trees": len(trees), "largest_tree_seconds": float(trees.max())}
-    res["distribution"] = dist
-    for n in (8, 64, 512):
-        res["makespan"].append({
-            "workers": n, "ideal": total / n, "largest_unit": float(secs.max()),
-            "by_estimate": lpt(cost, secs, n), "by_true_seconds": lpt(secs, secs, n),
-            "trees_by_estimate": lpt(tree_pts, trees, n), "trees_ideal": float(max(trees.sum() / n, trees.max())),
-        })
+    # Makespan from the per-unit (and per-tree) rows of large renders on one thread (so that
+    # a unit's seconds are its work, not a wall time shared with its own parallel tiles).
+    big = [("sibenik", 1280, 720), ("conference", 640, 360)] if not a.quick else [("sibenik", 160, 90)]
+    res["distribution"] = []
+    for name, w, h in big:
+        scene = ROOT / "scenes" / "bench" / f"{name}.toml"
+        wall = run(a.binary, "render", scene, "--out", tmp / "b.exr", "--width", w, "--height", h, "--threads", 1, "--quiet", "--stats", tmp / "big.json")
+        st = json.loads((tmp / "big.json").read_text())
+        units = st["per_unit"]
+        cost = np.array([u["cost"] for u in units])
+        secs = np.array([u["seconds"] for u in units])
+        trees = np.array([t["seconds"] for t in st["per_tree"]])
+        tree_est = np.array([t["points"] * (1 + t["occluders"]) for t in st["per_tree"]], dtype=float)
+        total = float(secs.sum())
+        top = np.sort(secs)[::-1]
+        dist = {"scene": name, "width": w, "height": h, "wall_seconds_one_thread": wall, "units": len(units),
+                "total_unit_seconds": total, "largest_unit_seconds": float(top[0]),
+                "largest_units_share": {k: float(top[:k].sum() / total) for k in (1, 10, 100)},
+                "unit_seconds_percentiles": {p: float(np.percentile(secs, p)) for p in (50, 90, 99, 99.9)},
+                "cost_seconds_log_correlation": float(np.corrcoef(np.log1p(cost), np.log1p(secs))[0, 1]),
+                "trees": len(trees), "largest_tree_seconds": float(trees.max())}
+        res["distribution"].append(dist)
+        print(dist, flush=True)
+        for n in (8, 64, 512):
+            row = {"scene": name, "workers": n, "ideal": total / n, "largest_unit": float(secs.max()),
+                   "units_by_estimate": lpt(cost, secs, n), "units_by_true_seconds": lpt(secs, secs, n),
+                   "trees_by_estimate": lpt(tree_est, trees, n), "trees_bound": float(max(trees.sum() / n, trees.max()))}
+            res["makespan"].append(row)
+            print(row, flush=True)
     (out / "results.json").write_text(json.dumps(res, indent=2))
-    print(json.dumps(res["makespan"], indent=1))
 
 
 if __name__ == "__main__":

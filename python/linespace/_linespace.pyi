@@ -1,7 +1,7 @@
 """Type stubs of the native module (the Rust core through PyO3)."""
 
 import os
-from typing import Any, Dict, List, Literal, Optional, Sequence, TypedDict, Union
+from typing import Any, Dict, List, Literal, Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +32,9 @@ class AoDict(TypedDict, total=False):
     falloff: bool
     hemisphere: int
     depth_limit: Literal["sphere", "polygon"]
+
+def default_tree_budget() -> int:
+    """The default memory budget of one tree in bytes (it depends on the machine)."""
 
 def ray_tracer() -> Literal["embree", "bvh"]:
     """Which ray tracer the stochastic baselines use: Embree 3 when it was found at build time,
@@ -94,8 +97,11 @@ class Scene:
         seed: int = 0,
         threads: Optional[int] = None,
         backface_culling: bool = False,
-        tree_budget_mb: Optional[int] = None,
+        tree_budget_mb: Optional[float] = None,
         occluders: Literal["triangles", "silhouettes"] = "triangles",
+        units: Optional[ArrayLike] = None,
+        warm: bool = False,
+        frame: Optional[int] = None,
     ) -> npt.NDArray[np.float32]:
         """Irradiance from each light at query points.
 
@@ -119,6 +125,12 @@ class Scene:
         occluders : "triangles" (every edge of every occluder is a hyperplane, the thesis) or
             "silhouettes" (occluders as meshes: only the edges that can be visual events for
             the light; same values to rounding). Exact method only.
+        units : indices into ``plan(...)["light"]``: shade only those work units (the other
+            entries are 0; the units' entries are the whole call's, bit for bit).
+        warm : keep the trees of whole receivers in the scene's cache for the next call (a
+            camera path's next frame); values agree with a cold call to rounding.
+        frame : the frame number of a warm call (default: the last + 1); trees unused for
+            more than ``keep_frames`` frames are dropped (``warm_trees``).
 
         Returns
         -------
@@ -142,7 +154,8 @@ class Scene:
         seed: int = 0,
         threads: Optional[int] = None,
         backface_culling: bool = False,
-        tree_budget_mb: Optional[int] = None,
+        tree_budget_mb: Optional[float] = None,
+        units: Optional[ArrayLike] = None,
     ) -> npt.NDArray[np.float32]:
         """Ambient occlusion at query points: the cosine-weighted fraction of the hemisphere
         whose first hit lies within ``delta`` (0 open, 1 occluded), weighted by
@@ -189,10 +202,18 @@ class Scene:
         seed: int = 0,
         threads: Optional[int] = None,
         backface_culling: bool = False,
-        tree_budget_mb: Optional[int] = None,
+        tree_budget_mb: Optional[float] = None,
         occluders: Literal["triangles", "silhouettes"] = "triangles",
+        camera: Optional[Dict[str, Any]] = None,
+        warm: bool = False,
+        frame: Optional[int] = None,
     ) -> npt.NDArray[np.float32]:
         """Render the camera's view with one primary ray per pixel centre: float32 (H, W).
+
+        ``camera`` (eye, target, optional up and fov_y) renders another view than the scene's
+        (its size defaults to the scene camera's). ``warm`` / ``frame`` as in ``irradiance``
+        (soft shadows): rendering a camera path frame after frame with ``warm=True`` reuses
+        the trees of the receivers the frames share.
 
         "shadows": sum over lights of radiance x irradiance (0 on the background; /pi gives
         the radiance of a white Lambertian surface, as the CLI's EXR). "ao": the ambient
@@ -200,11 +221,53 @@ class Scene:
         """
 
     def camera_queries(
-        self, *, width: Optional[int] = None, height: Optional[int] = None, threads: Optional[int] = None
+        self, *, width: Optional[int] = None, height: Optional[int] = None, threads: Optional[int] = None,
+        camera: Optional[Dict[str, Any]] = None,
     ) -> Dict[str, npt.NDArray[Any]]:
         """The camera's primary hits as queries, in scan-line order without the background:
         ``triangle`` (N,) int64, ``position`` (N, 3), ``normal`` (N, 3) float64, ``pixel``
         (N, 2) int64 (column, row). The same arrays as ``linespace queries``."""
+
+    def plan(
+        self,
+        triangle: ArrayLike,
+        position: ArrayLike,
+        normal: ArrayLike,
+        *,
+        mode: Literal["shadows", "ao"] = "shadows",
+        **options: Any,
+    ) -> Dict[str, npt.NDArray[Any]]:
+        """The work units of the call ``irradiance`` (mode "shadows") or ``ambient_occlusion``
+        (mode "ao") would make with these queries and options: per unit ``light``, ``points``
+        (entries), ``cost`` (points x (1 + candidate occluders of the receiver's shaft)),
+        ``key`` (names the same receiver in other frames) and ``splittable``; and ``unit_of``,
+        the unit of each flat output entry. For distributed runs (``linespace.distributed``)."""
+
+    def shade_part(
+        self,
+        triangle: ArrayLike,
+        position: ArrayLike,
+        normal: ArrayLike,
+        *,
+        mode: Literal["shadows", "ao"] = "shadows",
+        units: Optional[ArrayLike] = None,
+        pieces: Optional[ArrayLike] = None,
+        **options: Any,
+    ) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]:
+        """A part of a call: the entries (flat indices into its (N, L) or (N,) output) and
+        values of work units ``units`` and unit parts ``pieces`` (rows (unit, j, m): the
+        unit's tiles p with p % m == j), bit for bit the whole call's. The queries'
+        preparation is kept for the next part of the same call."""
+
+    @property
+    def warm_stats(self) -> Optional[Dict[str, Any]]:
+        """The warm tree cache's counters (frame, reused, built, evicted_age, evicted_budget,
+        cleared, trees, bytes, keep_frames, budget_bytes), or None before any warm call."""
+
+    def warm_trees(self, *, keep_frames: int = 2, budget_mb: Optional[float] = None) -> None:
+        """Set up (or reset) the warm tree cache: trees unused for more than ``keep_frames``
+        frames are dropped; past ``budget_mb`` (default a quarter of the machine's memory)
+        the least recently used go first."""
 
     @property
     def stats(self) -> Optional[Dict[str, Any]]:

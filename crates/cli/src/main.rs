@@ -293,15 +293,8 @@ enum Command {
         ao: AoArgs,
         #[command(flatten)]
         size: SizeArgs,
-        /// Multiply by the diffuse colours (Kd) of the materials (OBJ usemtl + mtl files).
-        #[arg(long)]
-        albedo: bool,
-        /// Also write one EXR layer per light (`light0.R`, …).
-        #[arg(long)]
-        layers: bool,
-        /// No progress bar, no summary.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        look: RenderLook,
     },
     /// Render a camera path (the scene's [[camera_path]] or --cameras FILE) to numbered images
     /// in --out-dir (frame_0000.exr, ...), keeping trees warm from frame to frame.
@@ -329,15 +322,8 @@ enum Command {
         size: SizeArgs,
         #[command(flatten)]
         warm: WarmArgs,
-        /// Multiply by the diffuse colours (Kd) of the materials.
-        #[arg(long)]
-        albedo: bool,
-        /// Also write one EXR layer per light.
-        #[arg(long)]
-        layers: bool,
-        /// No progress bar, no summary.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        look: RenderLook,
     },
     /// Primary hits of the scene's camera, as a query file for `shade` (scan-line order).
     Queries {
@@ -406,13 +392,13 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Render { scene, out, png, raw, engine, ao, size, albedo, layers, quiet } => {
+        Command::Render { scene, out, png, raw, engine, ao, size, look } => {
             ao.check(&engine)?;
-            cmd_render(&scene, &out, png, raw, &engine, &ao, size, RenderLook { albedo, layers, quiet })
+            cmd_render(&scene, &out, png, raw, &engine, &ao, size, look)
         }
-        Command::Path { scene, cameras, out_dir, png, raw, engine, ao, size, warm, albedo, layers, quiet } => {
+        Command::Path { scene, cameras, out_dir, png, raw, engine, ao, size, warm, look } => {
             ao.check(&engine)?;
-            cmd_path(&scene, cameras, &out_dir, png, raw, &engine, &ao, size, RenderLook { albedo, layers, quiet }, warm)
+            cmd_path(&scene, cameras, &out_dir, png, raw, &engine, &ao, size, look, warm)
         }
         Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
         Command::Shade { scene, queries, out, engine, ao } => {
@@ -433,9 +419,16 @@ fn load(scene: &Path) -> Result<(Scene, SceneBvh, f64), String> {
 }
 
 /// What the render writes besides the radiance.
+#[derive(Args, Clone, Copy, Debug)]
 struct RenderLook {
+    /// Multiply by the diffuse colours (Kd) of the materials (OBJ usemtl + mtl files).
+    #[arg(long)]
     albedo: bool,
+    /// Also write one EXR layer per light (`light0.R`, …).
+    #[arg(long)]
     layers: bool,
+    /// No progress bar, no summary.
+    #[arg(long)]
     quiet: bool,
 }
 

@@ -69,7 +69,8 @@ fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, cols: Option<usi
     let np = py.import("numpy")?;
     let a = np.getattr("asarray")?.call1((obj,)).map_err(|e| value_err(format!("{name}: not an array: {}", e.value(py))))?;
     let kind: String = a.getattr("dtype")?.getattr("kind")?.extract()?;
-    if kind != "i" && kind != "u" {
+    let size: usize = a.getattr("size")?.extract()?;
+    if kind != "i" && kind != "u" && size > 0 {
         let dt = a.getattr("dtype")?.str()?.to_string();
         return Err(value_err(format!("{name} must hold integers, got dtype {dt}")));
     }
@@ -358,6 +359,22 @@ impl PyScene {
             .get_or_insert_with(|| Arc::new(linespace_render::warm::TreeCache::new(linespace_render::warm::DEFAULT_KEEP_FRAMES, linespace_render::warm::default_warm_budget())))
             .clone();
         Ok(Some(linespace_render::warm::Warm { cache, frame }))
+    }
+
+    /// `mode` ("shadows" or "ao") and its AO settings: None for soft shadows (which need a
+    /// light and take no AO setting).
+    fn mode_options(&self, mode: &str, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>) -> PyResult<Option<AoOptions>> {
+        match mode {
+            "shadows" => {
+                if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() {
+                    return Err(value_err("delta, falloff, hemisphere and depth_limit are for mode=\"ao\""));
+                }
+                self.need_lights()?;
+                Ok(None)
+            }
+            "ao" => Ok(Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?)),
+            m => Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
+        }
     }
 
     fn need_lights(&self) -> PyResult<()> {
@@ -674,17 +691,7 @@ impl PyScene {
         frame: Option<u64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = match mode {
-            "shadows" => {
-                if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() {
-                    return Err(value_err("delta, falloff, hemisphere and depth_limit are for mode=\"ao\""));
-                }
-                self.need_lights()?;
-                None
-            }
-            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
-            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
-        };
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
         let m = self::method(method, samples, ao.is_some())?;
         if warm && ao.is_some() {
             return Err(value_err("warm=True is for mode=\"shadows\" (ambient occlusion trees are cut to each frame's points)"));
@@ -760,14 +767,7 @@ impl PyScene {
         occluders: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = match mode {
-            "shadows" => {
-                self.need_lights()?;
-                None
-            }
-            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
-            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
-        };
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
         let m = self::method(method, samples, ao.is_some())?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
         let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
@@ -825,14 +825,7 @@ impl PyScene {
         frame: Option<u64>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = match mode {
-            "shadows" => {
-                self.need_lights()?;
-                None
-            }
-            "ao" => Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?),
-            m => return Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
-        };
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
         if warm && ao.is_some() {
             return Err(value_err("warm=True is for mode=\"shadows\""));
         }
