@@ -317,6 +317,19 @@ def power_fit(x, y):
             "trees": int(ok.sum())}
 
 
+def occluder_row(r, points):
+    """One run of the occluder-model ablation: time, memory and the work per point."""
+    st = r["stats"]
+    n = max(points, 1)
+    return {"seconds": r["seconds"], "render_seconds": r["render_seconds"], "rss": r["rss"],
+            "shade_seconds": st["wall_seconds"], "trees": st["trees"], "peak_tree_bytes": st["peak_tree_bytes"],
+            "edges_total": st.get("edges_total", 0), "event_edges_total": st.get("event_edges_total", 0),
+            "event_fraction": st.get("event_edges_total", 0) / max(st.get("edges_total", 0), 1),
+            "plane_tests_per_point": st["plane_tests"] / n, "locate_tests_per_point": st["locate_tests"] / n,
+            "fragments_per_point": st["fragments"] / n, "expansions": st["expansions"],
+            "probes": st.get("probes", 0), "event_tests": st.get("event_tests", 0)}
+
+
 # ---------------------------------------------------------------------------------------------
 # The harness
 
@@ -445,6 +458,13 @@ class Harness:
         if st.get("tree_trace"):
             res["tree_trace"] = st["tree_trace"]
         save_png(self.report / f"{name}_exact.png", exact)
+        # The occluder-model ablation: the same render with silhouette trees (the issue on
+        # silhouettes): time, memory, events, hyperplanes and fragments per point, max difference.
+        if self.settings.get("ablation", True):
+            self.log(f"{name}: exact with --occluders silhouettes")
+            si = self.render(path, f"{name}_silhouettes", w, h, "--occluders", "silhouettes")
+            res["occluders"] = {m: occluder_row(r, fr.points) for m, r in (("triangles", ex), ("silhouettes", si))}
+            res["occluders"]["silhouettes"]["max_rel_diff"] = float(np.abs(si["image"] - ex["image"]).max() / max(float(ex["image"].max()), 1e-30))
         self.log(f"{name}: exact {med(ex['seconds']):.2f} s; no-reuse")
         nr = self.noreuse(path, q, name)
         nr["coherence_factor"] = nr["per_point_seconds"] / (st["wall_seconds"] / max(st["queries"], 1))

@@ -143,6 +143,27 @@ def write(res, d: Path):
                  "shading time per point over the reused render's. Images: `<scene>_exact.png`.\n")
         t21.csv(d)
 
+    # ---- occluder-model ablation ----
+    tab = Table("occluders_ablation", ["scene", "occluders", "exact s", "shading wall s", "peak tree MiB", "event edges / edges",
+                                      "plane tests / point", "locate tests / point", "fragments / point", "time over triangles", "max diff"])
+    for n, s in scenes.items():
+        x = s.get("shadows", {}).get("occluders")
+        if not x:
+            continue
+        t0 = med(x["triangles"]["render_seconds"])
+        for m in ("triangles", "silhouettes"):
+            r = x[m]
+            tab.add(n, m, pm(r["seconds"]), f"{r['shade_seconds']:.2f}", f"{r['peak_tree_bytes'] / MIB:.1f}",
+                    f"{r['event_fraction']:.0%}" if m == "silhouettes" else "100%", f"{r['plane_tests_per_point']:.0f}",
+                    f"{r['locate_tests_per_point']:.0f}", f"{r['fragments_per_point']:.1f}", f"×{med(r['render_seconds']) / t0:.2f}",
+                    g(r.get("max_rel_diff", 0.0)))
+    if tab.rows:
+        L.append("### Occluder models: triangles (the thesis) against silhouette trees\n")
+        L.append(tab.md() + "\n")
+        L.append("The same render with `--occluders silhouettes`: only the edges that can be visual events for a tree's light "
+                 "become hyperplanes. Max diff: the largest pixel difference over the image's maximum (rounding).\n")
+        tab.csv(d)
+
     # ---- Fig. 2.19 ----
     t219 = Table("fig_2_19_exact_vs_sampled", ["scene", "method", "N", "s", "RMS / mean", "time over exact"])
     teq = equal_table("fig_2_19_equal", res["quality"])

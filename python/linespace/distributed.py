@@ -195,6 +195,7 @@ class Cluster:
         self.info = self.ray.get([w.info.remote() for w in self.workers])
         self.pids = [i["pid"] for i in self.info]
         self.owner: Dict[int, int] = {}  # receiver key -> worker (sticky partition)
+        self.measured: Dict[int, tuple] = {}  # receiver key -> (seconds, entries) last shaded
         self.frame = 0
         self.stats: Optional[Dict[str, Any]] = None
         self.restarts = 0
@@ -225,12 +226,45 @@ class Cluster:
         out.setdefault("tree_budget_mb", self.tree_budget_mb)
         return out
 
+    def _costs(self, plan: Dict[str, np.ndarray]) -> np.ndarray:
+        """The cost of each unit: for a receiver shaded in an earlier call (a camera path's
+        previous frame), its measured seconds scaled to its entries now, in the estimate's
+        units; else the plan's estimate (points x candidates of the receiver's shaft), which
+        correlates far less with time."""
+        cost = plan["cost"].astype(np.float64)
+        if not self.measured:
+            return cost
+        key, pts = plan["key"], plan["points"]
+        known = [u for u in range(len(cost)) if int(key[u]) in self.measured]
+        if not known:
+            return cost
+        secs = np.array([self.measured[int(key[u])][0] * pts[u] / max(self.measured[int(key[u])][1], 1) for u in known])
+        scale = cost[known].sum() / max(secs.sum(), 1e-12)
+        out = cost.copy()
+        out[known] = np.maximum(secs * scale, 1e-9)
+        return out
+
+    def _remember(self, plan: Dict[str, np.ndarray], per_unit: List[Dict[str, Any]]) -> None:
+        """Keep the measured seconds of each receiver for the next call's costs."""
+        key = plan["key"]
+        by_unit: Dict[int, list] = {}
+        for r in per_unit:  # a unit cut into parts has one row per part, each with all its points
+            a = by_unit.setdefault(int(r["unit"]), [0.0, 0])
+            a[0] += r["seconds"]
+            a[1] = max(a[1], r["points"])
+        acc: Dict[int, list] = {}
+        for u, (sec, pts) in by_unit.items():
+            a = acc.setdefault(int(key[u]), [0.0, 0])
+            a[0] += sec
+            a[1] += pts
+        self.measured = {k: (v[0], v[1]) for k, v in acc.items()}
+
     def _items(self, plan: Dict[str, np.ndarray]):
         """The work items: whole units, and large splittable units cut into parts (unit, j, m)
         so that no item holds much more than a quarter of a worker's share. Returns (item,
         cost, entries) rows."""
         n = len(self.workers)
-        cost, pts, split = plan["cost"], plan["points"], plan.get("splittable", np.zeros(len(plan["cost"]), bool))
+        cost, pts, split = self._costs(plan), plan["points"], plan.get("splittable", np.zeros(len(plan["cost"]), bool))
         target = float(cost.sum()) / (4 * n) if n > 1 else float("inf")
         rows = []
         for u in range(len(cost)):
@@ -324,6 +358,7 @@ class Cluster:
             raise RuntimeError(f"linespace: {int((~seen).sum())} entries were not shaded by any worker (a bug; please report)")
         self._note_restarts(results, warm)
         self.stats = _merge_stats(results, plan, len(self.workers), time.perf_counter() - t0, plan_seconds, self.frame)
+        self._remember(plan, self.stats["per_unit"])
         self.stats["lights"] = lights if mode == "shadows" else 0
         self.stats["queries"] = int(q["triangle"].shape[0])
         return out.reshape(-1, lights) if mode == "shadows" else out

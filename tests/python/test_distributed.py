@@ -129,10 +129,9 @@ def test_split_units_assemble_bit_for_bit(local_ray, monkeypatch):
 
 
 def test_killed_worker_is_restarted_and_result_unchanged(local_ray, scene):
-    q = scene.camera_queries(width=96, height=96)
-    t, p, n = q["triangle"], q["position"], q["normal"]
+    # A render long enough (stochastic, 1024 rays per pixel) that the worker dies mid-way.
     opts = {"method": "stochastic", "samples": 1024, "seed": 1}
-    want = scene.irradiance(t, p, n, **opts)
+    want = scene.render("shadows", width=96, height=96, **opts)
     with distributed.Cluster(CORNELL, workers=2) as cl:
         victim = cl.pids[0]
         killed = []
@@ -144,7 +143,7 @@ def test_killed_worker_is_restarted_and_result_unchanged(local_ray, scene):
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            got = cl.shade(t, p, n, on_progress=kill_once, **opts)
+            got = cl.render("shadows", width=96, height=96, on_progress=kill_once, **opts)
         assert killed
         assert same_bits(got, want)
         assert cl.pids[0] != victim and cl.restarts >= 1

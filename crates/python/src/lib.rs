@@ -220,10 +220,10 @@ impl Engine {
     }
 }
 
-/// A tree budget in MiB: positive and finite.
+/// A tree budget in MiB: finite and not negative (0: a restart after every query).
 fn budget(mb: Option<f64>) -> PyResult<Option<f64>> {
     match mb {
-        Some(m) if !(m > 0.0 && m.is_finite()) => Err(value_err(format!("tree_budget_mb must be positive, got {m}"))),
+        Some(m) if !(m >= 0.0 && m.is_finite()) => Err(value_err(format!("tree_budget_mb must be 0 or more, got {m}"))),
         m => Ok(m),
     }
 }
@@ -905,7 +905,12 @@ impl PyScene {
     /// recently used go first. Drops the trees held.
     #[pyo3(signature = (*, keep_frames=2, budget_mb=None))]
     fn warm_trees(&self, keep_frames: u64, budget_mb: Option<f64>) -> PyResult<()> {
-        let b = budget(budget_mb)?.map_or_else(linespace_render::warm::default_warm_budget, |m| (m * 1048576.0) as usize);
+        if let Some(m) = budget_mb {
+            if !(m > 0.0 && m.is_finite()) {
+                return Err(value_err(format!("budget_mb must be positive, got {m}")));
+            }
+        }
+        let b = budget_mb.map_or_else(linespace_render::warm::default_warm_budget, |m| (m * 1048576.0) as usize);
         let mut w = self.warm.lock().map_err(|_| PyRuntimeError::new_err("warm lock poisoned"))?;
         *w = (Some(Arc::new(linespace_render::warm::TreeCache::new(keep_frames, b))), 0);
         Ok(())
