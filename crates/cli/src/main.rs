@@ -1,6 +1,7 @@
 //! `linespace`: exact soft shadows by visibility in Plücker space.
 
 mod image_out;
+mod mesh_out;
 mod npy;
 mod progress;
 mod ray;
@@ -39,6 +40,12 @@ enum OccludersArg {
     Triangles,
     /// Occluders as meshes: only the edges that can be visual events for the light.
     Silhouettes,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum PerArg {
+    Vertex,
+    Face,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
@@ -325,6 +332,32 @@ enum Command {
         #[command(flatten)]
         look: RenderLook,
     },
+    /// Bake exact ambient occlusion (--mode ao) or soft shadows onto the mesh's vertices or
+    /// faces: a PLY with a float `quality` and a grey colour per vertex (or face).
+    Bake {
+        /// The scene file, or a bare mesh (.obj, .ply, .gltf, .glb) for ambient occlusion.
+        scene: PathBuf,
+        /// Output mesh (binary PLY).
+        #[arg(long)]
+        out: PathBuf,
+        /// Per vertex (angle-weighted mean of the limits from its faces) or per face (at the
+        /// centroid).
+        #[arg(long, value_enum, default_value = "vertex")]
+        per: PerArg,
+        /// Also write the values as float32 .npy ((vertices,) or (faces,)).
+        #[arg(long)]
+        raw: Option<PathBuf>,
+        /// Ambient occlusion: bake the accessibility 1 − AO instead of the occlusion.
+        #[arg(long)]
+        complement: bool,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        ao: AoArgs,
+        /// No summary line.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Primary hits of the scene's camera, as a query file for `shade` (scan-line order).
     Queries {
         /// The scene file (TOML), with a [camera].
@@ -399,6 +432,10 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Path { scene, cameras, out_dir, png, raw, engine, ao, size, warm, look } => {
             ao.check(&engine)?;
             cmd_path(&scene, cameras, &out_dir, png, raw, &engine, &ao, size, look, warm)
+        }
+        Command::Bake { scene, out, per, raw, complement, engine, ao, quiet } => {
+            ao.check(&engine)?;
+            cmd_bake(&scene, &out, per, raw.as_deref(), complement, &engine, &ao, quiet)
         }
         Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
         Command::Shade { scene, queries, out, engine, ao } => {
@@ -737,6 +774,69 @@ fn cmd_shade(scene_path: &Path, queries: &Path, out: &Path, engine: &EngineArgs,
     match &ao_opts {
         Some(a) => eprintln!("linespace: ambient occlusion at {} points (δ = {}) in {wall:.3} s ({method}, {trees} trees)", qs.len(), a.delta),
         None => eprintln!("linespace: shaded {} points × {} lights in {wall:.3} s ({method}, {trees} trees)", qs.len(), scene.lights.len()),
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, complement: bool, engine: &EngineArgs, ao: &AoArgs, quiet: bool) -> Result<(), String> {
+    let start = Instant::now();
+    let opts = engine.options(None)?;
+    let (scene, bvh, bvh_seconds) = load(scene_path)?;
+    let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
+    if ao_opts.is_none() {
+        need_lights(&scene)?;
+    }
+    if complement && ao_opts.is_none() {
+        return Err("--complement is for --mode ao (accessibility = 1 − AO)".into());
+    }
+    let per = if per == PerArg::Vertex { linespace_render::bake::Per::Vertex } else { linespace_render::bake::Per::Face };
+    let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, quiet)?;
+    let (baked, stats, bq) = match &mut driver {
+        None => {
+            let (b, st, bq) = linespace_render::bake::bake(&scene, &bvh, per, ao_opts.as_ref(), complement, &opts);
+            (b, serde_json::to_value(&st).map_err(|e| e.to_string())?, bq)
+        }
+        Some(d) => {
+            let bq = linespace_render::bake::bake_queries(&scene, per);
+            let lights = if ao_opts.is_some() { 1 } else { scene.lights.len() };
+            let (values, st) = d.shade(&bq.queries, 1, bq.queries.len() * lights)?;
+            (bq.gather(&linespace_render::bake::per_query_values(&values, lights, complement)), st, bq)
+        }
+    };
+    if let Some(bad) = baked.iter().position(|v| !v.is_finite()) {
+        return Err(format!("internal error: non-finite baked value at {bad} (please report)"));
+    }
+    // Grey levels: the accessibility for AO; for shadows the value over the largest, gamma 1/2.2.
+    let top = baked.iter().fold(0f32, |m, v| m.max(*v)).max(f32::MIN_POSITIVE);
+    let grey: Vec<f32> = baked
+        .iter()
+        .map(|&v| match (&ao_opts, complement) {
+            (Some(_), true) => v,
+            (Some(_), false) => 1.0 - v,
+            (None, _) => (v / top).powf(1.0 / 2.2),
+        })
+        .collect();
+    let per_vertex = per == linespace_render::bake::Per::Vertex;
+    let what = match &ao_opts {
+        Some(a) => format!("{} delta {} falloff {}", if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" }, a.delta, a.falloff),
+        None => format!("soft shadows (sum of radiance x irradiance over {} lights)", scene.lights.len()),
+    };
+    mesh_out::write_ply(out, &scene, &baked, &grey, per_vertex, &format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" }))?;
+    if let Some(p) = raw {
+        npy::write_atomic(p, &npy::npy_f32_bytes(&[baked.len()], &baked))?;
+    }
+    let extra = serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(), "bake_per": if per_vertex { "vertex" } else { "face" }, "bake_targets": baked.len(), "bake_missing": bq.missing});
+    let extra = match &ao_opts {
+        Some(a) => with_ao_fields(a, extra),
+        None => extra,
+    };
+    write_stats_value(&engine.stats, stats, extra)?;
+    if bq.missing > 0 {
+        eprintln!("linespace: warning: {} {} touch only zero-area triangles and were baked 0", bq.missing, if per_vertex { "vertices" } else { "faces" });
+    }
+    if !quiet {
+        eprintln!("linespace: baked {what} on {} {} ({} queries) in {:.2} s -> {}", baked.len(), if per_vertex { "vertices" } else { "faces" }, bq.queries.len(), start.elapsed().as_secs_f64(), out.display());
     }
     Ok(())
 }

@@ -889,6 +889,55 @@ impl PyScene {
         Ok((PyArray1::from_vec(py, entries).into_any(), PyArray1::from_vec(py, values).into_any()))
     }
 
+    /// Bake exact values onto the mesh: float32 (V,) per vertex or (F,) per face, in the
+    /// scene's vertex / triangle order. Mode "ao": the ambient occlusion (with `complement`,
+    /// the accessibility 1 − AO); mode "shadows": Σ radiance × irradiance over the lights.
+    /// Per face: the value at the centroid, on the side of the face's winding normal. Per
+    /// vertex: the angle-weighted mean, over the faces around the vertex, of the limit at the
+    /// vertex from each face's interior (vertices at the same position count as one). Zero-area
+    /// faces, and vertices only they touch, get 0. Options as in `ambient_occlusion` /
+    /// `irradiance`; the same values as `linespace bake`.
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[allow(clippy::too_many_arguments)]
+    fn bake<'py>(
+        &self,
+        py: Python<'py>,
+        mode: &str,
+        per: &str,
+        complement: bool,
+        method: &str,
+        samples: Option<u32>,
+        delta: Option<f64>,
+        falloff: Option<bool>,
+        hemisphere: Option<i64>,
+        depth_limit: Option<&str>,
+        reuse: bool,
+        seed: u64,
+        threads: Option<usize>,
+        backface_culling: bool,
+        tree_budget_mb: Option<f64>,
+        occluders: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let silhouettes = occluder_model(occluders)?;
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
+        if complement && ao.is_none() {
+            return Err(value_err("complement is for mode=\"ao\" (accessibility = 1 - AO)"));
+        }
+        let per = match per {
+            "vertex" => linespace_render::bake::Per::Vertex,
+            "face" => linespace_render::bake::Per::Face,
+            p => return Err(value_err(format!("per must be \"vertex\" or \"face\", got \"{p}\""))),
+        };
+        let m = self::method(method, samples, ao.is_some())?;
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
+        let progress = Arc::new(Progress::default());
+        let opts = engine.options(&progress);
+        let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let (baked, stats, _) = run(py, threads, &progress, || linespace_render::bake::bake(&scene, &bvh, per, ao.as_ref(), complement, &opts))?;
+        self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode}));
+        Ok(PyArray1::from_vec(py, baked).into_any())
+    }
+
     /// The warm tree cache's counters (a dict: frame, reused, built, evicted_age,
     /// evicted_budget, cleared, trees, bytes, keep_frames, budget_bytes), or None before the
     /// first call with `warm=True`.

@@ -1,0 +1,179 @@
+"""Baking (`linespace bake`, `Scene.bake`): per-face values are the engine's at the centroids,
+per-vertex values the angle-weighted mean of the limits from the faces around the vertex;
+closed forms (a floor's corner between two walls, the foot of a wall, the form factor of a wall
+of height H at distance d); the PLY the CLI writes against `Scene.bake`."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import linespace
+
+ROOT = Path(__file__).resolve().parents[2]
+CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
+sys.path.insert(0, str(ROOT / "tests" / "reference"))
+from conftest import runner  # noqa: E402
+
+
+def quad(a, b, c, d):
+    """Two triangles (a, b, c), (a, c, d): the winding normal is (b - a) x (c - a)."""
+    return [a, b, c, d], [[0, 1, 2], [0, 2, 3]]
+
+
+def grid(o, u, v, k=2):
+    """A k x k grid of quads from o along u and v (winding normal u x v)."""
+    o, u, v = (np.asarray(x, float) for x in (o, u, v))
+    verts = [o + u * (i / k) + v * (j / k) for j in range(k + 1) for i in range(k + 1)]
+    faces = []
+    for j in range(k):
+        for i in range(k):
+            a, b, c, d = j * (k + 1) + i, j * (k + 1) + i + 1, (j + 1) * (k + 1) + i + 1, (j + 1) * (k + 1) + i
+            faces += [[a, b, c], [a, c, d]]
+    return verts, faces
+
+
+def corner_scene(size=4.0, delta=0.5):
+    """A floor (y = 0, facing +y) with walls on x = 0 (facing +x) and z = 0 (facing +z), each a
+    2 x 2 grid (so that the foot of a wall has a vertex in its middle)."""
+    s = size
+    parts = [
+        grid([0, 0, 0], [0, 0, s], [s, 0, 0]),   # floor: (0,0,s) x (s,0,0) = +y
+        grid([0, 0, 0], [s, 0, 0], [0, s, 0]),   # wall z = 0: +z
+        grid([0, 0, 0], [0, s, 0], [0, 0, s]),   # wall x = 0: +x
+    ]
+    verts, faces = [], []
+    for v, f in parts:  # vertices duplicated per face of the box: the bake welds them by position
+        faces += [[i + len(verts) for i in t] for t in f]
+        verts += v
+    return linespace.Scene.from_arrays(np.array(verts, float), np.array(faces), ao={"delta": delta})
+
+
+def test_corner_and_wall_foot_closed_forms():
+    sc = corner_scene()
+    v = sc.bake("ao", per="vertex")
+    pos = sc.vertices
+
+    def at(p):
+        k = np.flatnonzero(np.all(pos == p, axis=1))
+        assert len(k) >= 1
+        assert np.all(v[k] == v[k[0]]), "welded vertices get one value"
+        return float(v[k[0]])
+
+    # The corner between the floor and both walls: three quarters of every face's hemisphere.
+    assert at([0, 0, 0]) == pytest.approx(0.75, abs=1e-6)
+    # The foot of one wall, away from its ends: half.
+    assert at([2, 0, 0]) == pytest.approx(0.5, abs=1e-6)
+    assert at([0, 0, 2]) == pytest.approx(0.5, abs=1e-6)
+    # The middle of the floor: nothing within delta.
+    assert at([2, 0, 2]) == pytest.approx(0.0, abs=1e-6)
+    # Where a wall ends (its edge meets the floor's), the limit depends on the direction it is
+    # approached from (here towards each face's centroid): between the quarter and the half.
+    assert 0.25 - 1e-6 <= at([4, 0, 0]) <= 0.5 + 1e-6
+    # Nothing within delta of the floor's far corner.
+    assert at([4, 0, 4]) == pytest.approx(0.0, abs=1e-6)
+    acc = sc.bake("ao", per="vertex", complement=True)
+    assert np.allclose(acc, 1 - v, atol=1e-6)
+
+
+def test_wall_form_factor():
+    """A floor point at distance d from a wall of height H (wide enough to be infinite):
+    cosine-weighted occlusion = (1 - d / sqrt(d^2 + H^2)) / 2."""
+    d, H, W = 1.0, 1.0, 1000.0
+    wall, wf = quad([-W, 0, 0], [W, 0, 0], [W, H, 0], [-W, H, 0])  # normal +z
+    e = 1e-3
+    tri = [[-e, 0, d - e], [0, 0, d + 2 * e], [e, 0, d - e]]       # centroid (0, 0, d), normal +y?
+    if np.cross(np.subtract(tri[1], tri[0]), np.subtract(tri[2], tri[0]))[1] < 0:
+        tri = [tri[0], tri[2], tri[1]]
+    verts = np.array(wall + tri, float)
+    faces = np.array(wf + [[4, 5, 6]])
+    sc = linespace.Scene.from_arrays(verts, faces, ao={"delta": 1e4})
+    f = sc.bake("ao", per="face")
+    want = 0.5 * (1 - d / np.hypot(d, H))
+    assert f[2] == pytest.approx(want, abs=2e-3)
+    # The face value is the engine's at the centroid, bit for bit.
+    c = verts[faces[2]].mean(axis=0)
+    ao = sc.ambient_occlusion([2], [c], [[0, 1, 0]])
+    assert np.float32(f[2]) == ao[0]
+
+
+def test_face_and_vertex_values_are_the_engines():
+    sc = linespace.Scene.load(CORNELL)
+    faces, verts = sc.faces, sc.vertices
+    tri = np.arange(len(faces))
+    # Per face: AO and shadows at the centroids (normals of the winding's side).
+    a, b, c = (verts[faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    ok = np.linalg.norm(n, axis=1) > 0
+    cen = (a + b + c) / 3
+    f = sc.bake("ao", per="face", delta=0.3)
+    ao = sc.ambient_occlusion(tri[ok], cen[ok], n[ok], delta=0.3)
+    assert np.array_equal(f[ok], ao)
+    fs = sc.bake("shadows", per="face")
+    E = sc.irradiance(tri[ok], cen[ok], n[ok])
+    assert np.array_equal(fs[ok], E.astype(np.float64).sum(axis=1).astype(np.float32))
+    # Per vertex: the angle-weighted mean of the per-face limits.
+    v = sc.bake("ao", per="vertex", delta=0.3)
+    rows, vals, wts = [], [], []
+    for t, (i, j, k) in enumerate(faces):
+        if not ok[t]:
+            continue
+        for p, q, r in ((i, j, k), (j, k, i), (k, i, j)):
+            u, w = verts[q] - verts[p], verts[r] - verts[p]
+            ang = np.arccos(np.clip(u @ w / np.linalg.norm(u) / np.linalg.norm(w), -1, 1))
+            rows.append((t, p))
+            wts.append(ang)
+    qa = sc.ambient_occlusion([t for t, _ in rows], verts[[p for _, p in rows]], n[[t for t, _ in rows]], delta=0.3)
+    key = {tuple(p): k for k, p in enumerate(map(tuple, verts))}
+    num, den = {}, {}
+    for (t, p), val, w in zip(rows, qa, wts):
+        g = key[tuple(verts[p])]
+        num[g] = num.get(g, 0.0) + w * float(val)
+        den[g] = den.get(g, 0.0) + w
+    for k, p in enumerate(verts):
+        g = key[tuple(p)]
+        if g in den:
+            assert v[k] == pytest.approx(num[g] / den[g], abs=1e-6)
+
+
+def read_ply(path):
+    data = Path(path).read_bytes()
+    head, body = data.split(b"end_header\n", 1)
+    lines = head.decode().splitlines()
+    nv = int(next(l for l in lines if l.startswith("element vertex")).split()[-1])
+    nf = int(next(l for l in lines if l.startswith("element face")).split()[-1])
+    per_vertex = lines.index(next(l for l in lines if l.startswith("element face"))) > lines.index("property float quality")
+    vdt = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")] + ([("q", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1")] if per_vertex else [])
+    fdt = [("n", "u1"), ("i", "<i4", 3)] + ([] if per_vertex else [("q", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1")])
+    V = np.frombuffer(body, dtype=np.dtype(vdt), count=nv)
+    F = np.frombuffer(body, dtype=np.dtype(fdt), count=nf, offset=V.nbytes)
+    assert V.nbytes + F.nbytes == len(body)
+    return V, F, per_vertex, lines
+
+
+def test_cli_bake_ply(tmp_path):
+    run = runner()
+    sc = linespace.Scene.load(CORNELL)
+    run("bake", CORNELL, "--mode", "ao", "--delta", "0.3", "--out", tmp_path / "v.ply", "--raw", tmp_path / "v.npy", "--quiet")
+    V, F, pv, lines = read_ply(tmp_path / "v.ply")
+    want = sc.bake("ao", per="vertex", delta=0.3)
+    assert pv and len(V) == len(sc.vertices) and len(F) == len(sc.faces)
+    assert np.array_equal(V["q"], want) and np.array_equal(np.load(tmp_path / "v.npy"), want)
+    assert np.array_equal(V["r"], np.round(np.clip(1 - want, 0, 1) * 255).astype(np.uint8))
+    assert np.array_equal(F["i"], sc.faces) and any("ambient occlusion" in l for l in lines)
+    # Our own loader reads it back.
+    assert linespace.Scene.load(tmp_path / "v.ply").triangle_count == sc.triangle_count
+    run("bake", CORNELL, "--per", "face", "--out", tmp_path / "f.ply", "--quiet")
+    V, F, pv, _ = read_ply(tmp_path / "f.ply")
+    assert not pv and np.array_equal(F["q"], sc.bake("shadows", per="face"))
+    r = run("bake", CORNELL, "--complement", "--out", tmp_path / "x.ply", check=False)
+    assert r.returncode != 0 and "--complement is for --mode ao" in r.stderr and not (tmp_path / "x.ply").exists()
+
+
+def test_bake_errors():
+    sc = linespace.Scene.load(CORNELL)
+    with pytest.raises(ValueError, match="per"):
+        sc.bake("ao", per="texel")
+    with pytest.raises(ValueError, match="complement"):
+        sc.bake("shadows", complement=True)
