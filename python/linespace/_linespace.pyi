@@ -259,6 +259,21 @@ class Scene:
         unit's tiles p with p % m == j), bit for bit the whole call's. The queries'
         preparation is kept for the next part of the same call."""
 
+    def bake(
+        self,
+        mode: Literal["ao", "shadows"] = "ao",
+        *,
+        per: Literal["vertex", "face"] = "vertex",
+        complement: bool = False,
+        **options: Any,
+    ) -> npt.NDArray[np.float32]:
+        """Exact values on the mesh: float32 (V,) per vertex or (F,) per face. "ao": the
+        occlusion (``complement``: the accessibility 1 - AO); "shadows": sum of radiance x
+        irradiance. Per face: at the centroid, on the winding normal's side. Per vertex: the
+        angle-weighted mean over its faces of the limit at the vertex from each face's
+        interior (vertices at the same position are one). Options as in
+        ``ambient_occlusion`` / ``irradiance``; the values of ``linespace bake``."""
+
     @property
     def warm_stats(self) -> Optional[Dict[str, Any]]:
         """The warm tree cache's counters (frame, reused, built, evicted_age, evicted_budget,
