@@ -177,3 +177,48 @@ def test_bake_errors():
         sc.bake("ao", per="texel")
     with pytest.raises(ValueError, match="complement"):
         sc.bake("shadows", complement=True)
+
+
+def read_glb(path):
+    import json
+    import struct
+
+    data = Path(path).read_bytes()
+    magic, version, total = struct.unpack_from("<4sII", data, 0)
+    assert magic == b"glTF" and version == 2 and total == len(data)
+    jlen, jtype = struct.unpack_from("<I4s", data, 12)
+    js = json.loads(data[20:20 + jlen])
+    blen, btype = struct.unpack_from("<I4s", data, 20 + jlen)
+    assert jtype == b"JSON" and btype == b"BIN\0"
+    bin_ = data[28 + jlen:28 + jlen + blen]
+
+    def acc(k):
+        a = js["accessors"][k]
+        v = js["bufferViews"][a["bufferView"]]
+        dt = {5126: "<f4", 5125: "<u4"}[a["componentType"]]
+        width = {"SCALAR": 1, "VEC3": 3}[a["type"]]
+        return np.frombuffer(bin_, dtype=dt, count=a["count"] * width, offset=v["byteOffset"]).reshape(a["count"], width).squeeze()
+
+    prim = js["meshes"][0]["primitives"][0]
+    return {k: acc(i) for k, i in prim["attributes"].items()} | {"indices": acc(prim["indices"])}
+
+
+def test_cli_bake_glb(tmp_path):
+    run = runner()
+    sc = linespace.Scene.load(CORNELL)
+    run("bake", CORNELL, "--mode", "ao", "--delta", "0.3", "--out", tmp_path / "v.glb", "--quiet")
+    g = read_glb(tmp_path / "v.glb")
+    want = sc.bake("ao", per="vertex", delta=0.3)
+    assert np.array_equal(g["_OCCLUSION"], want)
+    assert np.allclose(g["COLOR_0"][:, 0], 1 - want)
+    assert np.allclose(g["POSITION"], sc.vertices.astype(np.float32))
+    assert np.array_equal(g["indices"].reshape(-1, 3), sc.faces)
+    # Per face: the faces get their own vertices, each with the face's value.
+    run("bake", CORNELL, "--mode", "ao", "--complement", "--per", "face", "--out", tmp_path / "f.glb", "--quiet")
+    g = read_glb(tmp_path / "f.glb")
+    f = sc.bake("ao", per="face", complement=True)
+    assert np.array_equal(g["_ACCESSIBILITY"], np.repeat(f, 3))
+    # Our own loader reads it back.
+    assert linespace.Scene.load(tmp_path / "f.glb").triangle_count == sc.triangle_count
+    r = run("bake", CORNELL, "--out", tmp_path / "x.obj", check=False)
+    assert r.returncode != 0 and ".ply or .glb" in r.stderr

@@ -337,7 +337,8 @@ enum Command {
     Bake {
         /// The scene file, or a bare mesh (.obj, .ply, .gltf, .glb) for ambient occlusion.
         scene: PathBuf,
-        /// Output mesh (binary PLY).
+        /// Output mesh: .ply (binary; `quality` and grey colour) or .glb (glTF: `_OCCLUSION`,
+        /// `_ACCESSIBILITY` or `_IRRADIANCE` and `COLOR_0`).
         #[arg(long)]
         out: PathBuf,
         /// Per vertex (angle-weighted mean of the limits from its faces) or per face (at the
@@ -790,6 +791,9 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
     if complement && ao_opts.is_none() {
         return Err("--complement is for --mode ao (accessibility = 1 − AO)".into());
     }
+    if !matches!(out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(), Some("ply" | "glb")) {
+        return Err(format!("{}: the baked mesh is written as .ply or .glb", out.display()));
+    }
     let per = if per == PerArg::Vertex { linespace_render::bake::Per::Vertex } else { linespace_render::bake::Per::Face };
     let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, quiet)?;
     let (baked, stats, bq) = match &mut driver {
@@ -822,7 +826,19 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
         Some(a) => format!("{} delta {} falloff {}", if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" }, a.delta, a.falloff),
         None => format!("soft shadows (sum of radiance x irradiance over {} lights)", scene.lights.len()),
     };
-    mesh_out::write_ply(out, &scene, &baked, &grey, per_vertex, &format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" }))?;
+    let comment = format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" });
+    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("ply") => mesh_out::write_ply(out, &scene, &baked, &grey, per_vertex, &comment)?,
+        Some("glb") => {
+            let attr = match (&ao_opts, complement) {
+                (Some(_), false) => "_OCCLUSION",
+                (Some(_), true) => "_ACCESSIBILITY",
+                (None, _) => "_IRRADIANCE",
+            };
+            mesh_out::write_glb(out, &scene, &baked, &grey, per_vertex, attr, &comment)?
+        }
+        _ => return Err(format!("{}: the baked mesh is written as .ply or .glb", out.display())),
+    }
     if let Some(p) = raw {
         npy::write_atomic(p, &npy::npy_f32_bytes(&[baked.len()], &baked))?;
     }

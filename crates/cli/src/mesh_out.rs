@@ -44,3 +44,81 @@ pub fn write_ply(path: &Path, scene: &Scene, values: &[f32], grey: &[f32], per_v
     }
     npy::write_atomic(path, &out)
 }
+
+/// Write the mesh as a binary glTF (GLB) with the values as a float vertex attribute `attr`
+/// (glTF application-specific attributes start with `_`) and their grey levels as `COLOR_0`
+/// (linear RGB). Per-face values (`per_vertex` false) get their faces' own vertices (glTF has
+/// no face attributes).
+pub fn write_glb(path: &Path, scene: &Scene, values: &[f32], grey: &[f32], per_vertex: bool, attr: &str, comment: &str) -> Result<(), String> {
+    let m = &scene.mesh;
+    let (pos, val, gry, idx): (Vec<[f32; 3]>, Vec<f32>, Vec<f32>, Vec<u32>) = if per_vertex {
+        (m.positions.iter().map(|p| p.as_vec3().to_array()).collect(), values.to_vec(), grey.to_vec(), m.triangles.iter().flatten().copied().collect())
+    } else {
+        let mut out = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (f, t) in m.triangles.iter().enumerate() {
+            for &i in t {
+                out.3.push(out.0.len() as u32);
+                out.0.push(m.positions[i as usize].as_vec3().to_array());
+                out.1.push(values[f]);
+                out.2.push(grey[f]);
+            }
+        }
+        out
+    };
+    let n = pos.len();
+    let (lo, hi) = pos.iter().fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+        (std::array::from_fn(|k| lo[k].min(p[k])), std::array::from_fn(|k| hi[k].max(p[k])))
+    });
+    let (lo, hi) = if n == 0 { ([0.0; 3], [0.0; 3]) } else { (lo, hi) };
+    let mut bin: Vec<u8> = Vec::new();
+    let mut views = Vec::new();
+    let mut push = |bytes: Vec<u8>, target: Option<u32>| {
+        let offset = bin.len();
+        bin.extend(&bytes);
+        while bin.len() % 4 != 0 {
+            bin.push(0);
+        }
+        let mut v = serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len()});
+        if let Some(t) = target {
+            v["target"] = t.into();
+        }
+        views.push(v);
+        views.len() - 1
+    };
+    let f32s = |v: &mut dyn Iterator<Item = f32>| v.flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let vp = push(f32s(&mut pos.iter().flatten().copied()), Some(34962));
+    let vv = push(f32s(&mut val.iter().copied()), Some(34962));
+    let vc = push(f32s(&mut gry.iter().flat_map(|g| [*g, *g, *g])), Some(34962));
+    let vi = push(idx.iter().flat_map(|i| i.to_le_bytes()).collect(), Some(34963));
+    let json = serde_json::json!({
+        "asset": {"version": "2.0", "generator": "linespace bake", "extras": {"comment": comment}},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, attr: 1, "COLOR_0": 2}, "indices": 3, "mode": 4}]}],
+        "buffers": [{"byteLength": bin.len()}],
+        "bufferViews": views,
+        "accessors": [
+            {"bufferView": vp, "componentType": 5126, "count": n, "type": "VEC3", "min": lo, "max": hi},
+            {"bufferView": vv, "componentType": 5126, "count": n, "type": "SCALAR"},
+            {"bufferView": vc, "componentType": 5126, "count": n, "type": "VEC3"},
+            {"bufferView": vi, "componentType": 5125, "count": idx.len(), "type": "SCALAR"},
+        ],
+    });
+    let mut js = serde_json::to_vec(&json).map_err(|e| e.to_string())?;
+    while js.len() % 4 != 0 {
+        js.push(b' ');
+    }
+    let total = 12 + 8 + js.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend(b"glTF");
+    out.extend(2u32.to_le_bytes());
+    out.extend((total as u32).to_le_bytes());
+    out.extend((js.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(js);
+    out.extend((bin.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(bin);
+    npy::write_atomic(path, &out)
+}
