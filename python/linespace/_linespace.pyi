@@ -150,6 +150,7 @@ class Scene:
         samples: Optional[int] = None,
         hemisphere: Optional[int] = None,
         depth_limit: Optional[Literal["sphere", "polygon"]] = None,
+        weighting: Optional[Literal["cosine", "uniform"]] = None,
         reuse: bool = True,
         seed: int = 0,
         threads: Optional[int] = None,
@@ -160,6 +161,8 @@ class Scene:
         """Ambient occlusion at query points: the cosine-weighted fraction of the hemisphere
         whose first hit lies within ``delta`` (0 open, 1 occluded), weighted by
         ``1 - sqrt(d / delta)`` with ``falloff``. Settings default to the scene's ``ao``.
+        ``weighting="uniform"`` counts directions uniformly (the fraction of the hemisphere's
+        directions that hit within delta) instead of by Lambert's cosine.
         Points on their triangle's vertices or edges, or touched by an occluder, get the limit
         from the triangle's interior, as in ``irradiance`` (a floor's corner between two walls
         reads 0.75, not the 0 of the literal point that sees both walls edge on).
@@ -198,6 +201,7 @@ class Scene:
         falloff: Optional[bool] = None,
         hemisphere: Optional[int] = None,
         depth_limit: Optional[Literal["sphere", "polygon"]] = None,
+        weighting: Optional[Literal["cosine", "uniform"]] = None,
         reuse: bool = True,
         seed: int = 0,
         threads: Optional[int] = None,

@@ -46,7 +46,7 @@ MAX_PARTS = 64
 
 #: Option names the engine takes (everything else is the driver's).
 SHADOW_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "occluders")
-AO_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "delta", "falloff", "hemisphere", "depth_limit")
+AO_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "delta", "falloff", "hemisphere", "depth_limit", "weighting")
 
 _SUMMED = (
     "time_select_seconds", "time_init_seconds", "time_query_seconds", "trees", "clusters", "cluster_points",

@@ -222,3 +222,48 @@ def test_cli_bake_glb(tmp_path):
     assert linespace.Scene.load(tmp_path / "f.glb").triangle_count == sc.triangle_count
     r = run("bake", CORNELL, "--out", tmp_path / "x.obj", check=False)
     assert r.returncode != 0 and ".ply or .glb" in r.stderr
+    # The uniform weighting through the CLI: the same values as the package.
+    run("bake", CORNELL, "--mode", "ao", "--weighting", "uniform", "--out", tmp_path / "u.glb", "--quiet")
+    assert np.array_equal(read_glb(tmp_path / "u.glb")["_OCCLUSION"], sc.bake("ao", weighting="uniform"))
+
+
+def test_uniform_weighting_closed_forms_and_monte_carlo():
+    """weighting="uniform": the fraction of directions. A wall of height H at distance d covers
+    asin(H / sqrt(d^2 + H^2)) / pi of the hemisphere; a corner between two walls 3/4; and
+    Cornell points against uniform Monte Carlo (independent reference)."""
+    import ao_reference
+
+    sc = corner_scene()
+    v = sc.bake("ao", per="vertex", weighting="uniform")
+    pos = sc.vertices
+    at = lambda p: float(v[np.flatnonzero(np.all(pos == p, axis=1))[0]])
+    assert at([0, 0, 0]) == pytest.approx(0.75, abs=1e-6)
+    assert at([2, 0, 0]) == pytest.approx(0.5, abs=1e-6)
+    d, H, W = 1.0, 1.0, 1000.0
+    wall, wf = quad([-W, 0, 0], [W, 0, 0], [W, H, 0], [-W, H, 0])
+    e = 1e-3
+    tri = [[-e, 0, d - e], [e, 0, d - e], [0, 0, d + 2 * e]]
+    if np.cross(np.subtract(tri[1], tri[0]), np.subtract(tri[2], tri[0]))[1] < 0:
+        tri = [tri[0], tri[2], tri[1]]
+    w = linespace.Scene.from_arrays(np.array(wall + tri, float), np.array(wf + [[4, 5, 6]]), ao={"delta": 1e4})
+    assert w.bake("ao", per="face", weighting="uniform")[2] == pytest.approx(np.arcsin(H / np.hypot(d, H)) / np.pi, abs=2e-3)
+    # Cornell box points: exact uniform AO against uniform Monte Carlo.
+    c = linespace.Scene.load(CORNELL)
+    q = c.camera_queries(width=12, height=12)
+    rng = np.random.default_rng(5)
+    pick = rng.choice(len(q["triangle"]), size=6, replace=False)
+    t, p, n = q["triangle"][pick], q["position"][pick], q["normal"][pick]
+    got = c.ambient_occlusion(t, p, n, delta=0.5, weighting="uniform")
+    cos = c.ambient_occlusion(t, p, n, delta=0.5)
+    tris = c.vertices[c.faces]
+    for k in range(len(pick)):
+        nn = np.cross(tris[t[k]][1] - tris[t[k]][0], tris[t[k]][2] - tris[t[k]][0])
+        nn = nn if nn @ n[k] >= 0 else -nn
+        want = ao_reference.ambient_occlusion(tris, p[k], nn, 0.5, m=256, seed=k, skip=int(t[k]), uniform=True)
+        assert got[k] == pytest.approx(want, abs=3e-3)
+    assert not np.allclose(got, cos), "the weighting changes the values"
+    # The stochastic method with the same weighting converges to it.
+    st = c.ambient_occlusion(t, p, n, delta=0.5, weighting="uniform", method="stochastic", samples=16384)
+    assert np.abs(st - got).max() < 0.01
+    with pytest.raises(ValueError, match="weighting"):
+        c.ambient_occlusion(t, p, n, delta=0.5, weighting="sine")

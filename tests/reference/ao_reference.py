@@ -1,6 +1,7 @@
 """An independent Monte Carlo reference for ambient occlusion (shares no code with linespace).
 
-AO(x) = (1/pi) * integral over the upper hemisphere of vis(x, w) cos(theta) dw, vis = 1 when a
+AO(x) = (1/pi) * integral over the upper hemisphere of vis(x, w) cos(theta) dw (or, uniform,
+(1/2pi) * integral of vis(x, w) dw), vis = 1 when a
 triangle is hit within distance delta (weighted by 1 - sqrt(t / delta) with falloff). Estimated
 with an m x m stratified, jittered grid of cosine-weighted directions (r = sqrt(u), phi = 2 pi v),
 each ray tested against every triangle that can come within delta of x (brute-force
@@ -18,18 +19,19 @@ from __future__ import annotations
 import numpy as np
 
 
-def directions(m: int, n: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """m*m cosine-weighted unit directions about unit normal n, one per jittered stratum."""
+def directions(m: int, n: np.ndarray, rng: np.random.Generator, uniform: bool = False) -> np.ndarray:
+    """m*m cosine-weighted (or, with `uniform`, uniformly distributed: z = u) unit directions
+    about unit normal n, one per jittered stratum."""
     i, j = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
     u = (i.ravel() + rng.random(m * m)) / m
     v = (j.ravel() + rng.random(m * m)) / m
-    r = np.sqrt(u)
+    r = np.sqrt(1.0 - u * u) if uniform else np.sqrt(u)
     phi = 2.0 * np.pi * v
     a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     t = np.cross(n, a)
     t /= np.linalg.norm(t)
     b = np.cross(n, t)
-    z = np.sqrt(np.maximum(0.0, 1.0 - u))
+    z = u if uniform else np.sqrt(np.maximum(0.0, 1.0 - u))
     return (r * np.cos(phi))[:, None] * t + (r * np.sin(phi))[:, None] * b + z[:, None] * n
 
 
@@ -57,6 +59,7 @@ def ambient_occlusion(
     seed: int = 0,
     skip: int | None = None,
     band: float | None = None,
+    uniform: bool = False,
 ) -> float:
     n = np.asarray(n, dtype=np.float64)
     n = n / np.linalg.norm(n)
@@ -64,7 +67,7 @@ def ambient_occlusion(
     if band is None:
         band = 1e-6 * delta
     rng = np.random.default_rng(seed)
-    d = directions(m, n, rng)
+    d = directions(m, n, rng, uniform)
     best = np.full(len(d), np.inf)
     for k in candidates(tris, x, n, delta, band, skip):
         t0, t1, t2 = tris[k]

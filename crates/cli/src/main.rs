@@ -73,6 +73,10 @@ struct AoArgs {
     /// Depth limit: the true δ sphere, or the hemisphere's faces (the thesis).
     #[arg(long, value_parser = ["sphere", "polygon"])]
     depth_limit: Option<String>,
+    /// How directions count: cosine-weighted (Lambert; the default) or uniform over the
+    /// hemisphere (the fraction of directions, as libigl and MeshLab's GPU filter count).
+    #[arg(long, value_parser = ["cosine", "uniform"])]
+    weighting: Option<String>,
 }
 
 impl AoArgs {
@@ -98,6 +102,7 @@ impl AoArgs {
             falloff: self.falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false),
             rings,
             depth: if polygon { linespace_render::DepthLimit::Polygon } else { linespace_render::DepthLimit::Sphere },
+            weighting: if self.weighting.as_deref() == Some("uniform") { linespace_render::ao::Weighting::Uniform } else { linespace_render::ao::Weighting::Cosine },
         })
     }
 
@@ -223,6 +228,7 @@ impl EngineArgs {
                 m.insert("falloff".into(), a.falloff.into());
                 m.insert("hemisphere".into(), a.rings.into());
                 m.insert("depth_limit".into(), (if a.depth == linespace_render::DepthLimit::Polygon { "polygon" } else { "sphere" }).into());
+                m.insert("weighting".into(), format!("{:?}", a.weighting).to_lowercase().into());
             }
             None => {
                 m.insert("occluders".into(), (if opts.occluders == linespace_render::Occluders::Silhouettes { "silhouettes" } else { "triangles" }).into());
@@ -691,6 +697,7 @@ fn with_ao_fields(a: &linespace_render::ao::AoOptions, mut extra: serde_json::Va
         o.insert("falloff".into(), a.falloff.into());
         o.insert("hemisphere_rings".into(), a.rings.into());
         o.insert("depth_limit".into(), format!("{:?}", a.depth).to_lowercase().into());
+        o.insert("weighting".into(), format!("{:?}", a.weighting).to_lowercase().into());
     }
     extra
 }
@@ -823,7 +830,7 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
         .collect();
     let per_vertex = per == linespace_render::bake::Per::Vertex;
     let what = match &ao_opts {
-        Some(a) => format!("{} delta {} falloff {}", if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" }, a.delta, a.falloff),
+        Some(a) => format!("{} delta {} falloff {} weighting {:?}", if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" }, a.delta, a.falloff, a.weighting),
         None => format!("soft shadows (sum of radiance x irradiance over {} lights)", scene.lights.len()),
     };
     let comment = format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" });

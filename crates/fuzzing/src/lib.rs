@@ -311,7 +311,7 @@ pub fn ao(data: &[u8]) {
     let span = cfg.points.iter().map(|p| p.length()).fold(delta * 1e-3, f64::max);
     let source = Polygon::from_slice(&[DVec3::new(-span, 0.0, -span), DVec3::new(-span, 0.0, span), DVec3::new(span, 0.0, span), DVec3::new(span, 0.0, -span)]);
     let occ: Vec<(u32, [DVec3; 3])> = cfg.occluders.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, t.map(|p| p - DVec3::Y * delta))).collect();
-    let params = AoParams { delta, falloff, depth: DepthLimit::Sphere };
+    let params = AoParams { delta, falloff, depth: DepthLimit::Sphere, weighting: Default::default() };
     let hemi = Hemisphere::new(1);
     let mut a = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 1);
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
@@ -330,7 +330,7 @@ pub fn ao(data: &[u8]) {
     let shifted: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
     let (scene, bvh, queries) = boundary_scene(&cfg, &shifted, false);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
-    let ao = linespace_render::ao::AoOptions { delta, falloff, rings: 1, depth: DepthLimit::Sphere };
+    let ao = linespace_render::ao::AoOptions { delta, falloff, rings: 1, depth: DepthLimit::Sphere, weighting: Default::default() };
     let (v, _) = linespace_render::ao::ambient_occlusion(&scene, &bvh, &queries, &ao, &opts);
     for (q, v) in queries.iter().zip(&v) {
         assert!(v.is_finite() && (0.0..=1.0).contains(v), "boundary query at {}: AO {v}", q.position);

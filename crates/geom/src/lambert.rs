@@ -29,6 +29,28 @@ pub fn irradiance_factor(poly: &Polygon, x: DVec3, n: DVec3) -> f64 {
     0.5 * n.dot(sum).abs()
 }
 
+/// The solid angle of a convex polygon seen from `x` (not in its plane): its fan's triangles
+/// by the formula of Van Oosterom and Strackee (1983),
+/// `tan(Ω/2) = a·(b×c) / (|a||b||c| + (a·b)|c| + (a·c)|b| + (b·c)|a|)`, summed with their signs.
+/// `2π` for a polygon covering a whole hemisphere of directions.
+pub fn solid_angle(poly: &Polygon, x: DVec3) -> f64 {
+    let k = poly.v.len();
+    if k < 3 {
+        return 0.0;
+    }
+    let a = poly.v[0] - x;
+    let la = a.length();
+    let mut sum = 0.0;
+    for i in 1..k - 1 {
+        let (b, c) = (poly.v[i] - x, poly.v[i + 1] - x);
+        let (lb, lc) = (b.length(), c.length());
+        let num = a.dot(b.cross(c));
+        let den = la * lb * lc + a.dot(b) * lc + a.dot(c) * lb + b.dot(c) * la;
+        sum += 2.0 * num.atan2(den);
+    }
+    sum.abs()
+}
+
 /// The vector `Θ Γ` for the edge from unit direction `a` to unit direction `b`.
 #[inline]
 pub fn edge_term(a: DVec3, b: DVec3) -> DVec3 {
@@ -54,6 +76,16 @@ fn unit(v: DVec3) -> DVec3 {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn solid_angle_of_a_square_and_a_hemisphere() {
+        // The unit square seen from (0.5, 0.5, h): 4 atan(1 / (2h √(2 + 4h²)))·... checked at h →
+        // 0 (a whole hemisphere, 2π) and against a cube face from its centre (4π / 6).
+        let sq = |z: f64, s: f64| Polygon::from_slice(&[DVec3::new(-s, -s, z), DVec3::new(s, -s, z), DVec3::new(s, s, z), DVec3::new(-s, s, z)]);
+        assert!((solid_angle(&sq(1.0, 1.0), DVec3::ZERO) - 4.0 * std::f64::consts::PI / 6.0).abs() < 1e-12);
+        assert!((solid_angle(&sq(1e-9, 1.0), DVec3::ZERO) - 2.0 * std::f64::consts::PI).abs() < 1e-6);
+        assert!((solid_angle(&sq(-1.0, 1.0), DVec3::ZERO) - 4.0 * std::f64::consts::PI / 6.0).abs() < 1e-12);
+    }
 
     #[test]
     fn huge_polygon_covers_hemisphere() {

@@ -275,7 +275,12 @@ fn camera_override(py: Python<'_>, base: Option<&linespace_scene::Camera>, cam: 
 }
 
 /// AO settings: the arguments over the scene's `ao` settings.
-fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>) -> PyResult<AoOptions> {
+fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>, weighting: Option<&str>) -> PyResult<AoOptions> {
+    let weighting = match weighting.unwrap_or("cosine") {
+        "cosine" => linespace_render::ao::Weighting::Cosine,
+        "uniform" => linespace_render::ao::Weighting::Uniform,
+        w => return Err(value_err(format!("weighting must be \"cosine\" or \"uniform\", got \"{w}\""))),
+    };
     let base = scene.ao.clone();
     let delta = delta
         .or(base.as_ref().map(|a| a.delta))
@@ -289,6 +294,7 @@ fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphe
         falloff: a.falloff,
         rings: a.hemisphere,
         depth: if a.polygon_depth { DepthLimit::Polygon } else { DepthLimit::Sphere },
+        weighting,
     })
 }
 
@@ -363,16 +369,17 @@ impl PyScene {
 
     /// `mode` ("shadows" or "ao") and its AO settings: None for soft shadows (which need a
     /// light and take no AO setting).
-    fn mode_options(&self, mode: &str, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>) -> PyResult<Option<AoOptions>> {
+    #[allow(clippy::too_many_arguments)]
+    fn mode_options(&self, mode: &str, delta: Option<f64>, falloff: Option<bool>, hemisphere: Option<i64>, depth_limit: Option<&str>, weighting: Option<&str>) -> PyResult<Option<AoOptions>> {
         match mode {
             "shadows" => {
-                if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() {
-                    return Err(value_err("delta, falloff, hemisphere and depth_limit are for mode=\"ao\""));
+                if delta.is_some() || falloff.is_some() || hemisphere.is_some() || depth_limit.is_some() || weighting.is_some() {
+                    return Err(value_err("delta, falloff, hemisphere, depth_limit and weighting are for mode=\"ao\""));
                 }
                 self.need_lights()?;
                 Ok(None)
             }
-            "ao" => Ok(Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?)),
+            "ao" => Ok(Some(ao_options(&self.scene, delta, falloff, hemisphere, depth_limit, weighting)?)),
             m => Err(value_err(format!("mode must be \"shadows\" or \"ao\", got \"{m}\""))),
         }
     }
@@ -582,7 +589,7 @@ impl PyScene {
     /// A point on its triangle's boundary or touched by an occluder gets the limit from the
     /// triangle's interior (towards its centroid).
     /// `units`: as in `irradiance` (with a plan made with mode="ao").
-    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, units=None))]
+    #[pyo3(signature = (triangle, position, normal, *, delta=None, falloff=None, method="exact", samples=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, units=None))]
     #[allow(clippy::too_many_arguments)]
     fn ambient_occlusion<'py>(
         &self,
@@ -596,6 +603,7 @@ impl PyScene {
         samples: Option<u32>,
         hemisphere: Option<i64>,
         depth_limit: Option<&str>,
+        weighting: Option<&str>,
         reuse: bool,
         seed: u64,
         threads: Option<usize>,
@@ -604,7 +612,7 @@ impl PyScene {
         units: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let m = self::method(method, samples, true)?;
-        let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit)?;
+        let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit, weighting)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
         let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: linespace_render::Occluders::Triangles, units: unit_list(py, units)?, warm: None };
         let progress = Arc::new(Progress::default());
@@ -666,7 +674,7 @@ impl PyScene {
     /// `camera` (a dict of eye, target and optional up, fov_y) renders from another view than
     /// the scene's; `warm=True` (soft shadows, exact) keeps trees for the next frame, as in
     /// `irradiance`.
-    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", camera=None, warm=false, frame=None))]
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", camera=None, warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -680,6 +688,7 @@ impl PyScene {
         falloff: Option<bool>,
         hemisphere: Option<i64>,
         depth_limit: Option<&str>,
+        weighting: Option<&str>,
         reuse: bool,
         seed: u64,
         threads: Option<usize>,
@@ -691,7 +700,7 @@ impl PyScene {
         frame: Option<u64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
         let m = self::method(method, samples, ao.is_some())?;
         if warm && ao.is_some() {
             return Err(value_err("warm=True is for mode=\"shadows\" (ambient occlusion trees are cut to each frame's points)"));
@@ -744,7 +753,7 @@ impl PyScene {
     /// receiver in other frames) per unit, and `unit_of`, the unit of each output entry (row-major
     /// (N, L) for shadows, (N,) for ao). Pass a subset of unit indices as `units=` to
     /// `irradiance` / `ambient_occlusion` with the same queries and options.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn plan<'py>(
         &self,
@@ -759,6 +768,7 @@ impl PyScene {
         falloff: Option<bool>,
         hemisphere: Option<i64>,
         depth_limit: Option<&str>,
+        weighting: Option<&str>,
         reuse: bool,
         seed: u64,
         threads: Option<usize>,
@@ -767,7 +777,7 @@ impl PyScene {
         occluders: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
         let m = self::method(method, samples, ao.is_some())?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
         let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
@@ -798,7 +808,7 @@ impl PyScene {
     /// options. Returns `(entries, values)`: the flat indices into the call's (N, L) or (N,)
     /// output and their values, bit for bit the call's. The queries' preparation (boundary
     /// points, work units) is kept for the next part of the same call.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", warm=false, frame=None))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn shade_part<'py>(
         &self,
@@ -815,6 +825,7 @@ impl PyScene {
         falloff: Option<bool>,
         hemisphere: Option<i64>,
         depth_limit: Option<&str>,
+        weighting: Option<&str>,
         reuse: bool,
         seed: u64,
         threads: Option<usize>,
@@ -825,7 +836,7 @@ impl PyScene {
         frame: Option<u64>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
         if warm && ao.is_some() {
             return Err(value_err("warm=True is for mode=\"shadows\""));
         }
@@ -897,7 +908,7 @@ impl PyScene {
     /// vertex from each face's interior (vertices at the same position count as one). Zero-area
     /// faces, and vertices only they touch, get 0. Options as in `ambient_occlusion` /
     /// `irradiance`; the same values as `linespace bake`.
-    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn bake<'py>(
         &self,
@@ -911,6 +922,7 @@ impl PyScene {
         falloff: Option<bool>,
         hemisphere: Option<i64>,
         depth_limit: Option<&str>,
+        weighting: Option<&str>,
         reuse: bool,
         seed: u64,
         threads: Option<usize>,
@@ -919,7 +931,7 @@ impl PyScene {
         occluders: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
-        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit)?;
+        let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
         if complement && ao.is_none() {
             return Err(value_err("complement is for mode=\"ao\" (accessibility = 1 - AO)"));
         }

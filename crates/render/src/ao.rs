@@ -20,7 +20,6 @@ use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
 use linespace_geom::ball::clip_to_ball;
 use linespace_geom::bvh::SceneBvh;
-use linespace_geom::lambert::irradiance_factor;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
@@ -29,6 +28,7 @@ use linespace_geom::DVec3;
 use linespace_scene::{AoSettings, Scene};
 use linespace_visibility::ao::hemisphere::Hemisphere;
 use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
+pub use linespace_visibility::ao::Weighting;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -42,6 +42,8 @@ pub struct AoOptions {
     /// Elevation bands of the polygonal hemisphere (4·rings² faces).
     pub rings: u32,
     pub depth: DepthLimit,
+    /// Cosine-weighted (the default) or uniform over the hemisphere.
+    pub weighting: Weighting,
 }
 
 impl From<&AoSettings> for AoOptions {
@@ -51,6 +53,7 @@ impl From<&AoSettings> for AoOptions {
             falloff: a.falloff,
             rings: a.hemisphere,
             depth: if a.polygon_depth { DepthLimit::Polygon } else { DepthLimit::Sphere },
+            weighting: Weighting::Cosine,
         }
     }
 }
@@ -288,7 +291,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
         .collect();
     all.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.triangle, t.side, t.index));
     let hemi = Hemisphere::new(ao.rings);
-    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth };
+    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let method = if opts.method == Method::Aov { "aov" } else { "exact" };
     let total = Mutex::new(ShadeStats { method: method.into(), lights: 0, ..Default::default() });
@@ -380,9 +383,9 @@ fn aov(scene: &Scene, cands: &[u32], x: DVec3, n: DVec3, ao: &AoOptions) -> f64 
         let Some(p) = Polygon::from_slice(&t).clip_above(&up, ao.delta) else { continue };
         let Some(p) = clip_to_ball(&p, x, ao.delta) else { continue };
         sum += if ao.falloff {
-            linespace_visibility::ao::fragment::falloff_occlusion(&p, x, n, ao.delta)
+            linespace_visibility::ao::fragment::falloff_occlusion_weighted(&p, x, n, ao.delta, ao.weighting)
         } else {
-            irradiance_factor(&p, x, n) / std::f64::consts::PI
+            linespace_visibility::ao::fragment::measure(&p, x, n, ao.weighting)
         };
     }
     sum.min(1.0)
@@ -412,9 +415,13 @@ fn stochastic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, 
         let mut rng = SplitMix64::from_parts(&[opts.seed, qi as u64, 0xa05eed]);
         let mut sum = 0.0;
         for (u, v) in jittered(nx, ny, &mut rng) {
-            let r = u.sqrt();
+            // Cosine-weighted: r = √u, z = √(1 − u); uniform: z = u, r = √(1 − u²).
+            let (r, z) = match ao.weighting {
+                Weighting::Cosine => (u.sqrt(), (1.0 - u).max(0.0).sqrt()),
+                Weighting::Uniform => ((1.0 - u * u).max(0.0).sqrt(), u),
+            };
             let phi = std::f64::consts::TAU * v;
-            let d = (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u).max(0.0).sqrt()) * ao.delta;
+            let d = (t * (r * phi.cos()) + b * (r * phi.sin()) + n * z) * ao.delta;
             if ao.falloff {
                 if let Some(t) = tracer.closest(xf, d.as_vec3a()) {
                     sum += 1.0 - (t as f64).min(1.0).sqrt();

@@ -70,7 +70,7 @@ fn tree(tris: &[[DVec3; 3]], reach: f64, seed: u64) -> VisibilityTree {
 }
 
 fn params(delta: f64) -> AoParams {
-    AoParams { delta, falloff: false, depth: DepthLimit::Sphere }
+    AoParams { delta, falloff: false, depth: DepthLimit::Sphere, weighting: Default::default() }
 }
 
 #[test]
@@ -108,7 +108,7 @@ fn polygon_limit_underestimates_and_converges() {
     let mut last = 0.0;
     for rings in [2, 4, 8, 16] {
         let mut t = tree(&tris, delta, 3);
-        let p = AoParams { delta, falloff: false, depth: DepthLimit::Polygon };
+        let p = AoParams { delta, falloff: false, depth: DepthLimit::Polygon, weighting: Default::default() };
         let ao = t.occlusion(DVec3::ZERO, &p, &Hemisphere::new(rings));
         assert!(ao <= want + 1e-9 && ao >= last - 1e-9, "rings {rings}: {ao} (exact {want})");
         last = ao;
@@ -129,7 +129,7 @@ fn random_soups_match_monte_carlo() {
         t.set_validate_each_expansion(true);
         let mut plain = tree(&tris, delta, 99);
         plain.set_reuse(false);
-        let p = AoParams { delta, falloff, depth: DepthLimit::Sphere };
+        let p = AoParams { delta, falloff, depth: DepthLimit::Sphere, weighting: Default::default() };
         for k in 0..6 {
             let x = DVec3::new(rng.next_f64() * 1.6 - 0.8, 0.0, rng.next_f64() * 1.6 - 0.8);
             // Keep x inside the floor triangle (x − z ≥ 0 half of the square).
@@ -169,7 +169,7 @@ fn interpenetrating_pair() {
         let mut t = tree(&tris, 1.0, seed);
         t.set_validate_each_expansion(true);
         let x = DVec3::new(0.4, 0.0, 0.1);
-        let ao = t.occlusion(x, &AoParams { delta: 1.0, falloff: true, depth: DepthLimit::Sphere }, &Hemisphere::new(3));
+        let ao = t.occlusion(x, &AoParams { delta: 1.0, falloff: true, depth: DepthLimit::Sphere, weighting: Default::default() }, &Hemisphere::new(3));
         let mc = monte_carlo(&tris, x, 1.0, true, 200, &mut rng);
         assert!((ao - mc).abs() < 0.005, "seed {seed}: {ao} vs {mc}");
         assert!(t.stats().depth_pieces > 0 || seed > 0);
@@ -185,7 +185,7 @@ fn budget_within_a_query_restarts_and_stays_exact() {
     let mut rng = SplitMix64::new(4243);
     let hemi = Hemisphere::new(2);
     let tris = soup(&mut rng, 24, 0.9);
-    let p = AoParams { delta: 1.0, falloff: false, depth: DepthLimit::Sphere };
+    let p = AoParams { delta: 1.0, falloff: false, depth: DepthLimit::Sphere, weighting: Default::default() };
     let mut free = tree(&tris, 1.0, 1);
     free.set_reuse(false);
     let mut tight = tree(&tris, 1.0, 1);

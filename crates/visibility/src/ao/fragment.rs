@@ -15,9 +15,9 @@
 //! per-ray integral itself is taken (see [`falloff_occlusion`]), which is what the stochastic
 //! estimate converges to and does not depend on how the tree cut the fragments.
 
-use super::{AoParams, DepthLimit};
+use super::{AoParams, DepthLimit, Weighting};
 use linespace_geom::ball::clip_to_ball;
-use linespace_geom::lambert::irradiance_factor;
+use linespace_geom::lambert::{irradiance_factor, solid_angle};
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::tolerance::PLANE_REL_EPS;
@@ -100,9 +100,18 @@ pub fn occlusion(x: DVec3, face: &Face, hit: Plane, n: DVec3, params: &AoParams,
 /// The ambient occlusion of a visible part (from [`visible_part`]).
 pub fn part_occlusion(p: &Polygon, x: DVec3, n: DVec3, params: &AoParams) -> f64 {
     if params.falloff {
-        falloff_occlusion(p, x, n, params.delta)
+        falloff_occlusion_weighted(p, x, n, params.delta, params.weighting)
     } else {
-        irradiance_factor(p, x, n) / PI
+        measure(p, x, n, params.weighting)
+    }
+}
+
+/// The occlusion of a polygon (on the upper side of x's tangent plane) without depth limit:
+/// `∫ cos θ dω / π` (cosine) or `∫ dω / 2π` (uniform).
+pub fn measure(p: &Polygon, x: DVec3, n: DVec3, w: Weighting) -> f64 {
+    match w {
+        Weighting::Cosine => irradiance_factor(p, x, n) / PI,
+        Weighting::Uniform => solid_angle(p, x) / (2.0 * PI),
     }
 }
 
@@ -112,7 +121,12 @@ pub fn part_occlusion(p: &Polygon, x: DVec3, n: DVec3, params: &AoParams) -> f64
 /// vanishes at δ and `A(0) = 0`): a one-dimensional integral of a monotone function, taken by
 /// the midpoint rule on [`FALLOFF_NODES`] nodes, each `A` an exact disc clip and Lambert.
 pub fn falloff_occlusion(p: &Polygon, x: DVec3, n: DVec3, delta: f64) -> f64 {
-    let full = irradiance_factor(p, x, n) / PI;
+    falloff_occlusion_weighted(p, x, n, delta, Weighting::Cosine)
+}
+
+/// [`falloff_occlusion`] with either weighting of the directions.
+pub fn falloff_occlusion_weighted(p: &Polygon, x: DVec3, n: DVec3, delta: f64, w: Weighting) -> f64 {
+    let full = measure(p, x, n, w);
     if !(full > 0.0) {
         return 0.0;
     }
@@ -128,7 +142,7 @@ pub fn falloff_occlusion(p: &Polygon, x: DVec3, n: DVec3, delta: f64) -> f64 {
         } else if r <= near {
             0.0
         } else {
-            clip_to_ball(p, x, r).map_or(0.0, |c| irradiance_factor(&c, x, n) / PI)
+            clip_to_ball(p, x, r).map_or(0.0, |c| measure(&c, x, n, w))
         };
     }
     sum / FALLOFF_NODES as f64

@@ -54,6 +54,17 @@ pub enum DepthLimit {
     Polygon,
 }
 
+/// How directions are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Weighting {
+    /// Lambert's cosine: AO = (1/π) ∫ vis cos θ dω (the thesis; Blender, Mitsuba).
+    #[default]
+    Cosine,
+    /// Uniform over the hemisphere: AO = (1/2π) ∫ vis dω, the fraction of directions
+    /// (libigl's `ambient_occlusion`, MeshLab's GPU filter).
+    Uniform,
+}
+
 /// What is computed per point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AoParams {
@@ -61,6 +72,7 @@ pub struct AoParams {
     /// Weight each visible fragment by `1 − √(d / δ)`, `d` the distance to its barycentre.
     pub falloff: bool,
     pub depth: DepthLimit,
+    pub weighting: Weighting,
 }
 
 /// A node reference: an inner node, an undefined leaf, a hit terminal (the polytope index) or
