@@ -267,3 +267,30 @@ def test_uniform_weighting_closed_forms_and_monte_carlo():
     assert np.abs(st - got).max() < 0.01
     with pytest.raises(ValueError, match="weighting"):
         c.ambient_occlusion(t, p, n, delta=0.5, weighting="sine")
+
+
+def test_uniform_ao_against_libigl():
+    """libigl's `ambient_occlusion` (uniform over the hemisphere, no distance limit, its own
+    ray caster) on the Stanford bunny's face centroids, against the exact uniform value: within
+    libigl's own noise (binomial, 16384 rays). The bunny is scaled to unit size first: at its
+    native size (0.16) libigl misses hits (0.367 where the exact value and an independent Monte
+    Carlo give 0.504), an absolute tolerance of its ray caster (docs/results/bake.md)."""
+    igl = pytest.importorskip("igl")
+    path = ROOT.parent / "shared" / "scenes" / "stanford-bunny" / "bun_zipper.obj.gz"
+    if not path.exists():
+        pytest.skip("the shared scene set is not beside the repository")
+    raw = linespace.Scene.load(path)
+    ext = float(np.ptp(raw.vertices, axis=0).max())
+    V = raw.vertices / ext
+    F = raw.faces
+    s = linespace.Scene.from_arrays(V, F)
+    rng = np.random.default_rng(7)
+    pick = rng.choice(len(F), 24, replace=False)
+    a, b, c = (V[F[pick][:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    cen = (a + b + c) / 3
+    ours = s.ambient_occlusion(pick, cen, n, delta=10.0, weighting="uniform")
+    theirs = igl.ambient_occlusion(V, F.astype(np.int64), cen + n * 1e-6, n, 16384)
+    sigma = np.sqrt(np.maximum(ours * (1 - ours), 1e-4) / 16384)
+    assert np.all(np.abs(theirs - ours) <= 5 * sigma + 1e-3), np.c_[ours, theirs]
