@@ -789,7 +789,8 @@ fn cmd_shade(scene_path: &Path, queries: &Path, out: &Path, engine: &EngineArgs,
 #[allow(clippy::too_many_arguments)]
 fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, complement: bool, engine: &EngineArgs, ao: &AoArgs, quiet: bool) -> Result<(), String> {
     let start = Instant::now();
-    let opts = engine.options(None)?;
+    let counter = Arc::new(linespace_render::Progress::default());
+    let opts = engine.options(Some(counter.clone()))?;
     let (scene, bvh, bvh_seconds) = load(scene_path)?;
     let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
     if ao_opts.is_none() {
@@ -803,7 +804,10 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
     }
     let per = if per == PerArg::Vertex { linespace_render::bake::Per::Vertex } else { linespace_render::bake::Per::Face };
     let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, quiet)?;
-    let (baked, stats, bq) = match &mut driver {
+    // A progress bar over the bake's (point, light) pairs (the engine sets the total; with
+    // --ray the driver draws its own).
+    let bar = progress::Bar::start(quiet || driver.is_some(), counter, scene.triangle_count() as u64 * 3);
+    let result = match &mut driver {
         None => {
             let (b, st, bq) = linespace_render::bake::bake(&scene, &bvh, per, ao_opts.as_ref(), complement, &opts);
             (b, serde_json::to_value(&st).map_err(|e| e.to_string())?, bq)
@@ -815,6 +819,8 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
             (bq.gather(&linespace_render::bake::per_query_values(&values, lights, complement)), st, bq)
         }
     };
+    bar.finish();
+    let (baked, stats, bq) = result;
     if let Some(bad) = baked.iter().position(|v| !v.is_finite()) {
         return Err(format!("internal error: non-finite baked value at {bad} (please report)"));
     }
@@ -830,7 +836,13 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
         .collect();
     let per_vertex = per == linespace_render::bake::Per::Vertex;
     let what = match &ao_opts {
-        Some(a) => format!("{} delta {} falloff {} weighting {:?}", if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" }, a.delta, a.falloff, a.weighting),
+        Some(a) => format!(
+            "{} delta {} falloff {} weighting {}",
+            if complement { "ambient accessibility (1 - AO)" } else { "ambient occlusion" },
+            a.delta,
+            a.falloff,
+            format!("{:?}", a.weighting).to_lowercase()
+        ),
         None => format!("soft shadows (sum of radiance x irradiance over {} lights)", scene.lights.len()),
     };
     let comment = format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" });
@@ -856,7 +868,8 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
     };
     write_stats_value(&engine.stats, stats, extra)?;
     if bq.missing > 0 {
-        eprintln!("linespace: warning: {} {} touch only zero-area triangles and were baked 0", bq.missing, if per_vertex { "vertices" } else { "faces" });
+        let what = if per_vertex { "vertices are in no triangle of non-zero area" } else { "faces have zero area" };
+        eprintln!("linespace: warning: {} {what} and were baked 0", bq.missing);
     }
     if !quiet {
         eprintln!("linespace: baked {what} on {} {} ({} queries) in {:.2} s -> {}", baked.len(), if per_vertex { "vertices" } else { "faces" }, bq.queries.len(), start.elapsed().as_secs_f64(), out.display());

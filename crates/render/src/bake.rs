@@ -11,7 +11,8 @@
 //!   normal, UV or material), so a seam gets one value on both sides.
 //!
 //! Zero-area triangles have no side and get no value of their own: a face of zero area takes
-//! 0, and a vertex that only they touch takes 0 (both counted in `BakeQueries::missing`).
+//! 0, and a vertex in no triangle of non-zero area (only such triangles, or none) takes 0 (both
+//! counted in `BakeQueries::missing`).
 
 use crate::shade::{has_plane, tri_normal, Query};
 use linespace_geom::DVec3;
