@@ -866,16 +866,13 @@ impl PyScene {
         let mut opts = engine.options(&progress);
         opts.pieces = pieces;
         // The preparation of this call, reused when the queries and options match.
-        let key = {
-            let mut words: Vec<u64> = Vec::with_capacity(qs.len() * 7 + 4);
-            for q in &qs {
-                words.push(q.triangle as u64);
-                words.extend(q.position.to_array().iter().chain(q.normal.to_array().iter()).map(|c| c.to_bits()));
-            }
-            words.push(ao.as_ref().map_or(u64::MAX, |a| a.delta.to_bits()));
-            words.push(matches!(m, Method::Stochastic { .. }) as u64);
-            linespace_geom::rng::SplitMix64::from_parts(&words).next_u64()
-        };
+        let key = qs.iter().fold(
+            linespace_geom::rng::SplitMix64::from_parts(&[ao.as_ref().map_or(u64::MAX, |a| a.delta.to_bits()), matches!(m, Method::Stochastic { .. }) as u64, opts.clusters as u64]).next_u64(),
+            |h, q| {
+                let (p, n) = (q.position.to_array().map(f64::to_bits), q.normal.to_array().map(f64::to_bits));
+                linespace_geom::rng::SplitMix64::from_parts(&[h, q.triangle as u64, p[0], p[1], p[2], n[0], n[1], n[2]]).next_u64()
+            },
+        );
         let cached = self.prepared.lock().ok().and_then(|c| c.as_ref().filter(|(k, _)| *k == key).map(|(_, p)| p.clone()));
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
         let (stats, values, prep) = run(py, threads, &progress, || {

@@ -10,7 +10,7 @@
 //! run beside it: a run given `units` computes its entries exactly as the whole run does.
 
 use crate::ao::AoOptions;
-use crate::shade::{exact_units, has_plane, receiver_plane, unit_cost, Method, Query, Selector, ShadeOptions, Unit};
+use crate::shade::{has_plane, receiver_plane, unit_cost, Method, Query, Selector, ShadeOptions, Unit};
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::rng::SplitMix64;
 use linespace_scene::Scene;
@@ -69,14 +69,8 @@ pub struct Plan {
 /// The plan of `shade` (soft shadows) or `ambient_occlusion` with these queries and options.
 pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, opts: &ShadeOptions) -> Plan {
     let nl = scene.lights.len();
-    let (entries, scale_of): (usize, Box<dyn Fn(&Query) -> f64 + Sync>) = match mode {
-        Mode::Shadows => (nl, Box::new(|q: &Query| crate::limit::shadow_scale(scene, q.position))),
-        Mode::Ao(a) => {
-            let d = a.delta;
-            (1, Box::new(move |_: &Query| d))
-        }
-    };
     if let Method::Stochastic { .. } = opts.method {
+        let entries = if matches!(mode, Mode::Shadows) { nl } else { 1 };
         let n = queries.len().div_ceil(STOCHASTIC_UNIT_POINTS);
         let units = (0..n)
             .map(|k| {
@@ -87,9 +81,9 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
         let unit_of = (0..queries.len() * entries).map(|i| (i / entries / STOCHASTIC_UNIT_POINTS) as u32).collect();
         return Plan { units, unit_of };
     }
-    // The queries as the run shades them (boundary points moved inside).
-    let queries = &*crate::limit::interior_limit(scene, bvh, queries, scale_of);
-    let side = |g: &[u32]| {
+    // The receiver a group's key names: its triangle and side (a zero-area triangle's groups
+    // are single points, named by the point).
+    let side = |queries: &[Query], g: &[u32]| {
         let q = &queries[g[0] as usize];
         let tri = scene.triangle(q.triangle as usize);
         let (p, degenerate) = receiver_plane(&tri, q);
@@ -98,7 +92,10 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
     };
     match mode {
         Mode::Shadows => {
-            let eu = exact_units(scene, queries, opts);
+            // The run's own preparation (boundary points moved inside, its work units).
+            let prep = crate::shade::prepare(scene, bvh, queries, opts);
+            let queries = &prep.queries[..];
+            let eu = prep.exact.as_ref().expect("an exact method's preparation has its units");
             let mut unit_of = vec![0u32; queries.len() * nl];
             for (k, (l, _, u)) in eu.units.iter().enumerate() {
                 for q in eu.points(u) {
@@ -118,12 +115,12 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
                             let (plane, degenerate) = receiver_plane(&tri, q0);
                             let sel = Selector::new(scene, bvh, *l, plane, Some(q0.triangle), opts);
                             let recv = if degenerate || !has_plane(&tri) { vec![q0.position] } else { tri.to_vec() };
-                            let (t, s) = side(grp);
+                            let (t, s) = side(queries, grp);
                             (sel.select(&scene.lights[*l].polygon, &recv).0.len(), SplitMix64::from_parts(&[*l as u64, t as u64, s]).next_u64())
                         }
                         Unit::Cluster(c) => {
                             let cl = &eu.clusters[*c].1;
-                            let (t, _) = side(&eu.groups[cl.groups[0] as usize]);
+                            let (t, _) = side(queries, &eu.groups[cl.groups[0] as usize]);
                             let cands = crate::shade::tile_cluster_candidates(scene, bvh, queries, *l, cl, &eu.groups, opts);
                             (cands, SplitMix64::from_parts(&[*l as u64, t as u64, 0xc1]).next_u64())
                         }
@@ -135,6 +132,8 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
             Plan { units, unit_of }
         }
         Mode::Ao(a) => {
+            let prep = crate::ao::prepare_ao(scene, bvh, queries, a);
+            let queries = &prep.queries[..];
             let groups = crate::shade::groups(scene, queries);
             let mut unit_of = vec![0u32; queries.len()];
             for (k, g) in groups.iter().enumerate() {
@@ -146,7 +145,7 @@ pub fn plan(scene: &Scene, bvh: &SceneBvh, queries: &[Query], mode: Mode<'_>, op
                 .par_iter()
                 .map(|g| {
                     let cands = crate::ao::group_candidates(scene, bvh, queries, g, a, opts);
-                    let (t, s) = side(g);
+                    let (t, s) = side(queries, g);
                     PlanUnit { light: 0, points: g.len() as u32, cost: unit_cost(g.len(), cands), key: SplitMix64::from_parts(&[t as u64, s]).next_u64(), splittable: g.len() > 1 }
                 })
                 .collect();
