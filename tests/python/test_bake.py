@@ -174,7 +174,7 @@ def test_cli_bake_ply(tmp_path):
 def test_bake_errors():
     sc = linespace.Scene.load(CORNELL)
     with pytest.raises(ValueError, match="per"):
-        sc.bake("ao", per="texel")
+        sc.bake("ao", per="edge")
     with pytest.raises(ValueError, match="complement"):
         sc.bake("shadows", complement=True)
 

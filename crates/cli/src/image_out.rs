@@ -57,3 +57,18 @@ pub fn write_png_exposed(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], white: f
     }
     write_atomic(path, &bytes)
 }
+
+/// A linear 16-bit grey PNG (data maps, such as a lightmap: no transfer function), values
+/// clamped to [0, 1], row-major, top row first.
+pub fn write_png_grey16(path: &Path, w: u32, h: u32, values: &[f32]) -> Result<(), String> {
+    let data: Vec<u8> = values.iter().flat_map(|v| ((v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16).to_be_bytes()).collect();
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, w, h);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.set_depth(png::BitDepth::Sixteen);
+        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
+        wr.write_image_data(&data).map_err(|e| e.to_string())?;
+    }
+    write_atomic(path, &bytes)
+}

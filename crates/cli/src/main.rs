@@ -1,5 +1,6 @@
 //! `linespace`: exact soft shadows by visibility in Plücker space.
 
+mod atlas;
 mod image_out;
 mod mesh_out;
 mod npy;
@@ -46,6 +47,37 @@ enum OccludersArg {
 enum PerArg {
     Vertex,
     Face,
+    Texel,
+}
+
+/// Where a lightmap's UVs come from.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
+enum UvArg {
+    /// The mesh's own UVs when every triangle has them, else generated.
+    Auto,
+    /// The mesh's own UVs (OBJ `vt`, glTF `TEXCOORD_0`, PLY `u v`); an error when missing.
+    Mesh,
+    /// A new atlas from xatlas (through `python3 -m linespace.atlas`).
+    Generate,
+}
+
+/// The lightmap options of `bake --per texel`.
+#[derive(Args, Clone, Debug)]
+struct TexelArgs {
+    /// Lightmap size in texels: N (square) or WxH.
+    #[arg(long, default_value = "1024")]
+    resolution: String,
+    /// Texels filled past the chart borders (and between generated charts), so that filtering
+    /// reads no unbaked texels.
+    #[arg(long, default_value_t = 4)]
+    padding: u32,
+    /// UVs of the lightmap.
+    #[arg(long, value_enum, default_value = "auto")]
+    uv: UvArg,
+    /// Write the mesh with the lightmap's UVs (.obj with `vt`); with generated UVs it is
+    /// written anyway, by default beside --out as NAME.obj.
+    #[arg(long)]
+    mesh_out: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
@@ -339,21 +371,24 @@ enum Command {
         look: RenderLook,
     },
     /// Bake exact ambient occlusion (--mode ao) or soft shadows onto the mesh's vertices or
-    /// faces: a PLY with a float `quality` and a grey colour per vertex (or face).
+    /// faces (a PLY with a float `quality` and a grey colour, or a GLB), or into a lightmap.
     Bake {
         /// The scene file, or a bare mesh (.obj, .ply, .gltf, .glb) for ambient occlusion.
         scene: PathBuf,
-        /// Output mesh: .ply (binary; `quality` and grey colour) or .glb (glTF: `_OCCLUSION`,
-        /// `_ACCESSIBILITY` or `_IRRADIANCE` and `COLOR_0`).
+        /// Output: per vertex or face a mesh, .ply (binary; `quality` and grey colour) or .glb
+        /// (glTF: `_OCCLUSION`, `_ACCESSIBILITY` or `_IRRADIANCE` and `COLOR_0`); per texel an
+        /// image, .exr (float channel `Y`) or .png (16-bit grey, linear).
         #[arg(long)]
         out: PathBuf,
-        /// Per vertex (angle-weighted mean of the limits from its faces) or per face (at the
-        /// centroid).
+        /// Per vertex (angle-weighted mean of the limits from its faces), per face (at the
+        /// centroid) or per texel (a lightmap at texel centres, padded past chart borders).
         #[arg(long, value_enum, default_value = "vertex")]
         per: PerArg,
-        /// Also write the values as float32 .npy ((vertices,) or (faces,)).
+        /// Also write the values as float32 .npy ((vertices,), (faces,) or (H, W)).
         #[arg(long)]
         raw: Option<PathBuf>,
+        #[command(flatten)]
+        texel: TexelArgs,
         /// Ambient occlusion: bake the accessibility 1 − AO instead of the occlusion.
         #[arg(long)]
         complement: bool,
@@ -440,9 +475,9 @@ fn run(cli: Cli) -> Result<(), String> {
             ao.check(&engine)?;
             cmd_path(&scene, cameras, &out_dir, png, raw, &engine, &ao, size, look, warm)
         }
-        Command::Bake { scene, out, per, raw, complement, engine, ao, quiet } => {
+        Command::Bake { scene, out, per, raw, texel, complement, engine, ao, quiet } => {
             ao.check(&engine)?;
-            cmd_bake(&scene, &out, per, raw.as_deref(), complement, &engine, &ao, quiet)
+            cmd_bake(&scene, &out, per, raw.as_deref(), &texel, complement, &engine, &ao, quiet)
         }
         Command::Queries { scene, out, size, stride, threads } => cmd_queries(&scene, &out, size, stride, threads),
         Command::Shade { scene, queries, out, engine, ao } => {
@@ -787,10 +822,18 @@ fn cmd_shade(scene_path: &Path, queries: &Path, out: &Path, engine: &EngineArgs,
 }
 
 #[allow(clippy::too_many_arguments)]
-fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, complement: bool, engine: &EngineArgs, ao: &AoArgs, quiet: bool) -> Result<(), String> {
+fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texel: &TexelArgs, complement: bool, engine: &EngineArgs, ao: &AoArgs, quiet: bool) -> Result<(), String> {
+    use linespace_render::bake;
     let start = Instant::now();
     let counter = Arc::new(linespace_render::Progress::default());
     let opts = engine.options(Some(counter.clone()))?;
+    let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let outputs: &[&str] = if per == PerArg::Texel { &["exr", "png"] } else { &["ply", "glb"] };
+    if !ext.as_deref().is_some_and(|e| outputs.contains(&e)) {
+        let what = if per == PerArg::Texel { "a lightmap is written as .exr or .png" } else { "the baked mesh is written as .ply or .glb" };
+        return Err(format!("{}: {what}", out.display()));
+    }
+    let size = if per == PerArg::Texel { Some(parse_resolution(&texel.resolution)?) } else { None };
     let (scene, bvh, bvh_seconds) = load(scene_path)?;
     let ao_opts = if ao.mode == ModeArg::Ao { Some(ao.options(&scene)?) } else { None };
     if ao_opts.is_none() {
@@ -799,30 +842,49 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
     if complement && ao_opts.is_none() {
         return Err("--complement is for --mode ao (accessibility = 1 − AO)".into());
     }
-    if !matches!(out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(), Some("ply" | "glb")) {
-        return Err(format!("{}: the baked mesh is written as .ply or .glb", out.display()));
-    }
-    let per = if per == PerArg::Vertex { linespace_render::bake::Per::Vertex } else { linespace_render::bake::Per::Face };
+    // The bake's queries: per vertex, face, or texel of a lightmap in the mesh's UVs or new ones.
+    let mut texels = None;
+    let bq = match (per, size) {
+        (PerArg::Texel, Some((w, h))) => {
+            let (uv, generated) = lightmap_uv(&scene, scene_path, texel, w.max(h), quiet)?;
+            let tq = bake::texel_queries(&scene, &uv, w, h);
+            if tq.bake.queries.is_empty() {
+                return Err(format!("{}: no texel centre of the {w}x{h} lightmap falls in a triangle's UVs (are the UVs inside [0, 1]?)", scene_path.display()));
+            }
+            let mesh_out = match (&texel.mesh_out, generated) {
+                (Some(p), _) => Some(p.clone()),
+                (None, true) => Some(out.with_extension("obj")),
+                (None, false) => None,
+            };
+            texels = Some((tq.width, tq.height, tq.without_uv, tq.no_texel, tq.uv_area, uv, mesh_out));
+            tq.bake
+        }
+        (PerArg::Vertex, _) => bake::bake_queries(&scene, bake::Per::Vertex),
+        _ => bake::bake_queries(&scene, bake::Per::Face),
+    };
     let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, quiet)?;
     // A progress bar over the bake's (point, light) pairs (the engine sets the total; with
     // --ray the driver draws its own).
-    let bar = progress::Bar::start(quiet || driver.is_some(), counter, scene.triangle_count() as u64 * 3);
+    let bar = progress::Bar::start(quiet || driver.is_some(), counter, bq.queries.len() as u64);
     let result = match &mut driver {
         None => {
-            let (b, st, bq) = linespace_render::bake::bake(&scene, &bvh, per, ao_opts.as_ref(), complement, &opts);
-            (b, serde_json::to_value(&st).map_err(|e| e.to_string())?, bq)
+            let (b, st) = bake::run_queries(&scene, &bvh, &bq, ao_opts.as_ref(), complement, &opts);
+            (b, serde_json::to_value(&st).map_err(|e| e.to_string())?)
         }
         Some(d) => {
-            let bq = linespace_render::bake::bake_queries(&scene, per);
             let lights = if ao_opts.is_some() { 1 } else { scene.lights.len() };
             let (values, st) = d.shade(&bq.queries, 1, bq.queries.len() * lights)?;
-            (bq.gather(&linespace_render::bake::per_query_values(&values, lights, complement)), st, bq)
+            (bq.gather(&bake::per_query_values(&values, lights, complement)), st)
         }
     };
     bar.finish();
-    let (baked, stats, bq) = result;
+    let (mut baked, stats) = result;
     if let Some(bad) = baked.iter().position(|v| !v.is_finite()) {
         return Err(format!("internal error: non-finite baked value at {bad} (please report)"));
+    }
+    let mut covered = bq.covered();
+    if let Some((w, h, ..)) = &texels {
+        bake::pad(&mut baked, &mut covered, *w, *h, texel.padding);
     }
     // Grey levels: the accessibility for AO; for shadows the value over the largest, gamma 1/2.2.
     let top = baked.iter().fold(0f32, |m, v| m.max(*v)).max(f32::MIN_POSITIVE);
@@ -834,7 +896,11 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
             (None, _) => (v / top).powf(1.0 / 2.2),
         })
         .collect();
-    let per_vertex = per == linespace_render::bake::Per::Vertex;
+    let per_name = match per {
+        PerArg::Vertex => "vertex",
+        PerArg::Face => "face",
+        PerArg::Texel => "texel",
+    };
     let what = match &ao_opts {
         Some(a) => format!(
             "{} delta {} falloff {} weighting {}",
@@ -845,36 +911,106 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, comp
         ),
         None => format!("soft shadows (sum of radiance x irradiance over {} lights)", scene.lights.len()),
     };
-    let comment = format!("linespace bake: {what}, per {}", if per_vertex { "vertex" } else { "face" });
-    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("ply") => mesh_out::write_ply(out, &scene, &baked, &grey, per_vertex, &comment)?,
-        Some("glb") => {
-            let attr = match (&ao_opts, complement) {
-                (Some(_), false) => "_OCCLUSION",
-                (Some(_), true) => "_ACCESSIBILITY",
-                (None, _) => "_IRRADIANCE",
-            };
-            mesh_out::write_glb(out, &scene, &baked, &grey, per_vertex, attr, &comment)?
+    let comment = format!("linespace bake: {what}, per {per_name}");
+    let attr = match (&ao_opts, complement) {
+        (Some(_), false) => "_OCCLUSION",
+        (Some(_), true) => "_ACCESSIBILITY",
+        (None, _) => "_IRRADIANCE",
+    };
+    match (&texels, ext.as_deref()) {
+        (Some((w, h, ..)), Some("exr")) => image_out::write_exr(out, *w, *h, vec![("Y".into(), baked.clone())])?,
+        (Some((w, h, ..)), _) => {
+            // Linear 16-bit grey: AO (or accessibility) as is; shadows over the largest value.
+            let scale = if ao_opts.is_some() { 1.0 } else { 1.0 / top };
+            image_out::write_png_grey16(out, *w, *h, &baked.iter().map(|v| v * scale).collect::<Vec<_>>())?
         }
-        _ => return Err(format!("{}: the baked mesh is written as .ply or .glb", out.display())),
+        (None, Some("ply")) => mesh_out::write_ply(out, &scene, &baked, &grey, per == PerArg::Vertex, &comment)?,
+        (None, _) => mesh_out::write_glb(out, &scene, &baked, &grey, per == PerArg::Vertex, attr, &comment)?,
     }
+    let shape: Vec<usize> = match &texels {
+        Some((w, h, ..)) => vec![*h as usize, *w as usize],
+        None => vec![baked.len()],
+    };
     if let Some(p) = raw {
-        npy::write_atomic(p, &npy::npy_f32_bytes(&[baked.len()], &baked))?;
+        npy::write_atomic(p, &npy::npy_f32_bytes(&shape, &baked))?;
     }
-    let extra = serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(), "bake_per": if per_vertex { "vertex" } else { "face" }, "bake_targets": baked.len(), "bake_missing": bq.missing});
+    if let Some((_, _, _, _, _, uv, Some(m))) = &texels {
+        mesh_out::write_obj_uv(m, &scene, uv, &comment)?;
+        if !quiet {
+            eprintln!("linespace: the mesh with the lightmap's UVs -> {}", m.display());
+        }
+    }
+    let mut extra = serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(), "bake_per": per_name, "bake_targets": baked.len(), "bake_missing": bq.missing});
+    if let Some((w, h, without_uv, no_texel, uv_area, ..)) = &texels {
+        extra["lightmap"] = serde_json::json!({"width": w, "height": h, "padding": texel.padding, "texels_baked": bq.covered().iter().filter(|&&c| c).count(), "texels_padded_or_baked": covered.iter().filter(|&&c| c).count(), "triangles_without_uv": without_uv, "triangles_without_texel": no_texel, "uv_area": uv_area});
+    }
     let extra = match &ao_opts {
         Some(a) => with_ao_fields(a, extra),
         None => extra,
     };
     write_stats_value(&engine.stats, stats, extra)?;
-    if bq.missing > 0 {
-        let what = if per_vertex { "vertices are in no triangle of non-zero area" } else { "faces have zero area" };
-        eprintln!("linespace: warning: {} {what} and were baked 0", bq.missing);
+    match &texels {
+        Some((_, _, without_uv, no_texel, uv_area, ..)) => {
+            if *without_uv > 0 {
+                eprintln!("linespace: warning: {without_uv} triangles have no UVs and are not in the lightmap (--uv generate makes UVs for all)");
+            }
+            if *no_texel > 0 {
+                eprintln!("linespace: warning: {no_texel} triangles cover no texel centre (zero UV area, or smaller than a texel): their values come from the padding of their neighbours");
+            }
+            if *uv_area > 1.0 + 1e-6 {
+                eprintln!("linespace: warning: the UV charts overlap (their area is {uv_area:.3} of the unit square): texels shared by several triangles get their mean; --uv generate makes a lightmap atlas");
+            }
+        }
+        None if bq.missing > 0 => {
+            let what = if per == PerArg::Vertex { "vertices are in no triangle of non-zero area" } else { "faces have zero area" };
+            eprintln!("linespace: warning: {} {what} and were baked 0", bq.missing);
+        }
+        None => {}
     }
     if !quiet {
-        eprintln!("linespace: baked {what} on {} {} ({} queries) in {:.2} s -> {}", baked.len(), if per_vertex { "vertices" } else { "faces" }, bq.queries.len(), start.elapsed().as_secs_f64(), out.display());
+        let targets = match &texels {
+            Some((w, h, ..)) => format!("a {w}x{h} lightmap"),
+            None => format!("{} {}", baked.len(), if per == PerArg::Vertex { "vertices" } else { "faces" }),
+        };
+        eprintln!("linespace: baked {what} on {targets} ({} queries) in {:.2} s -> {}", bq.queries.len(), start.elapsed().as_secs_f64(), out.display());
     }
     Ok(())
+}
+
+/// `N` or `WxH`, each 1 to 16384.
+fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("--resolution: expected N or WxH (1 to 16384 texels), got '{s}'");
+    let parts: Vec<&str> = s.split(['x', 'X']).collect();
+    let nums: Vec<u32> = parts.iter().map(|p| p.trim().parse::<u32>().map_err(|_| bad())).collect::<Result<_, _>>()?;
+    let (w, h) = match nums[..] {
+        [n] => (n, n),
+        [w, h] => (w, h),
+        _ => return Err(bad()),
+    };
+    if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// The lightmap's per-corner UVs and whether they were generated.
+fn lightmap_uv(scene: &Scene, scene_path: &Path, texel: &TexelArgs, side: u32, quiet: bool) -> Result<(Vec<[[f32; 2]; 3]>, bool), String> {
+    let mesh = &scene.mesh;
+    let all = !mesh.uv.is_empty() && (0..mesh.triangles.len()).all(|t| mesh.has_uv(t) || !linespace_render::shade::has_plane(&scene.triangle(t)));
+    match texel.uv {
+        UvArg::Mesh if mesh.uv.is_empty() => Err(format!(
+            "{}: the mesh has no UVs (OBJ vt, glTF TEXCOORD_0, PLY u v) for --per texel: use --uv generate (or auto) to make a lightmap atlas with xatlas",
+            scene_path.display()
+        )),
+        UvArg::Mesh => Ok((mesh.uv.clone(), false)),
+        UvArg::Auto if all => Ok((mesh.uv.clone(), false)),
+        _ => {
+            if !quiet {
+                eprintln!("linespace: generating lightmap UVs with xatlas ({side}x{side}, padding {})", texel.padding);
+            }
+            atlas::generate_uv(scene, side, texel.padding).map(|uv| (uv, true))
+        }
+    }
 }
 
 /// Soft shadows need a light.

@@ -122,3 +122,39 @@ pub fn write_glb(path: &Path, scene: &Scene, values: &[f32], grey: &[f32], per_v
     out.extend(bin);
     npy::write_atomic(path, &out)
 }
+
+/// Write the scene's mesh as OBJ with the lightmap's per-corner `uv` (origin top-left, so
+/// `vt u 1−v`), faces in triangle order; triangles without UVs get none.
+pub fn write_obj_uv(path: &Path, scene: &Scene, uv: &[[[f32; 2]; 3]], comment: &str) -> Result<(), String> {
+    use std::collections::HashMap;
+    use std::fmt::Write;
+    let m = &scene.mesh;
+    let mut s = String::with_capacity(64 * (m.positions.len() + 2 * m.triangles.len()));
+    let _ = writeln!(s, "# {}", comment.replace('\n', " "));
+    for p in &m.positions {
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    let mut index: HashMap<[u32; 2], usize> = HashMap::new();
+    let mut faces = String::with_capacity(32 * m.triangles.len());
+    for (t, tri) in m.triangles.iter().enumerate() {
+        match uv.get(t).filter(|c| c.iter().flatten().all(|x| x.is_finite())) {
+            Some(c) => {
+                let mut k = [0usize; 3];
+                for i in 0..3 {
+                    let key = [c[i][0].to_bits(), c[i][1].to_bits()];
+                    let n = index.len() + 1;
+                    k[i] = *index.entry(key).or_insert_with(|| {
+                        let _ = writeln!(s, "vt {} {}", c[i][0], 1.0 - c[i][1]);
+                        n
+                    });
+                }
+                let _ = writeln!(faces, "f {}/{} {}/{} {}/{}", tri[0] + 1, k[0], tri[1] + 1, k[1], tri[2] + 1, k[2]);
+            }
+            None => {
+                let _ = writeln!(faces, "f {} {} {}", tri[0] + 1, tri[1] + 1, tri[2] + 1);
+            }
+        }
+    }
+    s.push_str(&faces);
+    npy::write_atomic(path, s.as_bytes())
+}

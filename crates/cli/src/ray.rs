@@ -32,7 +32,7 @@ pub struct RaySetup<'a> {
     pub quiet: bool,
 }
 
-fn python() -> String {
+pub(crate) fn python() -> String {
     std::env::var("LINESPACE_PYTHON").unwrap_or_else(|_| "python3".into())
 }
 

@@ -905,7 +905,15 @@ impl PyScene {
     /// vertex from each face's interior (vertices at the same position count as one). Zero-area
     /// faces, and vertices only they touch, get 0. Options as in `ambient_occlusion` /
     /// `irradiance`; the same values as `linespace bake`.
-    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    ///
+    /// Per texel (`per="texel"`): a lightmap, float32 (H, W) (row 0 at the top), in the
+    /// per-corner UVs `uv` ((F, 3, 2), origin at the image's top-left, `v` down: OBJ's
+    /// `1 - vt`), or the mesh's own (`Scene.uv`) when `uv` is None. Every texel whose centre
+    /// lies in a triangle's UV image takes the exact value at that point of the triangle (the
+    /// mean where several triangles cover it); `padding` rounds then fill the texels past the
+    /// chart borders with the mean of their filled neighbours; the rest is 0.
+    /// `resolution` is N or (W, H). `linespace.atlas.unwrap` makes UVs for meshes without.
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn bake<'py>(
         &self,
@@ -913,6 +921,9 @@ impl PyScene {
         mode: &str,
         per: &str,
         complement: bool,
+        resolution: Option<&Bound<'py, PyAny>>,
+        padding: u32,
+        uv: Option<&Bound<'py, PyAny>>,
         method: &str,
         samples: Option<u32>,
         delta: Option<f64>,
@@ -933,15 +944,56 @@ impl PyScene {
             return Err(value_err("complement is for mode=\"ao\" (accessibility = 1 - AO)"));
         }
         let per = match per {
-            "vertex" => linespace_render::bake::Per::Vertex,
-            "face" => linespace_render::bake::Per::Face,
-            p => return Err(value_err(format!("per must be \"vertex\" or \"face\", got \"{p}\""))),
+            "vertex" => Some(linespace_render::bake::Per::Vertex),
+            "face" => Some(linespace_render::bake::Per::Face),
+            "texel" => None,
+            p => return Err(value_err(format!("per must be \"vertex\", \"face\" or \"texel\", got \"{p}\""))),
         };
+        if per.is_some() && (resolution.is_some() || uv.is_some()) {
+            return Err(value_err("resolution and uv are for per=\"texel\""));
+        }
         let m = self::method(method, samples, ao.is_some())?;
         let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let Some(per) = per else {
+            let (w, h) = match resolution {
+                None => (1024, 1024),
+                Some(r) => match r.extract::<u32>() {
+                    Ok(n) => (n, n),
+                    Err(_) => r.extract::<(u32, u32)>().map_err(|_| value_err("resolution must be N or (W, H)"))?,
+                },
+            };
+            if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
+                return Err(value_err(format!("resolution must be 1 to 16384 texels a side, got ({w}, {h})")));
+            }
+            let nt = scene.triangle_count();
+            let corners = match uv {
+                Some(u) => {
+                    let a = asarray(py, u, "float32", "uv")?;
+                    let a = a.cast_into::<numpy::PyArrayDyn<f32>>().map_err(|_| value_err("uv: not a float32 array"))?;
+                    if a.shape() != [nt, 3, 2] {
+                        return Err(value_err(format!("uv must have shape ({nt}, 3, 2) (per triangle corner), got {:?}", a.shape())));
+                    }
+                    let ro = a.readonly();
+                    let d = ro.as_slice().map_err(|e| value_err(format!("uv: {e}")))?;
+                    d.chunks_exact(6).map(|c| [[c[0], c[1]], [c[2], c[3]], [c[4], c[5]]]).collect()
+                }
+                None if scene.mesh.uv.is_empty() => {
+                    return Err(value_err(format!(
+                        "{}: the mesh has no UVs for per=\"texel\": pass uv= (linespace.atlas.unwrap(scene.vertices, scene.faces) makes a lightmap atlas)",
+                        scene.path.display()
+                    )))
+                }
+                None => scene.mesh.uv.clone(),
+            };
+            let (image, _, stats, _) = run(py, threads, &progress, || {
+                linespace_render::bake::bake_texels(&scene, &bvh, &corners, w, h, padding, ao.as_ref(), complement, &opts)
+            })?;
+            self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode, "lightmap": [w, h]}));
+            return Ok(PyArray1::from_vec(py, image).reshape([h as usize, w as usize])?.into_any());
+        };
         let (baked, stats, _) = run(py, threads, &progress, || linespace_render::bake::bake(&scene, &bvh, per, ao.as_ref(), complement, &opts))?;
         self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode}));
         Ok(PyArray1::from_vec(py, baked).into_any())
@@ -995,6 +1047,19 @@ impl PyScene {
     fn faces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let f: Vec<i64> = self.scene.mesh.triangles.iter().flat_map(|t| t.map(|i| i as i64)).collect();
         Ok(PyArray1::from_vec(py, f).reshape([self.scene.triangle_count(), 3])?.into_any())
+    }
+
+    /// Texture coordinates per triangle corner, float32 (F, 3, 2), origin at the image's
+    /// top-left (`v` down; OBJ's `vt` and PLY's `v` are `1 - v`); NaN for triangles without.
+    /// None when the mesh has none.
+    #[getter]
+    fn uv<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let uv = &self.scene.mesh.uv;
+        if uv.is_empty() {
+            return Ok(None);
+        }
+        let flat: Vec<f32> = uv.iter().flatten().flatten().copied().collect();
+        Ok(Some(PyArray1::from_vec(py, flat).reshape([uv.len(), 3, 2])?.into_any()))
     }
 
     /// Number of triangles.

@@ -10,6 +10,15 @@
 //!   tessellated). Vertices at the same position are one vertex (meshes duplicate them per
 //!   normal, UV or material), so a seam gets one value on both sides.
 //!
+//! - **Per texel** (`texel_queries`): a lightmap of `width × height` texels in given per-corner
+//!   UVs (origin at the image's top-left, `u` right, `v` down). A texel whose centre
+//!   `((x + ½)/W, (y + ½)/H)` lies in a triangle's UV image (edges included) takes the value at
+//!   the corresponding point of the triangle (barycentric interpolation of its corners; a
+//!   centre on a UV edge is answered as the limit from the triangle's interior); a texel in
+//!   several triangles' images (a shared edge, or overlapping charts) takes their mean. Then
+//!   `pad` fills the texels just outside the charts from their filled neighbours, so that
+//!   bilinear filtering and mipmaps near a chart border read no unbaked texels (seams).
+//!
 //! Zero-area triangles have no side and get no value of their own: a face of zero area takes
 //! 0, and a vertex in no triangle of non-zero area (only such triangles, or none) takes 0 (both
 //! counted in `BakeQueries::missing`).
@@ -134,11 +143,168 @@ pub fn bake(
     opts: &crate::shade::ShadeOptions,
 ) -> (Vec<f32>, crate::stats::ShadeStats, BakeQueries) {
     let bq = bake_queries(scene, per);
+    let (baked, stats) = run_queries(scene, bvh, &bq, ao, complement, opts);
+    (baked, stats, bq)
+}
+
+/// A lightmap's queries (`texel_queries`) and what did not get texels.
+pub struct TexelQueries {
+    pub bake: BakeQueries,
+    pub width: u32,
+    pub height: u32,
+    /// Triangles of non-zero area without UVs (none given, or NaN).
+    pub without_uv: usize,
+    /// Triangles whose UV image has zero area, or covers no texel centre (smaller than a texel).
+    pub no_texel: usize,
+    /// Total UV area of the triangles (over the unit square): above 1, the charts overlap.
+    pub uv_area: f64,
+}
+
+/// The queries of a `width × height` lightmap over the triangles' corner UVs (`uv[t]`, origin
+/// top-left; triangles of zero area, or without finite UVs, get no texels).
+pub fn texel_queries(scene: &Scene, uv: &[[[f32; 2]; 3]], width: u32, height: u32) -> TexelQueries {
+    let (w, h) = (width as usize, height as usize);
+    let mut queries = Vec::new();
+    let mut feeds = Vec::new();
+    let (mut without_uv, mut no_texel, mut uv_area) = (0, 0, 0.0);
+    for t in 0..scene.triangle_count() {
+        let tri = scene.triangle(t);
+        if !has_plane(&tri) {
+            continue;
+        }
+        let Some(c) = uv.get(t).filter(|c| c.iter().flatten().all(|x| x.is_finite())) else {
+            without_uv += 1;
+            continue;
+        };
+        // Corners in texel units.
+        let p = c.map(|q| [q[0] as f64 * w as f64, q[1] as f64 * h as f64]);
+        let area2 = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
+        uv_area += area2.abs() / 2.0 / (w * h) as f64;
+        if !(area2.abs() > 0.0) {
+            no_texel += 1;
+            continue;
+        }
+        let lo = |k: usize| p.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min);
+        let hi = |k: usize| p.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max);
+        let x0 = (lo(0) - 0.5).ceil().max(0.0) as usize;
+        let y0 = (lo(1) - 0.5).ceil().max(0.0) as usize;
+        let x1 = ((hi(0) - 0.5).floor()).min(w as f64 - 1.0);
+        let y1 = ((hi(1) - 0.5).floor()).min(h as f64 - 1.0);
+        let n = tri_normal(&tri);
+        let before = queries.len();
+        if x1 >= 0.0 && y1 >= 0.0 {
+            for y in y0..=y1 as usize {
+                for x in x0..=x1 as usize {
+                    let q = [x as f64 + 0.5, y as f64 + 0.5];
+                    // Barycentric coordinates of the texel centre (edges included).
+                    let edge = |a: [f64; 2], b: [f64; 2]| (b[0] - a[0]) * (q[1] - a[1]) - (q[0] - a[0]) * (b[1] - a[1]);
+                    let l = [edge(p[1], p[2]) / area2, edge(p[2], p[0]) / area2, edge(p[0], p[1]) / area2];
+                    if l.iter().any(|&v| v < 0.0) {
+                        continue;
+                    }
+                    let position = tri[0] * l[0] + tri[1] * l[1] + tri[2] * l[2];
+                    queries.push(Query { triangle: t as u32, position, normal: n });
+                    feeds.push(((y * w + x) as u32, 1.0));
+                }
+            }
+        }
+        if queries.len() == before {
+            no_texel += 1;
+        }
+    }
+    let groups = w * h;
+    let bake = BakeQueries { queries, feeds, group_of: (0..groups as u32).collect(), groups, missing: without_uv + no_texel };
+    TexelQueries { bake, width, height, without_uv, no_texel, uv_area }
+}
+
+impl BakeQueries {
+    /// Per target: whether any query feeds it (the texels inside a chart).
+    pub fn covered(&self) -> Vec<bool> {
+        let mut fed = vec![false; self.groups];
+        for &(g, w) in &self.feeds {
+            if w > 0.0 {
+                fed[g as usize] = true;
+            }
+        }
+        self.group_of.iter().map(|&g| fed[g as usize]).collect()
+    }
+}
+
+/// Padding past the chart borders: `texels` rounds of filling every empty texel that has filled
+/// 8-neighbours with their mean (the "extend" margin of texture bakers). `covered` is updated.
+pub fn pad(image: &mut [f32], covered: &mut [bool], width: u32, height: u32, texels: u32) {
+    let (w, h) = (width as usize, height as usize);
+    for _ in 0..texels {
+        let mut fill = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                if covered[y * w + x] {
+                    continue;
+                }
+                let (mut sum, mut n) = (0f64, 0u32);
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                        if (dx, dy) != (0, 0) && (0..w as i64).contains(&xx) && (0..h as i64).contains(&yy) {
+                            let k = yy as usize * w + xx as usize;
+                            if covered[k] {
+                                sum += image[k] as f64;
+                                n += 1;
+                            }
+                        }
+                    }
+                }
+                if n > 0 {
+                    fill.push((y * w + x, (sum / n as f64) as f32));
+                }
+            }
+        }
+        if fill.is_empty() {
+            break;
+        }
+        for (k, v) in fill {
+            image[k] = v;
+            covered[k] = true;
+        }
+    }
+}
+
+/// Run a bake's queries: ambient occlusion with `ao` (its complement when asked), else soft
+/// shadows (Σ radiance × irradiance over the lights); the values per target.
+pub fn run_queries(
+    scene: &Scene,
+    bvh: &linespace_geom::bvh::SceneBvh,
+    bq: &BakeQueries,
+    ao: Option<&crate::ao::AoOptions>,
+    complement: bool,
+    opts: &crate::shade::ShadeOptions,
+) -> (Vec<f32>, crate::stats::ShadeStats) {
     let (values, stats) = match ao {
         Some(a) => crate::ao::ambient_occlusion(scene, bvh, &bq.queries, a, opts),
         None => crate::shade::shade(scene, bvh, &bq.queries, opts),
     };
     let entries = if ao.is_some() { 1 } else { scene.lights.len() };
-    let baked = bq.gather(&per_query_values(&values, entries, complement));
-    (baked, stats, bq)
+    (bq.gather(&per_query_values(&values, entries, complement)), stats)
+}
+
+/// Bake a `width × height` lightmap in `uv` with `padding` texels past the chart borders:
+/// the image (row-major, top row first; 0 where nothing was baked), the texels baked or
+/// padded, the run's statistics and the queries.
+#[allow(clippy::too_many_arguments)]
+pub fn bake_texels(
+    scene: &Scene,
+    bvh: &linespace_geom::bvh::SceneBvh,
+    uv: &[[[f32; 2]; 3]],
+    width: u32,
+    height: u32,
+    padding: u32,
+    ao: Option<&crate::ao::AoOptions>,
+    complement: bool,
+    opts: &crate::shade::ShadeOptions,
+) -> (Vec<f32>, Vec<bool>, crate::stats::ShadeStats, TexelQueries) {
+    let tq = texel_queries(scene, uv, width, height);
+    let (mut image, stats) = run_queries(scene, bvh, &tq.bake, ao, complement, opts);
+    let mut covered = tq.bake.covered();
+    pad(&mut image, &mut covered, width, height, padding);
+    (image, covered, stats, tq)
 }

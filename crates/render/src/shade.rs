@@ -294,7 +294,7 @@ pub fn shade_prepared(scene: &Scene, bvh: &SceneBvh, p: &Prepared, opts: &ShadeO
 
 /// Whether a triangle has a support plane (is not of zero area, relative to its size). Only
 /// such triangles can occlude; the others are receivers without a plane.
-pub(crate) fn has_plane(t: &[DVec3; 3]) -> bool {
+pub fn has_plane(t: &[DVec3; 3]) -> bool {
     let e2 = (t[1] - t[0]).length_squared().max((t[2] - t[0]).length_squared());
     tri_normal(t).length() > DEGENERATE_TRIANGLE_REL_AREA * e2
 }

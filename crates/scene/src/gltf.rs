@@ -259,6 +259,19 @@ fn add_primitive(
         return Err(SceneError::invalid(path, format!("{what}: vertex {k} is not finite")));
     }
     let nv = positions.len();
+    let uv: Option<Vec<[f32; 2]>> = match reader.read_tex_coords(0) {
+        Some(t) => {
+            let t: Vec<[f32; 2]> = t.into_f32().collect();
+            if t.len() != nv {
+                return Err(SceneError::invalid(path, format!("{what}: TEXCOORD_0 has {} entries for {nv} vertices", t.len())));
+            }
+            if let Some(k) = t.iter().position(|c| !c[0].is_finite() || !c[1].is_finite()) {
+                return Err(SceneError::invalid(path, format!("{what}: TEXCOORD_0 of vertex {k} is not finite")));
+            }
+            Some(t)
+        }
+        None => None,
+    };
     let idx: Vec<u32> = match prim.indices() {
         Some(_) => reader
             .read_indices()
@@ -303,10 +316,19 @@ fn add_primitive(
     }
     let off = out.mesh.positions.len() as u32;
     out.mesh.positions.extend(positions);
+    if uv.is_some() {
+        out.mesh.uv.resize(out.mesh.triangles.len(), crate::mesh::NO_UV);
+    }
     for t in tris {
         let t = if flip { [t[0], t[2], t[1]] } else { t };
         out.mesh.triangles.push([t[0] + off, t[1] + off, t[2] + off]);
         out.mesh.material.push(mat_id);
+        if let Some(uv) = &uv {
+            out.mesh.uv.push(t.map(|i| uv[i as usize]));
+        }
+    }
+    if !out.mesh.uv.is_empty() {
+        out.mesh.uv.resize(out.mesh.triangles.len(), crate::mesh::NO_UV);
     }
     Ok(())
 }

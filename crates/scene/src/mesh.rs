@@ -22,7 +22,15 @@ pub struct Mesh {
     pub material_emission: HashMap<String, [f64; 3]>,
     /// Content of the file that was skipped (named), for the user to see.
     pub warnings: Vec<String>,
+    /// Texture coordinates per triangle corner (OBJ `vt`, glTF `TEXCOORD_0`, PLY `u v` / `s t`
+    /// / `texture_u texture_v`), with the image's origin at its **top-left** corner (glTF's
+    /// convention: OBJ and PLY `v` are flipped to `1 − v` on load). Empty when no triangle has
+    /// any; otherwise one per triangle, NaN for the triangles that have none.
+    pub uv: Vec<[[f32; 2]; 3]>,
 }
+
+/// The corner UVs of a triangle without texture coordinates.
+pub const NO_UV: [[f32; 2]; 3] = [[f32::NAN; 2]; 3];
 
 impl Mesh {
     /// Load a mesh, choosing the parser from the file name.
@@ -59,8 +67,28 @@ impl Mesh {
         Ok(mesh)
     }
 
+    /// Whether the triangle has texture coordinates.
+    pub fn has_uv(&self, t: usize) -> bool {
+        self.uv.get(t).is_some_and(|c| c.iter().flatten().all(|x| x.is_finite()))
+    }
+
+    /// Drop the UV table when no triangle has UVs; pad it with NaN to one per triangle.
+    pub(crate) fn finish_uv(&mut self) {
+        if self.uv.iter().all(|c| c[0][0].is_nan()) {
+            self.uv.clear();
+        } else {
+            self.uv.resize(self.triangles.len(), NO_UV);
+        }
+    }
+
     /// Append `other`, offsetting its indices.
     pub fn append(&mut self, other: Mesh) {
+        if !self.uv.is_empty() || !other.uv.is_empty() {
+            self.uv.resize(self.triangles.len(), NO_UV);
+            let mut uv = other.uv;
+            uv.resize(other.triangles.len(), NO_UV);
+            self.uv.extend(uv);
+        }
         let off = self.positions.len() as u32;
         self.positions.extend(other.positions);
         self.triangles.extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
@@ -93,6 +121,18 @@ impl Mesh {
         for k in 1..idx.len().saturating_sub(1) {
             self.triangles.push([idx[0], idx[k], idx[k + 1]]);
             self.material.push(material);
+        }
+    }
+
+    /// Fan-split a polygon with its corners' UVs (`uv` as long as `idx`, or empty for none).
+    pub(crate) fn push_polygon_uv(&mut self, idx: &[u32], uv: &[[f32; 2]], material: u32) {
+        let first = self.triangles.len();
+        self.push_polygon(idx, material);
+        if uv.len() == idx.len() {
+            self.uv.resize(first, NO_UV);
+            for k in 1..idx.len().saturating_sub(1) {
+                self.uv.push([uv[0], uv[k], uv[k + 1]]);
+            }
         }
     }
 }

@@ -337,6 +337,9 @@ fn shape(cx: &mut Ctx, n: roxmltree::Node, dir: &Path, k: usize, files: &Files) 
         for tri in &mut mesh.triangles {
             tri.swap(1, 2);
         }
+        for c in &mut mesh.uv {
+            c.swap(1, 2);
+        }
     }
     // Material: the BSDF's id (or shape<k>) for the whole shape.
     let mut color = None;

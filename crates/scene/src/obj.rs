@@ -1,4 +1,4 @@
-//! Wavefront OBJ: `v` positions and `f` faces (`i`, `i/t`, `i//n`, `i/t/n`, negative indices
+//! Wavefront OBJ: `v` positions, `vt` texture coordinates and `f` faces (`i`, `i/t`, `i//n`, `i/t/n`, negative indices
 //! relative to the end), `usemtl` and `mtllib` for diffuse colours. Other statements are ignored. Written here rather than taken from a
 //! crate so that every error names its line.
 
@@ -13,6 +13,8 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
     let mut line = String::new();
     let mut lineno = 0usize;
     let mut idx: Vec<u32> = Vec::with_capacity(8);
+    let mut tex: Vec<[f32; 2]> = Vec::new();
+    let mut corner_uv: Vec<[f32; 2]> = Vec::with_capacity(8);
     // Faces are checked against the vertex count at the end (OBJ allows forward references).
     let mut face_lines: Vec<(usize, usize)> = Vec::new();
     let mut current = u32::MAX;
@@ -41,6 +43,22 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
                 }
                 mesh.positions.push(DVec3::from_array(c));
             }
+            Some("vt") => {
+                // `vt u [v [w]]`; v defaults to 0. Stored with the origin at the top-left.
+                let mut c = [0.0f32; 2];
+                for (k, ci) in c.iter_mut().enumerate() {
+                    let Some(tok) = it.next() else {
+                        if k == 0 {
+                            return Err(SceneError::parse(path, lineno, "texture coordinate has no u"));
+                        }
+                        break;
+                    };
+                    *ci = tok.parse::<f32>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+                        SceneError::parse(path, lineno, format!("bad texture coordinate '{tok}'"))
+                    })?;
+                }
+                tex.push([c[0], 1.0 - c[1]]);
+            }
             Some("usemtl") => {
                 let name = s[6..].trim().to_string();
                 current = match mesh.material_names.iter().position(|m| *m == name) {
@@ -54,9 +72,25 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
             Some("mtllib") => mesh.mtllibs.push(s[6..].trim().into()),
             Some("f") => {
                 idx.clear();
+                corner_uv.clear();
+                let mut all_uv = true;
                 let nv = mesh.positions.len() as i64;
                 for tok in it {
-                    let first = tok.split('/').next().unwrap_or("");
+                    let mut fields = tok.split('/');
+                    let first = fields.next().unwrap_or("");
+                    // The texture index, when present and valid (`vt` lines come before their faces).
+                    match fields.next().filter(|t| !t.is_empty()).and_then(|t| t.parse::<i64>().ok()) {
+                        Some(ti) if all_uv => {
+                            let nt = tex.len() as i64;
+                            let k = if ti > 0 { ti - 1 } else { nt + ti };
+                            if (0..nt).contains(&k) && ti != 0 {
+                                corner_uv.push(tex[k as usize]);
+                            } else {
+                                return Err(SceneError::parse(path, lineno, format!("face refers to texture coordinate {ti} but {nt} come before it")));
+                            }
+                        }
+                        _ => all_uv = false,
+                    }
                     let i: i64 = first
                         .parse()
                         .map_err(|_| SceneError::parse(path, lineno, format!("bad face index '{tok}'")))?;
@@ -76,7 +110,10 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
                     return Err(SceneError::parse(path, lineno, format!("face has {} vertices, expected 3 or more", idx.len())));
                 }
                 let before = mesh.triangles.len();
-                mesh.push_polygon(&idx, current);
+                if !all_uv {
+                    corner_uv.clear();
+                }
+                mesh.push_polygon_uv(&idx, &corner_uv, current);
                 face_lines.push((mesh.triangles.len() - before, lineno));
             }
             _ => {}
@@ -97,6 +134,7 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
         }
         t += count;
     }
+    mesh.finish_uv();
     Ok(mesh)
 }
 
@@ -112,6 +150,18 @@ mod tests {
     fn fan_splits_polygons_and_reads_slashes() {
         let m = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1/1/1 2/2/2 3//3 -1\n").unwrap();
         assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    }
+
+    #[test]
+    fn texture_coordinates_per_corner() {
+        let m = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\nf 1 2 3\n").unwrap();
+        assert_eq!(m.uv.len(), 3);
+        assert_eq!(m.uv[0], [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]);
+        assert_eq!(m.uv[1], [[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]]);
+        assert!(m.has_uv(0) && !m.has_uv(2));
+        let e = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/2 3/1\n").unwrap_err().to_string();
+        assert!(e.contains("t.obj:5") && e.contains("texture coordinate 2"), "{e}");
+        assert!(parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n").unwrap().uv.is_empty());
     }
 
     #[test]

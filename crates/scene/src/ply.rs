@@ -1,4 +1,5 @@
-//! PLY (ascii, binary little and big endian): the `vertex` element's `x y z` and the `face`
+//! PLY (ascii, binary little and big endian): the `vertex` element's `x y z` (and texture
+//! coordinates `u v`, `s t`, `texture_u texture_v` or `texture_s texture_t`) and the `face`
 //! element's index list (`vertex_indices` or `vertex_index`); other elements and properties are
 //! read past. Errors name the header line or the element index.
 
@@ -7,6 +8,9 @@ use crate::mesh::Mesh;
 use glam::DVec3;
 use std::io::BufRead;
 use std::path::Path;
+
+/// Vertex properties read as texture coordinates (the names PLY writers use).
+const UV_NAMES: [(&str, &str); 4] = [("u", "v"), ("s", "t"), ("texture_u", "texture_v"), ("texture_s", "texture_t")];
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Scalar {
@@ -175,6 +179,7 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
     let mut body = Body { r, format, tokens: Vec::new().into_iter(), line: String::new() };
     let mut mesh = Mesh::default();
     let mut idx: Vec<u32> = Vec::new();
+    let mut vertex_uv: Vec<[f32; 2]> = Vec::new();
     for el in &elements {
         let is_vertex = el.name == "vertex";
         let is_face = el.name == "face";
@@ -182,10 +187,13 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
             .props
             .iter()
             .map(|p| match p {
-                Property::Scalar { name, .. } if is_vertex => ["x", "y", "z"].iter().position(|a| a == name),
+                Property::Scalar { name, .. } if is_vertex => ["x", "y", "z"].iter().position(|a| a == name).or_else(|| {
+                    UV_NAMES.iter().find_map(|(u, v)| if name == u { Some(3) } else if name == v { Some(4) } else { None })
+                }),
                 _ => None,
             })
             .collect();
+        let has_uv = is_vertex && xyz.contains(&Some(3)) && xyz.contains(&Some(4));
         if is_vertex && (0..3).any(|k| !xyz.contains(&Some(k))) {
             return Err(SceneError::invalid(path, "PLY vertex element lacks x, y or z"));
         }
@@ -199,7 +207,7 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
         }
         for i in 0..el.count {
             let err = |m: String| SceneError::invalid(path, format!("{} {i}: {m}", el.name));
-            let mut p = [0.0f64; 3];
+            let mut p = [0.0f64; 5];
             idx.clear();
             for (k, prop) in el.props.iter().enumerate() {
                 match prop {
@@ -230,7 +238,10 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
                 if !p.iter().all(|c| c.is_finite()) {
                     return Err(err("non-finite coordinate".into()));
                 }
-                mesh.positions.push(DVec3::from_array(p));
+                mesh.positions.push(DVec3::new(p[0], p[1], p[2]));
+                if has_uv {
+                    vertex_uv.push([p[3] as f32, 1.0 - p[4] as f32]);
+                }
             }
             if is_face {
                 if idx.len() < 3 {
@@ -243,6 +254,9 @@ pub fn parse(r: &mut dyn BufRead, path: &Path) -> Result<Mesh, SceneError> {
     let nv = mesh.positions.len() as u32;
     if let Some((t, _)) = mesh.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= nv)) {
         return Err(SceneError::invalid(path, format!("face of triangle {t} refers to a vertex beyond the {nv} vertices")));
+    }
+    if !vertex_uv.is_empty() {
+        mesh.uv = mesh.triangles.iter().map(|t| t.map(|i| vertex_uv[i as usize])).collect();
     }
     Ok(mesh)
 }
