@@ -859,8 +859,8 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
             texels = Some((tq.width, tq.height, tq.without_uv, tq.no_texel, tq.uv_area, uv, mesh_out));
             tq.bake
         }
-        (PerArg::Vertex, _) => bake::bake_queries(&scene, bake::Per::Vertex),
-        _ => bake::bake_queries(&scene, bake::Per::Face),
+        (PerArg::Vertex, _) => bake::bake_queries(&scene, bake::Per::Vertex, None),
+        _ => bake::bake_queries(&scene, bake::Per::Face, None),
     };
     let mut driver = engine.ray_driver(scene_path, &opts, ao_opts.as_ref(), false, None, quiet)?;
     // A progress bar over the bake's (point, light) pairs (the engine sets the total; with

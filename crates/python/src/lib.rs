@@ -913,7 +913,11 @@ impl PyScene {
     /// mean where several triangles cover it); `padding` rounds then fill the texels past the
     /// chart borders with the mean of their filled neighbours; the rest is 0.
     /// `resolution` is N or (W, H). `linespace.atlas.unwrap` makes UVs for meshes without.
-    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    ///
+    /// `triangles` (indices) restricts the bake to those faces (per face), their vertices (per
+    /// vertex, from those faces only) or their texels; everything else is 0 and the whole
+    /// scene still occludes.
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, triangles=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
     #[allow(clippy::too_many_arguments)]
     fn bake<'py>(
         &self,
@@ -924,6 +928,7 @@ impl PyScene {
         resolution: Option<&Bound<'py, PyAny>>,
         padding: u32,
         uv: Option<&Bound<'py, PyAny>>,
+        triangles: Option<&Bound<'py, PyAny>>,
         method: &str,
         samples: Option<u32>,
         delta: Option<f64>,
@@ -957,6 +962,21 @@ impl PyScene {
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
+        let nt = scene.triangle_count();
+        let receivers: Option<Vec<bool>> = match triangles {
+            None => None,
+            Some(t) => {
+                let (idx, _) = integers(py, t, "triangles", None)?;
+                let mut mask = vec![false; nt];
+                for (k, &i) in idx.iter().enumerate() {
+                    if i < 0 || i as usize >= nt {
+                        return Err(value_err(format!("triangles: entry {k} is {i}, but the scene has {nt} triangles")));
+                    }
+                    mask[i as usize] = true;
+                }
+                Some(mask)
+            }
+        };
         let Some(per) = per else {
             let (w, h) = match resolution {
                 None => (1024, 1024),
@@ -968,8 +988,7 @@ impl PyScene {
             if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
                 return Err(value_err(format!("resolution must be 1 to 16384 texels a side, got ({w}, {h})")));
             }
-            let nt = scene.triangle_count();
-            let corners = match uv {
+            let mut corners: Vec<[[f32; 2]; 3]> = match uv {
                 Some(u) => {
                     let a = asarray(py, u, "float32", "uv")?;
                     let a = a.cast_into::<numpy::PyArrayDyn<f32>>().map_err(|_| value_err("uv: not a float32 array"))?;
@@ -988,13 +1007,20 @@ impl PyScene {
                 }
                 None => scene.mesh.uv.clone(),
             };
+            if let Some(mask) = &receivers {
+                for (c, &m) in corners.iter_mut().zip(mask) {
+                    if !m {
+                        *c = linespace_scene::mesh::NO_UV;
+                    }
+                }
+            }
             let (image, _, stats, _) = run(py, threads, &progress, || {
                 linespace_render::bake::bake_texels(&scene, &bvh, &corners, w, h, padding, ao.as_ref(), complement, &opts)
             })?;
             self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode, "lightmap": [w, h]}));
             return Ok(PyArray1::from_vec(py, image).reshape([h as usize, w as usize])?.into_any());
         };
-        let (baked, stats, _) = run(py, threads, &progress, || linespace_render::bake::bake(&scene, &bvh, per, ao.as_ref(), complement, &opts))?;
+        let (baked, stats, _) = run(py, threads, &progress, || linespace_render::bake::bake(&scene, &bvh, per, receivers.as_deref(), ao.as_ref(), complement, &opts))?;
         self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode}));
         Ok(PyArray1::from_vec(py, baked).into_any())
     }

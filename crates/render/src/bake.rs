@@ -47,15 +47,23 @@ pub struct BakeQueries {
     pub missing: usize,
 }
 
-/// The queries that bake `per` vertex or face of the scene's mesh.
-pub fn bake_queries(scene: &Scene, per: Per) -> BakeQueries {
+/// The queries that bake `per` vertex or face of the scene's mesh; with `receivers` (a flag
+/// per triangle), only the faces flagged and the vertices of those faces (from those faces
+/// only) are baked, the rest is 0 (the whole scene still occludes).
+pub fn bake_queries(scene: &Scene, per: Per, receivers: Option<&[bool]>) -> BakeQueries {
     let mesh = &scene.mesh;
     let nt = mesh.triangles.len();
+    let receives = |t: usize| receivers.is_none_or(|r| r.get(t).copied().unwrap_or(false));
     let mut queries = Vec::new();
     let mut feeds = Vec::new();
     match per {
         Per::Face => {
+            let mut wanted = 0;
             for t in 0..nt {
+                if !receives(t) {
+                    continue;
+                }
+                wanted += 1;
                 let tri = scene.triangle(t);
                 if !has_plane(&tri) {
                     continue;
@@ -64,7 +72,7 @@ pub fn bake_queries(scene: &Scene, per: Per) -> BakeQueries {
                 queries.push(Query { triangle: t as u32, position: c, normal: tri_normal(&tri) });
                 feeds.push((t as u32, 1.0));
             }
-            let missing = nt - queries.len();
+            let missing = wanted - queries.len();
             BakeQueries { queries, feeds, group_of: (0..nt as u32).collect(), groups: nt, missing }
         }
         Per::Vertex => {
@@ -81,7 +89,14 @@ pub fn bake_queries(scene: &Scene, per: Per) -> BakeQueries {
                 .collect();
             let groups = by_pos.len();
             let mut fed = vec![false; groups];
+            let mut wanted = vec![false; groups];
             for (t, idx) in mesh.triangles.iter().enumerate() {
+                if !receives(t) {
+                    continue;
+                }
+                for &i in idx {
+                    wanted[group_of[i as usize] as usize] = true;
+                }
                 let tri = scene.triangle(t);
                 if !has_plane(&tri) {
                     continue;
@@ -99,7 +114,9 @@ pub fn bake_queries(scene: &Scene, per: Per) -> BakeQueries {
                     fed[g as usize] = true;
                 }
             }
-            let missing_groups: Vec<bool> = fed.iter().map(|f| !f).collect();
+            // Vertices of the baked faces (all, without `receivers`, so that vertices in no
+            // face count too) that no face of non-zero area feeds.
+            let missing_groups: Vec<bool> = fed.iter().zip(&wanted).map(|(f, w)| !f && (*w || receivers.is_none())).collect();
             let missing = group_of.iter().filter(|&&g| missing_groups[g as usize]).count();
             BakeQueries { queries, feeds, group_of, groups, missing }
         }
@@ -138,11 +155,12 @@ pub fn bake(
     scene: &Scene,
     bvh: &linespace_geom::bvh::SceneBvh,
     per: Per,
+    receivers: Option<&[bool]>,
     ao: Option<&crate::ao::AoOptions>,
     complement: bool,
     opts: &crate::shade::ShadeOptions,
 ) -> (Vec<f32>, crate::stats::ShadeStats, BakeQueries) {
-    let bq = bake_queries(scene, per);
+    let bq = bake_queries(scene, per, receivers);
     let (baked, stats) = run_queries(scene, bvh, &bq, ao, complement, opts);
     (baked, stats, bq)
 }
