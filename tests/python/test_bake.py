@@ -294,3 +294,66 @@ def test_uniform_ao_against_libigl():
     theirs = igl.ambient_occlusion(V, F.astype(np.int64), cen + n * 1e-6, n, 16384)
     sigma = np.sqrt(np.maximum(ours * (1 - ours), 1e-4) / 16384)
     assert np.all(np.abs(theirs - ours) <= 5 * sigma + 1e-3), np.c_[ours, theirs]
+
+
+def meshlab_ao(V, F, rays):
+    """MeshLab's Embree AO filter (pymeshlab `compute_scalar_ambient_occlusion`): per vertex,
+    the sum of n.d over the unoccluded ones of `rays` Fibonacci sphere directions; over rays/4
+    (the sum over the hemisphere), the cosine-weighted accessibility."""
+    ml = pytest.importorskip("pymeshlab")
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(V, float), face_matrix=np.asarray(F, np.int32)))
+    ms.compute_scalar_ambient_occlusion(rays=rays)
+    return ms.current_mesh().vertex_scalar_array() / (rays / 4)
+
+
+def face_average(per_face, F, nv):
+    acc, cnt = np.zeros(nv), np.zeros(nv)
+    for k in range(3):
+        np.add.at(acc, F[:, k], per_face)
+        np.add.at(cnt, F[:, k], 1)
+    return acc / np.maximum(cnt, 1)
+
+
+def test_meshlab_embree_ao_is_the_face_average_of_cosine_accessibility():
+    """MeshLab's Embree AO, normalised by rays/4, is the cosine-weighted accessibility at the
+    face centroids averaged (unweighted) over the faces around each vertex, without distance
+    limit: so it agrees with linespace's per-face bake averaged that way within its direction
+    set's error, and differs by design from linespace's per-vertex value (the limit at the
+    vertex) where AO varies across a face (near the wall: up to 0.05 here)."""
+    k, s, W, H = 8, 4.0, 1000.0, 1.0
+    V = [[s * i / k, s * j / k, 0.0] for j in range(k + 1) for i in range(k + 1)]
+    F = []
+    for j in range(k):
+        for i in range(k):
+            a = j * (k + 1) + i
+            F += [[a, a + 1, a + k + 2], [a, a + k + 2, a + k + 1]]
+    n0 = len(V)
+    V += [[-W, 0, 0], [W, 0, 0], [W, 0, H], [-W, 0, H]]
+    F += [[n0, n0 + 1, n0 + 2], [n0, n0 + 2, n0 + 3]]
+    V, F = np.array(V), np.array(F)
+    theirs = meshlab_ao(V, F, 4096)[:n0]
+    sc = linespace.Scene.from_arrays(V, F, ao={"delta": 1e4})
+    faces = sc.bake("ao", per="face", complement=True)
+    ours = face_average(faces[:-2], F[:-2], len(V))[:n0]
+    assert np.abs(theirs - ours).max() < 3e-3
+    vertex = sc.bake("ao", per="vertex", complement=True)[:n0]
+    near = V[:n0, 1] == 0.5
+    assert np.all(np.abs(theirs[near] - vertex[near]) > 0.01)  # the face average is not the vertex value
+
+
+def test_meshlab_embree_ao_on_the_bunny():
+    """The same convention on the unit-scaled Stanford bunny, at 24 vertices (seed 7)."""
+    path = ROOT.parent / "shared" / "scenes" / "stanford-bunny" / "bun_zipper.obj.gz"
+    if not path.exists():
+        pytest.skip("the shared scene set is not beside the repository")
+    raw = linespace.Scene.load(path)
+    V = raw.vertices / float(np.ptp(raw.vertices, axis=0).max())
+    F = raw.faces
+    theirs = meshlab_ao(V, F, 4096)
+    sc = linespace.Scene.from_arrays(V, F)
+    pick = np.random.default_rng(7).choice(len(V), 24, replace=False)
+    around = np.flatnonzero(np.isin(F, pick).any(axis=1))
+    faces = sc.bake("ao", per="face", complement=True, delta=10.0, triangles=around)
+    ours = face_average(faces[around], F[around], len(V))[pick]
+    assert np.abs(theirs[pick] - ours).max() < 0.02, np.c_[theirs[pick], ours]
