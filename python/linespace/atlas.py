@@ -46,6 +46,16 @@ def unwrap(vertices, faces, resolution: int = 1024, padding: int = 4):
         if atlas.atlas_count <= 1 and side <= resolution:
             break
         tpu = atlas.texels_per_unit * 0.95 * min(1.0, resolution / max(side, 1))
+    side = max(atlas.width, atlas.height)
+    if side > resolution * 1.05:
+        import warnings
+
+        warnings.warn(
+            f"xatlas needs {side}x{side} texels for its {atlas.chart_count} charts with padding {padding}: "
+            f"in {resolution}x{resolution} they are scaled down (small charts fall between texel centres; "
+            "use a larger resolution or a smaller padding)",
+            stacklevel=2,
+        )
     vmapping, indices, uvs = atlas[0]
     # xatlas normalises by the atlas' width and height: back to texels, then over the square.
     px = uvs.astype(np.float64) * np.array([atlas.width, atlas.height])

@@ -187,3 +187,34 @@ def test_cycles_ao_bake_agrees_within_its_noise():
     assert np.abs(cyc - exact).max() < 0.01 and abs(np.mean(cyc - exact)) < 0.002
     # Uniform weighting is another quantity: Cycles is far from it (about 0.08 on average here).
     assert np.mean(cyc - uniform) > 0.05
+
+
+def test_extension_zip_installs_and_bakes(tmp_path):
+    """scripts/blender_extension.sh builds an extension zip (with a linespace wheel) that
+    Blender installs, enables and runs (in a fresh process with its own user folder)."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, HOME=str(tmp_path / "home"))
+    zip_path = tmp_path / "linespace_bake.zip"
+    subprocess.run(["bash", str(ROOT / "scripts" / "blender_extension.sh"), str(zip_path)], check=True, cwd=ROOT)
+    script = f"""
+import math, bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+assert bpy.ops.extensions.package_install_files(filepath={str(zip_path)!r}, repo="user_default", enable_on_install=True) == {{"FINISHED"}}
+assert "bl_ext.user_default.linespace_bake" in bpy.context.preferences.addons.keys()
+bpy.ops.mesh.primitive_plane_add(size=2)
+floor = bpy.context.active_object
+bpy.ops.mesh.primitive_plane_add(size=2, location=(0, -1, 0.5), rotation=(math.pi / 2, 0, 0))
+bpy.context.active_object.scale = (1000, 0.5, 1)
+bpy.ops.object.select_all(action="DESELECT"); floor.select_set(True)
+bpy.context.view_layer.objects.active = floor
+assert bpy.ops.object.linespace_bake(mode="AO", distance=100.0, output="OCCLUSION") == {{"FINISHED"}}
+a = floor.data.color_attributes["linespace_AO"]
+foot = [a.data[i].color[0] for i, v in enumerate(floor.data.vertices) if abs(v.co.y + 1) < 1e-6]
+print("FOOT", foot)
+assert all(abs(x - 0.5) < 1e-5 for x in foot), foot
+"""
+    r = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "FOOT" in r.stdout
