@@ -102,6 +102,35 @@ def run_mesh(name, rays, delta_rel, sample, threads):
     return row
 
 
+def run_lightmap(binary, scene, resolution, delta, samples, workdir):
+    """A lightmap of a Sponza-size scene: UVs generated once (xatlas, timed), then the same
+    texels baked exactly and with `samples` cosine-weighted rays of length delta (linespace's
+    own sampler, same BVH and queries), one after the other."""
+    import subprocess
+
+    work = Path(workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    row = {"scene": str(scene), "resolution": resolution, "delta": delta}
+    t = time.perf_counter()
+    subprocess.run([binary, "bake", scene, "--mode", "ao", "--delta", str(delta), "--per", "texel", "--resolution", str(resolution),
+                    "--uv", "generate", "--out", work / "gen.exr", "--mesh-out", work / "uv.obj", "--quiet"], check=True)
+    row["generate_and_bake_seconds"] = time.perf_counter() - t
+    for method in ("exact", "stochastic"):
+        extra = ["--samples", str(samples)] if method == "stochastic" else []
+        t = time.perf_counter()
+        subprocess.run([binary, "bake", work / "uv.obj", "--mode", "ao", "--delta", str(delta), "--per", "texel", "--resolution", str(resolution),
+                        "--uv", "mesh", "--method", method, *extra, "--out", work / f"{method}.exr", "--raw", work / f"{method}.npy",
+                        "--stats", work / f"{method}.json", "--quiet"], check=True)
+        st = json.loads((work / f"{method}.json").read_text())
+        row[method] = {"seconds": time.perf_counter() - t, "engine_wall_seconds": st["wall_seconds"], "queries": st["queries"], "lightmap": st["lightmap"]}
+    a, b = np.load(work / "exact.npy"), np.load(work / "stochastic.npy")
+    baked = a != 0
+    row["stochastic_samples"] = samples
+    row["stochastic_rms_difference"] = float(np.sqrt(np.mean((a - b)[baked] ** 2)))
+    row["stochastic_max_difference"] = float(np.abs(a - b).max())
+    return row
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--meshes", default="bunny,armadillo,dragon")
@@ -110,14 +139,26 @@ def main():
     p.add_argument("--sample", type=int, default=32)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", default=str(ROOT / "docs" / "results" / "bake" / "results.json"))
+    p.add_argument("--lightmap", action="store_true", help="also the Sponza lightmap (1024^2, AO delta 0.25)")
+    p.add_argument("--lightmap-only", action="store_true")
+    p.add_argument("--binary", default=str(ROOT / "target" / "release" / "linespace"))
     a = p.parse_args()
     rays = [int(r) for r in a.rays.split(",")]
+    out = Path(a.out)
+    if a.lightmap or a.lightmap_only:
+        row = run_lightmap(a.binary, str(ROOT / "scenes" / "bench" / "sponza.toml"), 1024, 0.25, 1024, ROOT / "out" / "bake-lightmap")
+        print(json.dumps(row))
+        old = json.loads(out.read_text()) if out.exists() else {}
+        old["lightmap"] = row
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(old, indent=1))
+        if a.lightmap_only:
+            return
     rows = []
     for m in a.meshes.split(","):
         r = run_mesh(m, rays, a.delta_rel, a.sample, a.threads)
         rows.append(r)
         print(json.dumps(r))
-    out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     old = json.loads(out.read_text()) if out.exists() else {}
     old["per_vertex"] = rows

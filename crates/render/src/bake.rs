@@ -326,3 +326,45 @@ pub fn bake_texels(
     pad(&mut image, &mut covered, width, height, padding);
     (image, covered, stats, tq)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use linespace_scene::Mesh;
+
+    fn quad_scene() -> Scene {
+        let positions = vec![DVec3::ZERO, DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Y];
+        let mesh = Mesh { positions, triangles: vec![[0, 1, 2], [0, 2, 3]], material: vec![u32::MAX; 2], ..Default::default() };
+        Scene::from_parts(mesh, Vec::new(), None)
+    }
+
+    #[test]
+    fn texel_centres_inside_their_triangles() {
+        let sc = quad_scene();
+        // The quad's UVs over the left half of a 4 x 2 image.
+        let uv = vec![[[0.0, 0.0], [0.5, 0.0], [0.5, 1.0]], [[0.0, 0.0], [0.5, 1.0], [0.0, 1.0]]];
+        let tq = texel_queries(&sc, &uv, 4, 2);
+        let cov = tq.bake.covered();
+        assert_eq!(cov, vec![true, true, false, false, true, true, false, false]);
+        // Texel (0, 1) has its centre (0.125, 0.75) in UV: triangle 1, at (0.25, 0.75, 0).
+        let (k, _) = tq.bake.feeds.iter().enumerate().find(|(_, f)| f.0 == 4).unwrap();
+        assert!((tq.bake.queries[k].position - DVec3::new(0.25, 0.75, 0.0)).length() < 1e-12);
+        assert_eq!(tq.bake.queries[k].triangle, 1);
+        assert!((tq.uv_area - 0.5).abs() < 1e-12 && tq.without_uv == 0 && tq.no_texel == 0);
+        // NaN UVs: no texels, counted.
+        let tq = texel_queries(&sc, &[uv[0], linespace_scene::mesh::NO_UV], 4, 2);
+        assert_eq!(tq.without_uv, 1);
+    }
+
+    #[test]
+    fn padding_extends_the_border_and_stops() {
+        let (w, h) = (5u32, 1u32);
+        let mut img = vec![0.0, 0.0, 2.0, 0.0, 0.0];
+        let mut cov = vec![false, false, true, false, false];
+        pad(&mut img, &mut cov, w, h, 1);
+        assert_eq!(img, vec![0.0, 2.0, 2.0, 2.0, 0.0]);
+        assert_eq!(cov, vec![false, true, true, true, false]);
+        pad(&mut img, &mut cov, w, h, 5);
+        assert!(cov.iter().all(|&c| c) && img.iter().all(|&v| v == 2.0));
+    }
+}

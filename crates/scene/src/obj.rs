@@ -15,6 +15,8 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
     let mut idx: Vec<u32> = Vec::with_capacity(8);
     let mut tex: Vec<[f32; 2]> = Vec::new();
     let mut corner_uv: Vec<[f32; 2]> = Vec::with_capacity(8);
+    // Faces whose texture indices name no `vt` before them, and the first such.
+    let mut bad_uv: (usize, Option<(usize, i64, i64)>) = (0, None);
     // Faces are checked against the vertex count at the end (OBJ allows forward references).
     let mut face_lines: Vec<(usize, usize)> = Vec::new();
     let mut current = u32::MAX;
@@ -86,7 +88,10 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
                             if (0..nt).contains(&k) && ti != 0 {
                                 corner_uv.push(tex[k as usize]);
                             } else {
-                                return Err(SceneError::parse(path, lineno, format!("face refers to texture coordinate {ti} but {nt} come before it")));
+                                // UVs are optional: the face keeps its place, without them.
+                                all_uv = false;
+                                bad_uv.0 += 1;
+                                bad_uv.1.get_or_insert((lineno, ti, nt));
                             }
                         }
                         _ => all_uv = false,
@@ -135,6 +140,12 @@ pub fn parse(reader: &mut impl BufRead, path: &Path) -> Result<Mesh, SceneError>
         t += count;
     }
     mesh.finish_uv();
+    if let (n, Some((line, ti, nt))) = bad_uv {
+        mesh.warnings.push(format!(
+            "{}:{line}: face refers to texture coordinate {ti} but {nt} come before it ({n} such corners): those faces have no UVs",
+            path.display()
+        ));
+    }
     Ok(mesh)
 }
 
@@ -159,8 +170,8 @@ mod tests {
         assert_eq!(m.uv[0], [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0]]);
         assert_eq!(m.uv[1], [[0.0, 1.0], [1.0, 0.0], [0.0, 0.0]]);
         assert!(m.has_uv(0) && !m.has_uv(2));
-        let e = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/2 3/1\n").unwrap_err().to_string();
-        assert!(e.contains("t.obj:5") && e.contains("texture coordinate 2"), "{e}");
+        let m = parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/2 3/1\n").unwrap();
+        assert!(m.uv.is_empty() && m.warnings[0].contains("t.obj:5") && m.warnings[0].contains("texture coordinate 2"), "{:?}", m.warnings);
         assert!(parse_str("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n").unwrap().uv.is_empty());
     }
 
