@@ -55,6 +55,7 @@ def run_mesh(name, rays, delta_rel, sample, threads):
     row["linespace_seconds"] = time.perf_counter() - t
     row["linespace_delta_rel"] = delta_rel
     row["linespace_mean_ao"] = float(baked.mean())
+    print(f"{name}: linespace per vertex {row['linespace_seconds']:.1f} s", flush=True)
     rng = np.random.default_rng(7)
     # Sample faces (libigl at centroids) and vertices (MeshLab).
     fs = rng.choice(len(F), sample, replace=False)
@@ -65,6 +66,7 @@ def run_mesh(name, rays, delta_rel, sample, threads):
     t = time.perf_counter()
     exact_uniform = sc.ambient_occlusion(fs, cen, n, delta=10.0, weighting="uniform", threads=threads).astype(np.float64)
     row["linespace_unlimited_seconds_per_point"] = (time.perf_counter() - t) / sample
+    print(f"{name}: exact unlimited {row['linespace_unlimited_seconds_per_point']:.2f} s per point", flush=True)
     vs = rng.choice(len(V), sample, replace=False)
     around = np.flatnonzero(np.isin(F, vs).any(axis=1))
     t = time.perf_counter()
@@ -110,7 +112,7 @@ def run_lightmap(binary, scene, resolution, delta, samples, workdir):
 
     work = Path(workdir)
     work.mkdir(parents=True, exist_ok=True)
-    row = {"scene": str(scene), "resolution": resolution, "delta": delta}
+    row = {"scene": str(Path(scene).relative_to(ROOT)) if Path(scene).is_relative_to(ROOT) else Path(scene).name, "resolution": resolution, "delta": delta}
     t = time.perf_counter()
     subprocess.run([binary, "bake", scene, "--mode", "ao", "--delta", str(delta), "--per", "texel", "--resolution", str(resolution),
                     "--uv", "generate", "--out", work / "gen.exr", "--mesh-out", work / "uv.obj", "--quiet"], check=True)

@@ -267,16 +267,24 @@ class Scene:
         self,
         mode: Literal["ao", "shadows"] = "ao",
         *,
-        per: Literal["vertex", "face"] = "vertex",
+        per: Literal["vertex", "face", "texel"] = "vertex",
         complement: bool = False,
+        resolution: Union[int, Tuple[int, int], None] = None,
+        padding: int = 4,
+        uv: Optional[npt.ArrayLike] = None,
+        triangles: Optional[npt.ArrayLike] = None,
         **options: Any,
     ) -> npt.NDArray[np.float32]:
-        """Exact values on the mesh: float32 (V,) per vertex or (F,) per face. "ao": the
-        occlusion (``complement``: the accessibility 1 - AO); "shadows": sum of radiance x
-        irradiance. Per face: at the centroid, on the winding normal's side. Per vertex: the
-        angle-weighted mean over its faces of the limit at the vertex from each face's
-        interior (vertices at the same position are one). Options as in
-        ``ambient_occlusion`` / ``irradiance``; the values of ``linespace bake``."""
+        """Exact values on the mesh: float32 (V,) per vertex, (F,) per face or (H, W) per
+        texel. "ao": the occlusion (``complement``: the accessibility 1 - AO); "shadows": sum
+        of radiance x irradiance. Per face: at the centroid, on the winding normal's side. Per
+        vertex: the angle-weighted mean over its faces of the limit at the vertex from each
+        face's interior (vertices at the same position are one). Per texel: a lightmap of
+        ``resolution`` (N or (W, H), default 1024) in per-corner ``uv`` ((F, 3, 2), origin
+        top-left; default the mesh's own, ``Scene.uv``): texel centres inside a triangle's UV
+        image take the exact value there, ``padding`` rounds fill past the chart borders.
+        ``triangles`` restricts the bake to those faces. Options as in ``ambient_occlusion``
+        / ``irradiance``; the values of ``linespace bake``."""
 
     @property
     def warm_stats(self) -> Optional[Dict[str, Any]]:
@@ -297,6 +305,10 @@ class Scene:
     @property
     def faces(self) -> npt.NDArray[np.int64]:
         """(F, 3) vertex indices, row i = triangle i."""
+    @property
+    def uv(self) -> Optional[npt.NDArray[np.float32]]:
+        """(F, 3, 2) texture coordinates per triangle corner, origin top-left (OBJ/PLY v
+        flipped), NaN for triangles without; None when the mesh has none."""
     @property
     def triangle_count(self) -> int: ...
     @property

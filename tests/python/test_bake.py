@@ -357,3 +357,21 @@ def test_meshlab_embree_ao_on_the_bunny():
     faces = sc.bake("ao", per="face", complement=True, delta=10.0, triangles=around)
     ours = face_average(faces[around], F[around], len(V))[pick]
     assert np.abs(theirs[pick] - ours).max() < 0.02, np.c_[theirs[pick], ours]
+
+
+def test_unlimited_distance(tmp_path):
+    """delta = inf (the convention of libigl, MeshLab and ray tracers without a distance): the
+    values of delta = twice the bounding-box diagonal, where every triangle is within reach."""
+    sc = corner_scene()
+    diag = float(np.linalg.norm(np.ptp(sc.vertices, axis=0)))
+    inf = sc.bake("ao", per="vertex", delta=float("inf"))
+    assert np.array_equal(inf, sc.bake("ao", per="vertex", delta=2 * diag))
+    assert inf[np.all(sc.vertices == [0, 0, 0], axis=1)][0] == pytest.approx(0.75, abs=1e-6)
+    with pytest.raises(ValueError, match="finite delta"):
+        sc.bake("ao", delta=float("inf"), falloff=True)
+    run = runner()
+    run("bake", CORNELL, "--mode", "ao", "--max-distance", "inf", "--per", "face", "--raw", tmp_path / "f.npy", "--out", tmp_path / "f.ply", "--quiet")
+    cb = linespace.Scene.load(CORNELL)
+    assert np.array_equal(np.load(tmp_path / "f.npy"), cb.bake("ao", per="face", delta=float("inf")))
+    r = run("bake", CORNELL, "--mode", "ao", "--delta", "inf", "--falloff", "true", "--out", tmp_path / "x.ply", check=False)
+    assert r.returncode != 0 and "finite --delta" in r.stderr

@@ -218,3 +218,58 @@ assert all(abs(x - 0.5) < 1e-5 for x in foot), foot
     r = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "FOOT" in r.stdout
+
+
+def test_cycles_ao_bake_on_the_bunny():
+    """Cycles' AO bake of the unit-size Stanford bunny (bun_zipper_res3, 1889 vertices) at 1024
+    samples, distance 10 (unlimited), into a vertex colour attribute, against the mean over each
+    vertex's faces of the exact accessibility at the vertex (the limit from the face): most
+    vertices agree within Cycles' noise. Where they do not, the faces around the vertex see very
+    different hemispheres (creases, the open base): Cycles orients one hemisphere by the vertex
+    normal there, while every face's value is checked against an independent Monte Carlo in
+    docs/results/bake.md."""
+    path = ROOT.parent / "shared" / "scenes" / "stanford-bunny" / "original" / "bun_zipper_res3.ply.gz"
+    if not path.exists():
+        pytest.skip("the shared scene set is not beside the repository")
+    import linespace
+
+    raw = linespace.Scene.load(path)
+    V = (raw.vertices - raw.vertices.mean(axis=0)) / np.ptp(raw.vertices, axis=0).max()
+    F = raw.faces
+    me = bpy.data.meshes.new("bunny")
+    me.from_pydata(V.tolist(), [], F.tolist())
+    me.update()
+    ob = bpy.data.objects.new("bunny", me)
+    bpy.context.scene.collection.objects.link(ob)
+    select_only(ob)
+    sc = bpy.context.scene
+    sc.render.engine = "CYCLES"
+    sc.cycles.device = "CPU"
+    sc.cycles.use_adaptive_sampling = False
+    sc.cycles.use_denoising = False
+    sc.cycles.samples = 1024
+    sc.world = bpy.data.worlds.new("World")
+    sc.world.light_settings.distance = 10.0
+    ca = me.color_attributes.new("cycles", "FLOAT_COLOR", "POINT")
+    me.color_attributes.active_color = ca
+    sc.render.bake.target = "VERTEX_COLORS"
+    bpy.ops.object.bake(type="AO")
+    cyc = colours(me, "cycles")[:, 0]
+    s = linespace.Scene.from_arrays(V, F)
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    corner = 1 - s.ambient_occlusion(np.repeat(np.arange(len(F)), 3), V[F.ravel()], np.repeat(n, 3, axis=0), delta=10.0)
+    acc, cnt = np.zeros(len(V)), np.zeros(len(V))
+    np.add.at(acc, F.ravel(), corner)
+    np.add.at(cnt, F.ravel(), 1)
+    mean = acc / np.maximum(cnt, 1)
+    lo, hi = np.full(len(V), np.inf), np.full(len(V), -np.inf)
+    np.minimum.at(lo, F.ravel(), corner)
+    np.maximum.at(hi, F.ravel(), corner)
+    d = np.abs(cyc - mean)
+    assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.01, np.percentile(d, [50, 90, 99])
+    far = d > 0.05
+    assert far.mean() < 0.05 and np.all(hi[far] - lo[far] > 0.1)
+    # The add-on's own bake (angle-weighted) of the same mesh is close to the unweighted mean.
+    bpy.ops.object.linespace_bake(mode="AO", distance=10.0, weld_distance=0.0)
+    ours = colours(me, "linespace_AO")[:, 0]
+    assert np.median(np.abs(ours - mean)) < 0.002

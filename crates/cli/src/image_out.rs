@@ -47,13 +47,18 @@ pub fn write_png(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]]) -> Result<(), St
 /// A preview with `white` mapped to white, then sRGB.
 pub fn write_png_exposed(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], white: f32) -> Result<(), String> {
     let data: Vec<u8> = rgb.iter().flat_map(|p| p.map(|c| srgb(c / white))).collect();
+    write_png_bytes(path, w, h, png::ColorType::Rgb, png::BitDepth::Eight, &data)
+}
+
+/// Encode `data` (rows top first) as a PNG and write it atomically.
+fn write_png_bytes(path: &Path, w: u32, h: u32, color: png::ColorType, depth: png::BitDepth, data: &[u8]) -> Result<(), String> {
     let mut bytes = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut bytes, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
+        enc.set_color(color);
+        enc.set_depth(depth);
         let mut wr = enc.write_header().map_err(|e| e.to_string())?;
-        wr.write_image_data(&data).map_err(|e| e.to_string())?;
+        wr.write_image_data(data).map_err(|e| e.to_string())?;
     }
     write_atomic(path, &bytes)
 }
@@ -62,13 +67,5 @@ pub fn write_png_exposed(path: &Path, w: u32, h: u32, rgb: &[[f32; 3]], white: f
 /// clamped to [0, 1], row-major, top row first.
 pub fn write_png_grey16(path: &Path, w: u32, h: u32, values: &[f32]) -> Result<(), String> {
     let data: Vec<u8> = values.iter().flat_map(|v| ((v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16).to_be_bytes()).collect();
-    let mut bytes = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut bytes, w, h);
-        enc.set_color(png::ColorType::Grayscale);
-        enc.set_depth(png::BitDepth::Sixteen);
-        let mut wr = enc.write_header().map_err(|e| e.to_string())?;
-        wr.write_image_data(&data).map_err(|e| e.to_string())?;
-    }
-    write_atomic(path, &bytes)
+    write_png_bytes(path, w, h, png::ColorType::Grayscale, png::BitDepth::Sixteen, &data)
 }

@@ -93,8 +93,8 @@ enum ModeArg {
 struct AoArgs {
     #[arg(long, value_enum, default_value = "shadows")]
     mode: ModeArg,
-    /// Occlusion distance δ (scene units).
-    #[arg(long)]
+    /// Occlusion distance δ (scene units; `inf`: no limit). Also `--max-distance`.
+    #[arg(long, visible_alias = "max-distance")]
     delta: Option<f64>,
     /// Weight visible geometry by 1 − √(d/δ).
     #[arg(long)]
@@ -118,8 +118,18 @@ impl AoArgs {
         let delta = self.delta.or(base.as_ref().map(|a| a.delta)).ok_or_else(|| {
             format!("{}: --mode ao needs an occlusion distance: an [ao] table with delta, or --delta", scene.path.display())
         })?;
+        let falloff = self.falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false);
+        // δ = inf: unlimited (twice the scene's bounding-box diagonal, exactly the same values).
+        let delta = if delta == f64::INFINITY {
+            if falloff {
+                return Err("--falloff needs a finite --delta (its weight is 1 − √(d/δ))".into());
+            }
+            scene.unlimited_delta()
+        } else {
+            delta
+        };
         if !(delta > 0.0 && delta.is_finite()) {
-            return Err(format!("--delta must be positive and finite, got {delta}"));
+            return Err(format!("--delta must be positive (or inf: no distance limit), got {delta}"));
         }
         let rings = self.hemisphere.or(base.as_ref().map(|a| a.hemisphere)).unwrap_or(linespace_scene::DEFAULT_HEMISPHERE_RINGS);
         if !(1..=64).contains(&rings) {
@@ -131,7 +141,7 @@ impl AoArgs {
         };
         Ok(linespace_render::ao::AoOptions {
             delta,
-            falloff: self.falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false),
+            falloff,
             rings,
             depth: if polygon { linespace_render::DepthLimit::Polygon } else { linespace_render::DepthLimit::Sphere },
             weighting: if self.weighting.as_deref() == Some("uniform") { linespace_render::ao::Weighting::Uniform } else { linespace_render::ao::Weighting::Cosine },

@@ -288,6 +288,15 @@ fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphe
     let rings = hemisphere.or(base.as_ref().map(|a| a.hemisphere as i64));
     let depth = depth_limit.map(str::to_string).or(base.as_ref().map(|a| if a.polygon_depth { "polygon".into() } else { "sphere".into() }));
     let falloff = falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false);
+    // delta = inf: no distance limit (twice the scene's bounding-box diagonal: the same values).
+    let delta = if delta == f64::INFINITY {
+        if falloff {
+            return Err(value_err("falloff needs a finite delta (its weight is 1 - sqrt(d / delta))"));
+        }
+        scene.unlimited_delta()
+    } else {
+        delta
+    };
     let a = linespace_scene::scene::make_ao(delta, falloff, rings, depth.as_deref()).map_err(|m| value_err(m.replace("[ao] ", "")))?;
     Ok(AoOptions {
         delta: a.delta,

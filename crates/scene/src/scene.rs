@@ -266,6 +266,19 @@ impl Scene {
         Ok(Scene { path: path.to_path_buf(), mesh, lights, camera, camera_path, ao, albedo, warnings })
     }
 
+    /// The occlusion distance that stands for "unlimited" (δ = ∞: what libigl, MeshLab and a
+    /// ray tracer without a distance count): twice the diagonal of the mesh's bounding box, so
+    /// that from any point in the box every triangle is within it.
+    pub fn unlimited_delta(&self) -> f64 {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for p in &self.mesh.positions {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let d = (hi - lo).length();
+        if d.is_finite() && d > 0.0 { 2.0 * d } else { 1.0 }
+    }
+
     /// The triangles of the meshes' material `name` (empty when there is none).
     pub fn material_triangles(mesh: &Mesh, name: &str) -> Vec<[DVec3; 3]> {
         let Some(m) = mesh.material_names.iter().position(|n| n == name) else { return Vec::new() };
