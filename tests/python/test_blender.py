@@ -224,9 +224,9 @@ def test_cycles_ao_bake_on_the_bunny():
     """Cycles' AO bake of the unit-size Stanford bunny (bun_zipper_res3, 1889 vertices) at 1024
     samples, distance 10 (unlimited), into a vertex colour attribute, against the mean over each
     vertex's faces of the exact accessibility at the vertex (the limit from the face): most
-    vertices agree within Cycles' noise. Where they do not, the faces around the vertex see very
-    different hemispheres (creases, the open base): Cycles orients one hemisphere by the vertex
-    normal there, while every face's value is checked against an independent Monte Carlo in
+    vertices agree within Cycles' noise. Where they do not, the mesh folds at the vertex (a face
+    turns more than 60 degrees from the vertex normal: creases, the open base): Cycles orients
+    one hemisphere by the vertex normal there, while every face's value is checked against an independent Monte Carlo in
     docs/results/bake.md."""
     path = ROOT.parent / "shared" / "scenes" / "stanford-bunny" / "original" / "bun_zipper_res3.ply.gz"
     if not path.exists():
@@ -262,13 +262,19 @@ def test_cycles_ao_bake_on_the_bunny():
     np.add.at(acc, F.ravel(), corner)
     np.add.at(cnt, F.ravel(), 1)
     mean = acc / np.maximum(cnt, 1)
-    lo, hi = np.full(len(V), np.inf), np.full(len(V), -np.inf)
-    np.minimum.at(lo, F.ravel(), corner)
-    np.maximum.at(hi, F.ravel(), corner)
+    # How far the faces around a vertex turn from its (area-free) mean normal: folds of the scan.
+    nu = n / np.linalg.norm(n, axis=1)[:, None]
+    vn = np.zeros((len(V), 3))
+    np.add.at(vn, F.ravel(), np.repeat(nu, 3, axis=0))
+    vn /= np.maximum(np.linalg.norm(vn, axis=1), 1e-30)[:, None]
+    fold = np.ones(len(V))
+    np.minimum.at(fold, F.ravel(), np.einsum("ij,ij->i", np.repeat(nu, 3, axis=0), vn[F.ravel()]))
     d = np.abs(cyc - mean)
     assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.01, np.percentile(d, [50, 90, 99])
     far = d > 0.05
-    assert far.mean() < 0.05 and np.all(hi[far] - lo[far] > 0.1)
+    # Every vertex that disagrees is a fold: a face there turns more than 60 degrees from the
+    # vertex normal Cycles orients its one hemisphere by.
+    assert far.mean() < 0.05 and np.all(fold[far] < 0.5), fold[far]
     # The add-on's own bake (angle-weighted) of the same mesh is close to the unweighted mean.
     bpy.ops.object.linespace_bake(mode="AO", distance=10.0, weld_distance=0.0)
     ours = colours(me, "linespace_AO")[:, 0]
