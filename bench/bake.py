@@ -41,7 +41,7 @@ def face_average(per_face, F, nv):
     return acc / np.maximum(cnt, 1)
 
 
-def run_mesh(name, rays, delta_rel, sample, threads):
+def run_mesh(name, rays, delta_rel, sample, threads, libigl_max_rays=None):
     raw = linespace.Scene.load(MESHES[name])
     V0 = raw.vertices
     ext = float(np.ptp(V0, axis=0).max())
@@ -79,6 +79,8 @@ def run_mesh(name, rays, delta_rel, sample, threads):
 
         fn = igl.per_vertex_normals(V, F.astype(np.int64))
         for r in rays:
+            if libigl_max_rays and r > libigl_max_rays:
+                continue
             t = time.perf_counter()
             igl.ambient_occlusion(V, F.astype(np.int64), V + fn * 1e-6, fn, r)
             secs = time.perf_counter() - t
@@ -140,6 +142,7 @@ def main():
     p.add_argument("--delta-rel", type=float, default=0.005)
     p.add_argument("--sample", type=int, default=32)
     p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--libigl-max-rays", type=int, default=None, help="skip libigl's larger ray counts (its 1024-ray run on the dragon takes over 10 minutes)")
     p.add_argument("--out", default=str(ROOT / "docs" / "results" / "bake" / "results.json"))
     p.add_argument("--lightmap", action="store_true", help="also the Sponza lightmap (1024^2, AO delta 0.25)")
     p.add_argument("--lightmap-only", action="store_true")
@@ -156,13 +159,13 @@ def main():
         out.write_text(json.dumps(old, indent=1))
         if a.lightmap_only:
             return
-    rows = []
+    old = json.loads(out.read_text()) if out.exists() else {}
+    rows = [r for r in old.get("per_vertex", []) if r["mesh"] not in a.meshes.split(",")]
     for m in a.meshes.split(","):
-        r = run_mesh(m, rays, a.delta_rel, a.sample, a.threads)
+        r = run_mesh(m, rays, a.delta_rel, a.sample, a.threads, a.libigl_max_rays)
         rows.append(r)
         print(json.dumps(r))
     out.parent.mkdir(parents=True, exist_ok=True)
-    old = json.loads(out.read_text()) if out.exists() else {}
     old["per_vertex"] = rows
     out.write_text(json.dumps(old, indent=1))
 
