@@ -41,7 +41,7 @@ def face_average(per_face, F, nv):
     return acc / np.maximum(cnt, 1)
 
 
-def run_mesh(name, rays, delta_rel, sample, threads, libigl_max_rays=None):
+def run_mesh(name, rays, delta_rel, sample, threads, libigl_max_rays=None, skip_exact_bake=False):
     raw = linespace.Scene.load(MESHES[name])
     V0 = raw.vertices
     ext = float(np.ptp(V0, axis=0).max())
@@ -50,12 +50,13 @@ def run_mesh(name, rays, delta_rel, sample, threads, libigl_max_rays=None):
     sc = linespace.Scene.from_arrays(V, F)
     row = {"mesh": name, "vertices": len(V), "triangles": len(F)}
     # linespace exact, whole mesh, per vertex, default convention (cosine, within delta).
-    t = time.perf_counter()
-    baked = sc.bake("ao", per="vertex", delta=delta_rel, threads=threads)
-    row["linespace_seconds"] = time.perf_counter() - t
-    row["linespace_delta_rel"] = delta_rel
-    row["linespace_mean_ao"] = float(baked.mean())
-    print(f"{name}: linespace per vertex {row['linespace_seconds']:.1f} s", flush=True)
+    if not skip_exact_bake:
+        t = time.perf_counter()
+        baked = sc.bake("ao", per="vertex", delta=delta_rel, threads=threads)
+        row["linespace_seconds"] = time.perf_counter() - t
+        row["linespace_delta_rel"] = delta_rel
+        row["linespace_mean_ao"] = float(baked.mean())
+        print(f"{name}: linespace per vertex {row['linespace_seconds']:.1f} s", flush=True)
     rng = np.random.default_rng(7)
     # Sample faces (libigl at centroids) and vertices (MeshLab).
     fs = rng.choice(len(F), sample, replace=False)
@@ -142,6 +143,7 @@ def main():
     p.add_argument("--delta-rel", type=float, default=0.005)
     p.add_argument("--sample", type=int, default=32)
     p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--skip-exact-bake", action="store_true", help="only the samplers and their errors (the dragon's exact per-vertex bake runs past 30 minutes)")
     p.add_argument("--libigl-max-rays", type=int, default=None, help="skip libigl's larger ray counts (its 1024-ray run on the dragon takes over 10 minutes)")
     p.add_argument("--out", default=str(ROOT / "docs" / "results" / "bake" / "results.json"))
     p.add_argument("--lightmap", action="store_true", help="also the Sponza lightmap (1024^2, AO delta 0.25)")
@@ -162,7 +164,7 @@ def main():
     old = json.loads(out.read_text()) if out.exists() else {}
     rows = [r for r in old.get("per_vertex", []) if r["mesh"] not in a.meshes.split(",")]
     for m in a.meshes.split(","):
-        r = run_mesh(m, rays, a.delta_rel, a.sample, a.threads, a.libigl_max_rays)
+        r = run_mesh(m, rays, a.delta_rel, a.sample, a.threads, a.libigl_max_rays, a.skip_exact_bake)
         rows.append(r)
         print(json.dumps(r))
     out.parent.mkdir(parents=True, exist_ok=True)
