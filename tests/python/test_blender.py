@@ -49,6 +49,26 @@ def colours(me, name):
     return c.reshape(-1, 4)
 
 
+def cycles_ao_bake(obj, samples, distance):
+    """Cycles' AO bake of the selected `obj` into a new float colour attribute (per vertex):
+    CPU, no adaptive sampling (it stops at a noise threshold), no denoising, seed 7; the AO
+    distance is the world's. Returns the baked accessibility per vertex."""
+    sc = bpy.context.scene
+    sc.render.engine = "CYCLES"
+    sc.cycles.device = "CPU"
+    sc.cycles.use_adaptive_sampling = False
+    sc.cycles.use_denoising = False
+    sc.cycles.samples = samples
+    sc.cycles.seed = 7
+    sc.world = sc.world or bpy.data.worlds.new("World")
+    sc.world.light_settings.distance = distance
+    ca = obj.data.color_attributes.new("cycles", "FLOAT_COLOR", "POINT")
+    obj.data.color_attributes.active_color = ca
+    sc.render.bake.target = "VERTEX_COLORS"
+    bpy.ops.object.bake(type="AO")
+    return colours(obj.data, "cycles")[:, 0]
+
+
 def wall_accessibility(d, H=1.0):
     """Cosine-weighted accessibility of a floor point at distance d from an infinite wall."""
     return 1 - 0.5 * (1 - d / np.hypot(d, H))
@@ -169,20 +189,7 @@ def test_cycles_ao_bake_agrees_within_its_noise():
     exact = colours(floor.data, "linespace_AO")[:, 0]
     bpy.ops.object.linespace_bake(mode="AO", distance=100.0, weighting="UNIFORM", name="uniform")
     uniform = colours(floor.data, "uniform")[:, 0]
-    sc = bpy.context.scene
-    sc.render.engine = "CYCLES"
-    sc.cycles.device = "CPU"
-    sc.cycles.use_adaptive_sampling = False
-    sc.cycles.use_denoising = False
-    sc.cycles.samples = 4096
-    sc.cycles.seed = 7
-    sc.world = sc.world or bpy.data.worlds.new("World")
-    sc.world.light_settings.distance = 100.0
-    ca = floor.data.color_attributes.new("cycles", "FLOAT_COLOR", "POINT")
-    floor.data.color_attributes.active_color = ca
-    sc.render.bake.target = "VERTEX_COLORS"
-    bpy.ops.object.bake(type="AO")
-    cyc = colours(floor.data, "cycles")[:, 0]
+    cyc = cycles_ao_bake(floor, samples=4096, distance=100.0)
     # Binomial sigma at 4096 samples is at most 0.008; Cycles' stratified samples do better.
     assert np.abs(cyc - exact).max() < 0.01 and abs(np.mean(cyc - exact)) < 0.002
     # Uniform weighting is another quantity: Cycles is far from it (about 0.08 on average here).
@@ -242,19 +249,7 @@ def test_cycles_ao_bake_on_the_bunny():
     ob = bpy.data.objects.new("bunny", me)
     bpy.context.scene.collection.objects.link(ob)
     select_only(ob)
-    sc = bpy.context.scene
-    sc.render.engine = "CYCLES"
-    sc.cycles.device = "CPU"
-    sc.cycles.use_adaptive_sampling = False
-    sc.cycles.use_denoising = False
-    sc.cycles.samples = 1024
-    sc.world = bpy.data.worlds.new("World")
-    sc.world.light_settings.distance = 10.0
-    ca = me.color_attributes.new("cycles", "FLOAT_COLOR", "POINT")
-    me.color_attributes.active_color = ca
-    sc.render.bake.target = "VERTEX_COLORS"
-    bpy.ops.object.bake(type="AO")
-    cyc = colours(me, "cycles")[:, 0]
+    cyc = cycles_ao_bake(ob, samples=1024, distance=10.0)
     s = linespace.Scene.from_arrays(V, F)
     n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     corner = 1 - s.ambient_occlusion(np.repeat(np.arange(len(F)), 3), V[F.ravel()], np.repeat(n, 3, axis=0), delta=10.0)
