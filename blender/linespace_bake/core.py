@@ -195,10 +195,7 @@ def bake(context, objects, mode="AO", target="COLOR_ATTRIBUTE", distance=1.0, we
         summary = f"linespace: baked {lmode} into colour attribute '{name}' of {len(targets)} objects"
     else:
         img = sc.bake(lmode, per="texel", uv=uv, triangles=tris, resolution=int(resolution), padding=int(margin), **kw)
-        uv_t = uv[tris]
-        a = uv_t[:, 1] - uv_t[:, 0]
-        b = uv_t[:, 2] - uv_t[:, 0]
-        area = float(np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum() / 2)
+        area = sc.stats["lightmap"]["uv_area"]
         if area > 1.0 + 1e-6:
             warnings.append(f"the UV maps overlap (their area is {area:.2f} of the image): pixels shared by several faces get their mean; use Lightmap Pack for a lightmap")
         import bpy

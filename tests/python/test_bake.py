@@ -374,4 +374,4 @@ def test_unlimited_distance(tmp_path):
     cb = linespace.Scene.load(CORNELL)
     assert np.array_equal(np.load(tmp_path / "f.npy"), cb.bake("ao", per="face", delta=float("inf")))
     r = run("bake", CORNELL, "--mode", "ao", "--delta", "inf", "--falloff", "true", "--out", tmp_path / "x.ply", check=False)
-    assert r.returncode != 0 and "finite --delta" in r.stderr
+    assert r.returncode != 0 and "--falloff needs a finite delta" in r.stderr

@@ -76,6 +76,16 @@ def test_padding_fills_past_the_chart_and_nothing_else(tmp_path):
     n = 16
     img0 = sc.bake("ao", per="texel", resolution=n, padding=0, delta=1e4)
     img = sc.bake("ao", per="texel", resolution=n, padding=2, delta=1e4)
+    st = sc.stats["lightmap"]
+    assert (st["width"], st["height"], st["padding"], st["texels_baked"], st["texels_padded_or_baked"]) == (n, n, 2, 64, 144)
+    assert st["triangles_without_uv"] == 2 and st["uv_area"] == pytest.approx(0.25)
+    # Restricted to the floor's first triangle: the other's texels stay empty (before padding).
+    half = sc.bake("ao", per="texel", resolution=n, padding=0, delta=1e4, triangles=[0])
+    assert sc.stats["lightmap"]["triangles_without_uv"] == 0
+    # Off the diagonal (shared by both triangles, where the full bake takes their mean) the
+    # values are the full bake's.
+    off = (half != 0) & ~np.eye(n, dtype=bool)
+    assert 0 < np.count_nonzero(half) < 64 and np.array_equal(half[off], img0[off])
     inside = np.zeros((n, n), bool)
     inside[4:12, 4:12] = True
     ring = np.zeros((n, n), bool)

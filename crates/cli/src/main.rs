@@ -120,14 +120,7 @@ impl AoArgs {
         })?;
         let falloff = self.falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false);
         // δ = inf: unlimited (twice the scene's bounding-box diagonal, exactly the same values).
-        let delta = if delta == f64::INFINITY {
-            if falloff {
-                return Err("--falloff needs a finite --delta (its weight is 1 − √(d/δ))".into());
-            }
-            scene.unlimited_delta()
-        } else {
-            delta
-        };
+        let delta = scene.ao_delta(delta, falloff).map_err(|e| format!("--{e}"))?;
         if !(delta > 0.0 && delta.is_finite()) {
             return Err(format!("--delta must be positive (or inf: no distance limit), got {delta}"));
         }
@@ -852,13 +845,14 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
     if complement && ao_opts.is_none() {
         return Err("--complement is for --mode ao (accessibility = 1 − AO)".into());
     }
-    // The bake's queries: per vertex, face, or texel of a lightmap in the mesh's UVs or new ones.
-    let mut texels = None;
+    // The bake's queries: per vertex, face, or texel of a lightmap in the mesh's UVs or new ones
+    // (the lightmap's record, its UVs, and where the mesh with them goes).
+    let mut texels: Option<(bake::Lightmap, Vec<[[f32; 2]; 3]>, Option<PathBuf>)> = None;
     let bq = match (per, size) {
         (PerArg::Texel, Some((w, h))) => {
             let (uv, generated) = lightmap_uv(&scene, scene_path, texel, w.max(h), quiet)?;
-            let tq = bake::texel_queries(&scene, &uv, w, h);
-            if tq.bake.queries.is_empty() {
+            let (bq, lightmap) = bake::texel_queries(&scene, &uv, None, w, h);
+            if bq.queries.is_empty() {
                 return Err(format!("{}: no texel centre of the {w}x{h} lightmap falls in a triangle's UVs (are the UVs inside [0, 1]?)", scene_path.display()));
             }
             let mesh_out = match (&texel.mesh_out, generated) {
@@ -866,8 +860,8 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
                 (None, true) => Some(out.with_extension("obj")),
                 (None, false) => None,
             };
-            texels = Some((tq.width, tq.height, tq.without_uv, tq.no_texel, tq.uv_area, uv, mesh_out));
-            tq.bake
+            texels = Some((lightmap, uv, mesh_out));
+            bq
         }
         (PerArg::Vertex, _) => bake::bake_queries(&scene, bake::Per::Vertex, None),
         _ => bake::bake_queries(&scene, bake::Per::Face, None),
@@ -892,9 +886,8 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
     if let Some(bad) = baked.iter().position(|v| !v.is_finite()) {
         return Err(format!("internal error: non-finite baked value at {bad} (please report)"));
     }
-    let mut covered = bq.covered();
-    if let Some((w, h, ..)) = &texels {
-        bake::pad(&mut baked, &mut covered, *w, *h, texel.padding);
+    if let Some((lm, ..)) = &mut texels {
+        bake::finish_lightmap(&mut baked, &bq, lm, texel.padding);
     }
     // Grey levels: the accessibility for AO; for shadows the value over the largest, gamma 1/2.2.
     let top = baked.iter().fold(0f32, |m, v| m.max(*v)).max(f32::MIN_POSITIVE);
@@ -928,31 +921,31 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
         (None, _) => "_IRRADIANCE",
     };
     match (&texels, ext.as_deref()) {
-        (Some((w, h, ..)), Some("exr")) => image_out::write_exr(out, *w, *h, vec![("Y".into(), baked.clone())])?,
-        (Some((w, h, ..)), _) => {
+        (Some((lm, ..)), Some("exr")) => image_out::write_exr(out, lm.width, lm.height, vec![("Y".into(), baked.clone())])?,
+        (Some((lm, ..)), _) => {
             // Linear 16-bit grey: AO (or accessibility) as is; shadows over the largest value.
             let scale = if ao_opts.is_some() { 1.0 } else { 1.0 / top };
-            image_out::write_png_grey16(out, *w, *h, &baked.iter().map(|v| v * scale).collect::<Vec<_>>())?
+            image_out::write_png_grey16(out, lm.width, lm.height, &baked.iter().map(|v| v * scale).collect::<Vec<_>>())?
         }
         (None, Some("ply")) => mesh_out::write_ply(out, &scene, &baked, &grey, per == PerArg::Vertex, &comment)?,
         (None, _) => mesh_out::write_glb(out, &scene, &baked, &grey, per == PerArg::Vertex, attr, &comment)?,
     }
     let shape: Vec<usize> = match &texels {
-        Some((w, h, ..)) => vec![*h as usize, *w as usize],
+        Some((lm, ..)) => vec![lm.height as usize, lm.width as usize],
         None => vec![baked.len()],
     };
     if let Some(p) = raw {
         npy::write_atomic(p, &npy::npy_f32_bytes(&shape, &baked))?;
     }
-    if let Some((_, _, _, _, _, uv, Some(m))) = &texels {
+    if let Some((_, uv, Some(m))) = &texels {
         mesh_out::write_obj_uv(m, &scene, uv, &comment)?;
         if !quiet {
             eprintln!("linespace: the mesh with the lightmap's UVs -> {}", m.display());
         }
     }
     let mut extra = serde_json::json!({"bvh_build_seconds": bvh_seconds, "scene_triangles": scene.triangle_count(), "bake_per": per_name, "bake_targets": baked.len(), "bake_missing": bq.missing});
-    if let Some((w, h, without_uv, no_texel, uv_area, ..)) = &texels {
-        extra["lightmap"] = serde_json::json!({"width": w, "height": h, "padding": texel.padding, "texels_baked": bq.covered().iter().filter(|&&c| c).count(), "texels_padded_or_baked": covered.iter().filter(|&&c| c).count(), "triangles_without_uv": without_uv, "triangles_without_texel": no_texel, "uv_area": uv_area});
+    if let Some((lm, ..)) = &texels {
+        extra["lightmap"] = serde_json::to_value(lm).map_err(|e| e.to_string())?;
     }
     let extra = match &ao_opts {
         Some(a) => with_ao_fields(a, extra),
@@ -960,14 +953,15 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
     };
     write_stats_value(&engine.stats, stats, extra)?;
     match &texels {
-        Some((_, _, without_uv, no_texel, uv_area, ..)) => {
-            if *without_uv > 0 {
+        Some((lm, ..)) => {
+            let (without_uv, no_texel, uv_area) = (lm.triangles_without_uv, lm.triangles_without_texel, lm.uv_area);
+            if without_uv > 0 {
                 eprintln!("linespace: warning: {without_uv} triangles have no UVs and are not in the lightmap (--uv generate makes UVs for all)");
             }
-            if *no_texel > 0 {
+            if no_texel > 0 {
                 eprintln!("linespace: warning: {no_texel} triangles cover no texel centre (zero UV area, or smaller than a texel): their values come from the padding of their neighbours");
             }
-            if *uv_area > 1.0 + 1e-6 {
+            if uv_area > 1.0 + 1e-6 {
                 eprintln!("linespace: warning: the UV charts overlap (their area is {uv_area:.3} of the unit square): texels shared by several triangles get their mean; --uv generate makes a lightmap atlas");
             }
         }
@@ -979,7 +973,7 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
     }
     if !quiet {
         let targets = match &texels {
-            Some((w, h, ..)) => format!("a {w}x{h} lightmap"),
+            Some((lm, ..)) => format!("a {}x{} lightmap", lm.width, lm.height),
             None => format!("{} {}", baked.len(), if per == PerArg::Vertex { "vertices" } else { "faces" }),
         };
         eprintln!("linespace: baked {what} on {targets} ({} queries) in {:.2} s -> {}", bq.queries.len(), start.elapsed().as_secs_f64(), out.display());
@@ -987,9 +981,10 @@ fn cmd_bake(scene_path: &Path, out: &Path, per: PerArg, raw: Option<&Path>, texe
     Ok(())
 }
 
-/// `N` or `WxH`, each 1 to 16384.
+/// `N` or `WxH`, each 1 to `MAX_LIGHTMAP_SIDE`.
 fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
-    let bad = || format!("--resolution: expected N or WxH (1 to 16384 texels), got '{s}'");
+    let max = linespace_render::bake::MAX_LIGHTMAP_SIDE;
+    let bad = || format!("--resolution: expected N or WxH (1 to {max} texels), got '{s}'");
     let parts: Vec<&str> = s.split(['x', 'X']).collect();
     let nums: Vec<u32> = parts.iter().map(|p| p.trim().parse::<u32>().map_err(|_| bad())).collect::<Result<_, _>>()?;
     let (w, h) = match nums[..] {
@@ -997,7 +992,7 @@ fn parse_resolution(s: &str) -> Result<(u32, u32), String> {
         [w, h] => (w, h),
         _ => return Err(bad()),
     };
-    if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
+    if !(1..=max).contains(&w) || !(1..=max).contains(&h) {
         return Err(bad());
     }
     Ok((w, h))

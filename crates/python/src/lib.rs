@@ -289,14 +289,7 @@ fn ao_options(scene: &Scene, delta: Option<f64>, falloff: Option<bool>, hemisphe
     let depth = depth_limit.map(str::to_string).or(base.as_ref().map(|a| if a.polygon_depth { "polygon".into() } else { "sphere".into() }));
     let falloff = falloff.or(base.as_ref().map(|a| a.falloff)).unwrap_or(false);
     // delta = inf: no distance limit (twice the scene's bounding-box diagonal: the same values).
-    let delta = if delta == f64::INFINITY {
-        if falloff {
-            return Err(value_err("falloff needs a finite delta (its weight is 1 - sqrt(d / delta))"));
-        }
-        scene.unlimited_delta()
-    } else {
-        delta
-    };
+    let delta = scene.ao_delta(delta, falloff).map_err(value_err)?;
     let a = linespace_scene::scene::make_ao(delta, falloff, rings, depth.as_deref()).map_err(|m| value_err(m.replace("[ao] ", "")))?;
     Ok(AoOptions {
         delta: a.delta,
@@ -994,10 +987,11 @@ impl PyScene {
                     Err(_) => r.extract::<(u32, u32)>().map_err(|_| value_err("resolution must be N or (W, H)"))?,
                 },
             };
-            if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
-                return Err(value_err(format!("resolution must be 1 to 16384 texels a side, got ({w}, {h})")));
+            let max = linespace_render::bake::MAX_LIGHTMAP_SIDE;
+            if !(1..=max).contains(&w) || !(1..=max).contains(&h) {
+                return Err(value_err(format!("resolution must be 1 to {max} texels a side, got ({w}, {h})")));
             }
-            let mut corners: Vec<[[f32; 2]; 3]> = match uv {
+            let corners: Vec<[[f32; 2]; 3]> = match uv {
                 Some(u) => {
                     let a = asarray(py, u, "float32", "uv")?;
                     let a = a.cast_into::<numpy::PyArrayDyn<f32>>().map_err(|_| value_err("uv: not a float32 array"))?;
@@ -1016,17 +1010,10 @@ impl PyScene {
                 }
                 None => scene.mesh.uv.clone(),
             };
-            if let Some(mask) = &receivers {
-                for (c, &m) in corners.iter_mut().zip(mask) {
-                    if !m {
-                        *c = linespace_scene::mesh::NO_UV;
-                    }
-                }
-            }
-            let (image, _, stats, _) = run(py, threads, &progress, || {
-                linespace_render::bake::bake_texels(&scene, &bvh, &corners, w, h, padding, ao.as_ref(), complement, &opts)
+            let (image, stats, lightmap) = run(py, threads, &progress, || {
+                linespace_render::bake::bake_texels(&scene, &bvh, &corners, receivers.as_deref(), (w, h), padding, ao.as_ref(), complement, &opts)
             })?;
-            self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode, "lightmap": [w, h]}));
+            self.record(&stats, serde_json::json!({"scene_triangles": scene.triangle_count(), "mode": mode, "lightmap": lightmap}));
             return Ok(PyArray1::from_vec(py, image).reshape([h as usize, w as usize])?.into_any());
         };
         let (baked, stats, _) = run(py, threads, &progress, || linespace_render::bake::bake(&scene, &bvh, per, receivers.as_deref(), ao.as_ref(), complement, &opts))?;

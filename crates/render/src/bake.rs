@@ -165,41 +165,52 @@ pub fn bake(
     (baked, stats, bq)
 }
 
-/// A lightmap's queries (`texel_queries`) and what did not get texels.
-pub struct TexelQueries {
-    pub bake: BakeQueries,
+/// The largest lightmap side accepted (texels).
+pub const MAX_LIGHTMAP_SIDE: u32 = 16384;
+
+/// What a lightmap bake covered (the `lightmap` block of `--stats` and `Scene.stats`).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Lightmap {
     pub width: u32,
     pub height: u32,
-    /// Triangles of non-zero area without UVs (none given, or NaN).
-    pub without_uv: usize,
-    /// Triangles whose UV image has zero area, or covers no texel centre (smaller than a texel).
-    pub no_texel: usize,
+    pub padding: u32,
+    /// Texels whose centre lies in some triangle's UV image.
+    pub texels_baked: usize,
+    /// Those and the texels filled by the padding.
+    pub texels_padded_or_baked: usize,
+    /// Baked triangles of non-zero area without UVs (none given, or NaN).
+    pub triangles_without_uv: usize,
+    /// Baked triangles whose UV image has zero area or covers no texel centre (smaller than a
+    /// texel): their values come from the padding of their neighbours.
+    pub triangles_without_texel: usize,
     /// Total UV area of the triangles (over the unit square): above 1, the charts overlap.
     pub uv_area: f64,
 }
 
 /// The queries of a `width × height` lightmap over the triangles' corner UVs (`uv[t]`, origin
-/// top-left; triangles of zero area, or without finite UVs, get no texels).
-pub fn texel_queries(scene: &Scene, uv: &[[[f32; 2]; 3]], width: u32, height: u32) -> TexelQueries {
+/// top-left; triangles of zero area, or without finite UVs, get no texels); with `receivers`,
+/// only the flagged triangles' texels (the whole scene still occludes). The record's texel
+/// counts are filled by `finish_lightmap`.
+pub fn texel_queries(scene: &Scene, uv: &[[[f32; 2]; 3]], receivers: Option<&[bool]>, width: u32, height: u32) -> (BakeQueries, Lightmap) {
     let (w, h) = (width as usize, height as usize);
     let mut queries = Vec::new();
     let mut feeds = Vec::new();
-    let (mut without_uv, mut no_texel, mut uv_area) = (0, 0, 0.0);
+    let mut lm = Lightmap { width, height, ..Default::default() };
     for t in 0..scene.triangle_count() {
         let tri = scene.triangle(t);
-        if !has_plane(&tri) {
+        if !has_plane(&tri) || receivers.is_some_and(|r| !r.get(t).copied().unwrap_or(false)) {
             continue;
         }
         let Some(c) = uv.get(t).filter(|c| c.iter().flatten().all(|x| x.is_finite())) else {
-            without_uv += 1;
+            lm.triangles_without_uv += 1;
             continue;
         };
         // Corners in texel units.
         let p = c.map(|q| [q[0] as f64 * w as f64, q[1] as f64 * h as f64]);
         let area2 = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]);
-        uv_area += area2.abs() / 2.0 / (w * h) as f64;
+        lm.uv_area += area2.abs() / 2.0 / (w * h) as f64;
         if !(area2.abs() > 0.0) {
-            no_texel += 1;
+            lm.triangles_without_texel += 1;
             continue;
         }
         let lo = |k: usize| p.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min);
@@ -227,12 +238,22 @@ pub fn texel_queries(scene: &Scene, uv: &[[[f32; 2]; 3]], width: u32, height: u3
             }
         }
         if queries.len() == before {
-            no_texel += 1;
+            lm.triangles_without_texel += 1;
         }
     }
     let groups = w * h;
-    let bake = BakeQueries { queries, feeds, group_of: (0..groups as u32).collect(), groups, missing: without_uv + no_texel };
-    TexelQueries { bake, width, height, without_uv, no_texel, uv_area }
+    let missing = lm.triangles_without_uv + lm.triangles_without_texel;
+    (BakeQueries { queries, feeds, group_of: (0..groups as u32).collect(), groups, missing }, lm)
+}
+
+/// A lightmap's values (`gather`ed from `bq`) padded by `padding` rounds past the chart
+/// borders, and its record's texel counts.
+pub fn finish_lightmap(image: &mut [f32], bq: &BakeQueries, lm: &mut Lightmap, padding: u32) {
+    let mut covered = bq.covered();
+    lm.texels_baked = covered.iter().filter(|&&c| c).count();
+    pad(image, &mut covered, lm.width, lm.height, padding);
+    lm.padding = padding;
+    lm.texels_padded_or_baked = covered.iter().filter(|&&c| c).count();
 }
 
 impl BakeQueries {
@@ -305,26 +326,25 @@ pub fn run_queries(
     (bq.gather(&per_query_values(&values, entries, complement)), stats)
 }
 
-/// Bake a `width × height` lightmap in `uv` with `padding` texels past the chart borders:
-/// the image (row-major, top row first; 0 where nothing was baked), the texels baked or
-/// padded, the run's statistics and the queries.
+/// Bake a `width × height` lightmap in `uv` (of the `receivers`' triangles, or all) with
+/// `padding` texels past the chart borders: the image (row-major, top row first; 0 where
+/// nothing was baked), the run's statistics and the lightmap's record.
 #[allow(clippy::too_many_arguments)]
 pub fn bake_texels(
     scene: &Scene,
     bvh: &linespace_geom::bvh::SceneBvh,
     uv: &[[[f32; 2]; 3]],
-    width: u32,
-    height: u32,
+    receivers: Option<&[bool]>,
+    (width, height): (u32, u32),
     padding: u32,
     ao: Option<&crate::ao::AoOptions>,
     complement: bool,
     opts: &crate::shade::ShadeOptions,
-) -> (Vec<f32>, Vec<bool>, crate::stats::ShadeStats, TexelQueries) {
-    let tq = texel_queries(scene, uv, width, height);
-    let (mut image, stats) = run_queries(scene, bvh, &tq.bake, ao, complement, opts);
-    let mut covered = tq.bake.covered();
-    pad(&mut image, &mut covered, width, height, padding);
-    (image, covered, stats, tq)
+) -> (Vec<f32>, crate::stats::ShadeStats, Lightmap) {
+    let (bq, mut lm) = texel_queries(scene, uv, receivers, width, height);
+    let (mut image, stats) = run_queries(scene, bvh, &bq, ao, complement, opts);
+    finish_lightmap(&mut image, &bq, &mut lm, padding);
+    (image, stats, lm)
 }
 
 #[cfg(test)]
@@ -343,17 +363,25 @@ mod tests {
         let sc = quad_scene();
         // The quad's UVs over the left half of a 4 x 2 image.
         let uv = vec![[[0.0, 0.0], [0.5, 0.0], [0.5, 1.0]], [[0.0, 0.0], [0.5, 1.0], [0.0, 1.0]]];
-        let tq = texel_queries(&sc, &uv, 4, 2);
-        let cov = tq.bake.covered();
+        let (bq, lm) = texel_queries(&sc, &uv, None, 4, 2);
+        let cov = bq.covered();
         assert_eq!(cov, vec![true, true, false, false, true, true, false, false]);
         // Texel (0, 1) has its centre (0.125, 0.75) in UV: triangle 1, at (0.25, 0.75, 0).
-        let (k, _) = tq.bake.feeds.iter().enumerate().find(|(_, f)| f.0 == 4).unwrap();
-        assert!((tq.bake.queries[k].position - DVec3::new(0.25, 0.75, 0.0)).length() < 1e-12);
-        assert_eq!(tq.bake.queries[k].triangle, 1);
-        assert!((tq.uv_area - 0.5).abs() < 1e-12 && tq.without_uv == 0 && tq.no_texel == 0);
+        let (k, _) = bq.feeds.iter().enumerate().find(|(_, f)| f.0 == 4).unwrap();
+        assert!((bq.queries[k].position - DVec3::new(0.25, 0.75, 0.0)).length() < 1e-12);
+        assert_eq!(bq.queries[k].triangle, 1);
+        assert!((lm.uv_area - 0.5).abs() < 1e-12 && lm.triangles_without_uv == 0 && lm.triangles_without_texel == 0);
         // NaN UVs: no texels, counted.
-        let tq = texel_queries(&sc, &[uv[0], linespace_scene::mesh::NO_UV], 4, 2);
-        assert_eq!(tq.without_uv, 1);
+        let (_, lm) = texel_queries(&sc, &[uv[0], linespace_scene::mesh::NO_UV], None, 4, 2);
+        assert_eq!(lm.triangles_without_uv, 1);
+        // Receivers: only triangle 0's texels, the other not counted as without UVs.
+        let (bq, lm) = texel_queries(&sc, &[uv[0], linespace_scene::mesh::NO_UV], Some(&[true, false]), 4, 2);
+        assert!(bq.queries.iter().all(|q| q.triangle == 0) && lm.triangles_without_uv == 0);
+        // The record's texel counts.
+        let (bq, mut lm) = texel_queries(&sc, &uv, None, 4, 2);
+        let mut image = vec![1.0; 8];
+        finish_lightmap(&mut image, &bq, &mut lm, 1);
+        assert_eq!((lm.texels_baked, lm.texels_padded_or_baked, lm.padding), (4, 6, 1));
     }
 
     #[test]

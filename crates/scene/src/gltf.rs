@@ -316,19 +316,18 @@ fn add_primitive(
     }
     let off = out.mesh.positions.len() as u32;
     out.mesh.positions.extend(positions);
-    if uv.is_some() {
+    // The UV table, once any primitive has UVs, holds one entry per triangle (NaN without).
+    let keep_uv = uv.is_some() || !out.mesh.uv.is_empty();
+    if keep_uv {
         out.mesh.uv.resize(out.mesh.triangles.len(), crate::mesh::NO_UV);
     }
     for t in tris {
         let t = if flip { [t[0], t[2], t[1]] } else { t };
         out.mesh.triangles.push([t[0] + off, t[1] + off, t[2] + off]);
         out.mesh.material.push(mat_id);
-        if let Some(uv) = &uv {
-            out.mesh.uv.push(t.map(|i| uv[i as usize]));
+        if keep_uv {
+            out.mesh.uv.push(uv.as_ref().map_or(crate::mesh::NO_UV, |uv| t.map(|i| uv[i as usize])));
         }
-    }
-    if !out.mesh.uv.is_empty() {
-        out.mesh.uv.resize(out.mesh.triangles.len(), crate::mesh::NO_UV);
     }
     Ok(())
 }

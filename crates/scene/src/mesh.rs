@@ -74,7 +74,7 @@ impl Mesh {
 
     /// Drop the UV table when no triangle has UVs; pad it with NaN to one per triangle.
     pub(crate) fn finish_uv(&mut self) {
-        if self.uv.iter().all(|c| c[0][0].is_nan()) {
+        if !(0..self.uv.len()).any(|t| self.has_uv(t)) {
             self.uv.clear();
         } else {
             self.uv.resize(self.triangles.len(), NO_UV);

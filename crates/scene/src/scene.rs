@@ -279,6 +279,18 @@ impl Scene {
         if d.is_finite() && d > 0.0 { 2.0 * d } else { 1.0 }
     }
 
+    /// An occlusion distance as asked (`inf`: [`Scene::unlimited_delta`]); falloff needs a
+    /// finite one (its weight is 1 − √(d/δ)).
+    pub fn ao_delta(&self, delta: f64, falloff: bool) -> Result<f64, String> {
+        if delta != f64::INFINITY {
+            return Ok(delta);
+        }
+        if falloff {
+            return Err("falloff needs a finite delta (its weight is 1 - sqrt(d / delta))".into());
+        }
+        Ok(self.unlimited_delta())
+    }
+
     /// The triangles of the meshes' material `name` (empty when there is none).
     pub fn material_triangles(mesh: &Mesh, name: &str) -> Vec<[DVec3; 3]> {
         let Some(m) = mesh.material_names.iter().position(|n| n == name) else { return Vec::new() };
