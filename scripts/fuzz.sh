@@ -13,7 +13,7 @@ cd "$(dirname "$0")/.."
 if ! command -v cargo >/dev/null 2>&1 && [ -x "$HOME/.cargo/bin/cargo" ]; then
   export PATH="$HOME/.cargo/bin:$PATH"
 fi
-TARGETS="obj ply gltf toml mitsuba npz shadows ao clusters"
+TARGETS="obj ply gltf toml mitsuba npz shadows ao clusters coplanar"
 FLAGS="-rss_limit_mb=2048 -max_len=4096 -timeout=30"
 
 # cargo-fuzz needs nightly flags: nightly if installed (or installable), else the stable

@@ -162,6 +162,14 @@ struct EngineArgs {
     /// Reset each tree to its root between queries (to measure what coherence buys).
     #[arg(long)]
     no_reuse: bool,
+    /// Exact methods: every triangle its own occluder, as in the thesis (to measure what
+    /// merging coplanar neighbours into convex polygons buys; same values to rounding).
+    #[arg(long)]
+    no_merge_coplanar: bool,
+    /// Exact ambient occlusion: sort every first hit, as in the thesis (to measure what
+    /// settling cells wholly occluded within δ buys; same values to rounding).
+    #[arg(long)]
+    no_settle_near: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -215,6 +223,9 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near) {
+            return Err("--no-merge-coplanar and --no-settle-near measure the local engine; they do not go with --ray".into());
+        }
         Ok(ShadeOptions {
             method: match self.method {
                 MethodArg::Exact => Method::Exact,
@@ -235,6 +246,8 @@ impl EngineArgs {
             units: None,
             pieces: None,
             warm: None,
+            merge_coplanar: !self.no_merge_coplanar,
+            settle_near: !self.no_settle_near,
         })
     }
 

@@ -27,6 +27,7 @@ pub const TARGETS: &[(&str, fn(&[u8]))] = &[
     ("shadows", shadows),
     ("ao", ao),
     ("clusters", clusters),
+    ("coplanar", coplanar),
 ];
 
 fn check_mesh(m: &Mesh) {
@@ -260,7 +261,7 @@ pub fn shadows(data: &[u8]) {
     // The silhouette engine over the same occluders (grid coordinates share edges often).
     let topo = linespace_geom::topology::MeshTopology::build(&cfg.occluders, has_plane);
     let mut sil = OcclusionTree::with_topology(&cfg.light, receiver, scale, occ.iter().copied(), 4, &topo);
-    let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty(), 0);
+    let mut free = OcclusionTree::new(&cfg.light, receiver, scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
     // The fuzzed points, and points where occluders touch the floor (the literal rule: an
     // occluder meeting the segment only at x does not hide it).
     let mut points = cfg.points.clone();
@@ -317,6 +318,8 @@ pub fn ao(data: &[u8]) {
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     b.set_budget(b.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
+    // One tree settles cells occluded within δ, the other sorts every first hit.
+    b.set_settle_near(false);
     let mut points = cfg.points.clone();
     points.extend(contact_points(&occ.iter().map(|(_, t)| *t).collect::<Vec<_>>(), 3).into_iter().filter(|p| p.x.abs().max(p.z.abs()) <= span));
     for &x in &points {
@@ -407,4 +410,74 @@ pub fn describe(data: &[u8]) -> String {
     let list = |ps: &[DVec3]| ps.iter().map(v).collect::<Vec<_>>().join(", ");
     let tris: Vec<String> = c.occluders.iter().map(|t| format!("[{}]", list(t))).collect();
     format!("{{\"light\": [{}], \"occluders\": [{}], \"points\": [{}]}}", list(&c.light.v), tris.join(", "), list(&c.points))
+}
+
+/// Coplanar tessellations (merged polygon occluders, settled AO cells): from the bytes, a plate
+/// of grid cells in a horizontal plane halfway up to the light — cells missing (holes, L
+/// shapes), split along either diagonal, fanned about their centre (T-junctions with the
+/// neighbours' edges), or with one triangle wound the other way — a tessellated wall standing
+/// on the floor, and the configuration's soup. Soft shadows and AO (δ and falloff from the
+/// bytes) of the floor's boundary and contact points through the renderer, with merging and
+/// settling on and off: finite, and equal to float32 rounding.
+pub fn coplanar(data: &[u8]) {
+    use linespace_render::ao::{ambient_occlusion, AoOptions};
+    use linespace_render::shade::{shade, ShadeOptions};
+    use linespace_visibility::ao::DepthLimit;
+    let Some(cfg) = config(data, 4) else { return };
+    let byte = |k: usize| data[(7 * k + 3) % data.len()];
+    let lc = cfg.light.centroid();
+    let y = 0.5 * lc.y;
+    let span = cfg.points.iter().map(|p| p.length()).fold(lc.length() * 0.5, f64::max).max(1e-300);
+    let (n, m) = (2 + (byte(0) % 4) as usize, 2 + (byte(1) % 3) as usize);
+    let (cw, cd) = (2.0 * span / n as f64, 2.0 * span / m as f64);
+    let at = |i: usize, j: usize| DVec3::new(-span + i as f64 * cw, y, -span + j as f64 * cd);
+    let mut occ = cfg.occluders.clone();
+    for i in 0..n {
+        for j in 0..m {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            match byte(2 + i * m + j) % 6 {
+                0 => {}
+                1 => occ.extend([[a, b, c], [a, c, d]]),
+                2 => occ.extend([[a, b, d], [b, c, d]]),
+                3 => {
+                    let e = (a + c) * 0.5;
+                    occ.extend([[a, b, e], [b, c, e], [c, d, e], [d, a, e]]);
+                }
+                4 => occ.extend([[a, b, c], [a, d, c]]),
+                _ => occ.extend([[a, c, b], [a, d, c]]),
+            }
+        }
+    }
+    // The wall: x = const, from the floor up to 0.8 y, two by two quads.
+    let xw = (byte(40) as i8) as f64 / 256.0 * span;
+    let w = |i: usize, j: usize| DVec3::new(xw, 0.4 * y * i as f64, -0.5 * span + 0.5 * span * j as f64);
+    for i in 0..2 {
+        for j in 0..2 {
+            occ.extend([[w(i, j), w(i + 1, j), w(i + 1, j + 1)], [w(i, j), w(i + 1, j + 1), w(i, j + 1)]]);
+        }
+    }
+    let (scene, bvh, queries) = boundary_scene(&cfg, &occ, true);
+    let on = ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
+    let off = ShadeOptions { merge_coplanar: false, settle_near: false, ..on.clone() };
+    let (a, _) = shade(&scene, &bvh, &queries, &on);
+    let (b, _) = shade(&scene, &bvh, &queries, &off);
+    let top = b.iter().copied().fold(0f32, f32::max) as f64;
+    for (k, (x, z)) in a.iter().zip(&b).enumerate() {
+        assert!(x.is_finite() && *x >= 0.0, "query {k}: {x}");
+        assert!(((*x - *z) as f64).abs() <= 1e-5 * top + 1e-30, "query {k} at {}: merged {x}, triangles {z} (largest {top})", queries[k].position);
+    }
+    let delta = y.abs() * (0.25 + (byte(41) % 16) as f64 / 4.0);
+    let ao = AoOptions { delta, falloff: byte(42) & 1 == 1, rings: 1, depth: DepthLimit::Sphere, weighting: Default::default() };
+    let (a, _) = ambient_occlusion(&scene, &bvh, &queries, &ao, &on);
+    let (b, _) = ambient_occlusion(&scene, &bvh, &queries, &ao, &off);
+    for (k, (x, z)) in a.iter().zip(&b).enumerate() {
+        assert!(x.is_finite() && (0.0..=1.0).contains(x), "query {k}: AO {x}");
+        // Queries the boundary rule moves 1e-7 δ off a touching occluder are compared only
+        // for range: there, trees over multi-point tiles disagree with one-point trees by up
+        // to 2e-2 with either occluder model (fuzz/open/coplanar/README.md).
+        if linespace_render::limit::moved(&scene, &bvh, &queries[k], delta).is_some() {
+            continue;
+        }
+        assert!((x - z).abs() <= 1e-5, "query {k} at {}: AO merged and settled {x}, triangles and first hits {z} (δ {delta})", queries[k].position);
+    }
 }

@@ -24,6 +24,8 @@ pub struct SceneBvh {
     cw_ids: Vec<u32>,
     /// The caller's triangles in double precision (for exact tests on BVH2 leaves).
     tris: Vec<[DVec3; 3]>,
+    /// Coplanar neighbours merged into convex polygons, made on first use.
+    coplanar: std::sync::OnceLock<crate::merge::CoplanarMerge>,
 }
 
 /// A closest hit: the caller's triangle id and the distance along the (unit or not) direction.
@@ -34,6 +36,17 @@ pub struct Hit {
 }
 
 impl SceneBvh {
+    /// The triangles' coplanar groups ([`crate::merge`]): triangles for which `has_plane` is
+    /// false stay alone; coplanar means within 1e-12 of the largest coordinate (rounding).
+    /// Made once, by the first caller (every caller must pass the same `has_plane`).
+    pub fn coplanar(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool + Copy) -> &crate::merge::CoplanarMerge {
+        self.coplanar.get_or_init(|| {
+            let big = self.tris.iter().flatten().map(|p| p.abs().max_element()).fold(0.0, f64::max);
+            let topo = crate::topology::MeshTopology::build(&self.tris, has_plane);
+            crate::merge::CoplanarMerge::build(&self.tris, &topo, has_plane, 1e-12 * big, crate::merge::MAX_MERGED_VERTICES)
+        })
+    }
+
     pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
         let f32_tris: Vec<Triangle> = tris
             .iter()
@@ -41,6 +54,7 @@ impl SceneBvh {
             .collect();
         if f32_tris.is_empty() {
             return SceneBvh {
+                coplanar: Default::default(),
                 bvh2: Bvh2::default(),
                 cw: CwBvh::default(),
                 cw_tris: Vec::new(),
@@ -54,7 +68,7 @@ impl SceneBvh {
         let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
         let cw_ids = cw.primitive_indices.clone();
         let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
-        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec() }
+        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec(), coplanar: Default::default() }
     }
 
     pub fn len(&self) -> usize {

@@ -22,6 +22,7 @@
 pub mod ball;
 pub mod bvh;
 pub mod lambert;
+pub mod merge;
 pub mod plane;
 pub mod plucker;
 pub mod polygon;

@@ -216,6 +216,8 @@ impl Engine {
             units: self.units.clone(),
             pieces: None,
             warm: self.warm.clone(),
+            merge_coplanar: true,
+            settle_near: true,
         }
     }
 }

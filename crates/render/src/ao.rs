@@ -314,10 +314,11 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
             return res;
         }
         let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
-        let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-        let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders, seed);
+        let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
+        let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders.iter().map(|(i, v)| (*i, v)), seed);
         tree.set_reuse(opts.reuse);
         tree.set_budget(opts.tree_budget_bytes);
+        tree.set_settle_near(opts.settle_near);
         let t2 = Instant::now();
         let mut resets = 0u64;
         for &qi in &tile.points {

@@ -13,7 +13,7 @@ use crate::stats::{ShadeStats, TreeRow, TreeTrace, UnitRow};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::Plane;
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, Vertices};
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::topology::MeshTopology;
 use linespace_geom::DVec3;
@@ -76,6 +76,16 @@ pub struct ShadeOptions {
     /// Keep the trees of whole receivers in a cache across runs (soft shadows, exact; see
     /// [`crate::warm`]).
     pub warm: Option<crate::warm::Warm>,
+    /// Exact methods: trees take coplanar neighbouring triangles merged into convex polygons
+    /// as one occluder each (`linespace_geom::merge`; soft shadows with the triangle model,
+    /// and ambient occlusion). Off, every triangle is an occluder, as in the thesis; the
+    /// values agree to rounding.
+    pub merge_coplanar: bool,
+    /// Exact ambient occlusion without falloff: cells whose rays all meet, within δ, an
+    /// occluder near every point of the tile are settled without sorting what lies in front
+    /// of it (`VisibilityTree::set_settle_near`). Off: every hit is a first hit, as in the
+    /// thesis; the values agree to rounding.
+    pub settle_near: bool,
 }
 
 /// How the occlusion trees treat occluders.
@@ -103,6 +113,8 @@ impl Default for ShadeOptions {
             units: None,
             pieces: None,
             warm: None,
+            merge_coplanar: true,
+            settle_near: true,
         }
     }
 }
@@ -152,6 +164,12 @@ impl ShadeOptions {
     }
 
     /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
+    /// Whether exact soft-shadow trees take merged coplanar polygons (the silhouette model
+    /// keeps triangles: its connectivity is theirs).
+    pub(crate) fn merges_coplanar(&self) -> bool {
+        self.merge_coplanar && self.occluders == Occluders::Triangles
+    }
+
     pub(crate) fn tree_fingerprint(&self, scene: &Scene) -> u64 {
         SplitMix64::from_parts(&[
             self.seed,
@@ -159,6 +177,7 @@ impl ShadeOptions {
             self.reuse as u64,
             self.clusters as u64,
             (self.occluders == Occluders::Silhouettes) as u64,
+            self.merges_coplanar() as u64,
             self.tree_budget_bytes as u64,
             scene.triangle_count() as u64,
             scene.lights.len() as u64,
@@ -583,14 +602,18 @@ pub(crate) fn tile_points(
             continue;
         }
         // Split at the median of the longer side of the points' rectangle, keeping the order.
+        // Points equal to the median go to the upper half, or to the lower one when the upper
+        // would hold them all (duplicated points at the median: a wide tile must still split).
         let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
         let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
         let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
         let mid = points.len() / 2;
         let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        let lower_has_median = !(0..points.len()).any(|k| key(k) < median);
         let (mut a, mut b) = (Vec::new(), Vec::new());
         for (k, &q) in points.iter().enumerate() {
-            if key(k) < median { a.push(q) } else { b.push(q) }
+            let below = if lower_has_median { key(k) <= median } else { key(k) < median };
+            if below { a.push(q) } else { b.push(q) }
         }
         if a.is_empty() || b.is_empty() {
             out.push(tile);
@@ -690,12 +713,14 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let t1 = Instant::now();
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
-        let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
         let cached = warm.zip(tile.warm_key).and_then(|(w, k)| w.cache.take(k));
         if cached.is_some() {
             trees_warm.fetch_add(1, Ordering::Relaxed);
         }
-        let mut tree = cached.unwrap_or_else(|| make_tree(&tile.light_part, tile.plane, tile.scale, occluders, seed, topology.as_ref()));
+        let mut tree = cached.unwrap_or_else(|| {
+            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
+            make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref())
+        });
         let before = tree.stats();
         tree.set_reuse(opts.reuse);
         tree.set_budget(opts.tree_budget_bytes);
@@ -847,8 +872,8 @@ pub fn visible_light(
         let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
-            let occluders = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders, opts.seed, topology.as_ref());
+            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
+            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.as_ref());
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
             out.extend(tree.visible_fragments(plane_point(&p, x)));
         }
@@ -860,8 +885,8 @@ pub fn visible_light(
     let (cands, scale) = sel.select(sel.light, &[x]);
     let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
     for (part, cands, scale) in sel.light_parts(cands, scale, &[x]) {
-        let occluders = cands.iter().map(|&i| (i, scene.triangle(i as usize)));
-        out.extend(make_tree(&part, sel.plane, scale, occluders, opts.seed, topology.as_ref()).visible_fragments(x));
+        let occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar());
+        out.extend(make_tree(&part, sel.plane, scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.as_ref()).visible_fragments(x));
     }
     out
 }
@@ -871,6 +896,23 @@ pub(crate) fn occluder_model(opts: &ShadeOptions) -> &'static str {
     match opts.occluders {
         Occluders::Triangles => "triangles",
         Occluders::Silhouettes => "silhouettes",
+    }
+}
+
+/// A tree's occluders from its candidate triangles: the triangles themselves, or with `merge`
+/// their coplanar groups (each once; see [`ShadeOptions::merge_coplanar`]).
+pub(crate) fn occluder_polygons(scene: &Scene, bvh: &SceneBvh, cands: &[u32], merge: bool) -> Vec<(u32, Vertices)> {
+    if merge {
+        let m = bvh.coplanar(has_plane);
+        m.groups_of(cands)
+            .into_iter()
+            .map(|g| {
+                let (id, v) = m.polygon(g);
+                (id, Vertices::from_slice(v))
+            })
+            .collect()
+    } else {
+        cands.iter().map(|&i| (i, Vertices::from_slice(&scene.triangle(i as usize)))).collect()
     }
 }
 
@@ -884,7 +926,7 @@ pub(crate) fn make_tree(
     light: &Polygon,
     plane: Plane,
     scale: f64,
-    occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+    occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
     seed: u64,
     topology: Option<&MeshTopology>,
 ) -> OcclusionTree {
@@ -933,6 +975,7 @@ pub(crate) fn record_tree(
     s.depth_tests += ts.depth_tests;
     s.depth_pieces += ts.depth_pieces;
     s.far_cutoffs += ts.far_cutoffs;
+    s.settled_near += ts.settled_near;
     s.edges_total += ts.edges as u64;
     s.event_edges_total += ts.event_edges as u64;
     s.probes += ts.probes;

@@ -37,6 +37,9 @@ pub struct ShadeStats {
     pub depth_pieces: u64,
     /// Ambient occlusion: fragments answered by distance culling without growing the tree.
     pub far_cutoffs: u64,
+    /// Ambient occlusion: cells settled as wholly occluded within δ without sorting what lies
+    /// in front of their occluder (`VisibilityTree::set_settle_near`).
+    pub settled_near: u64,
     /// Soft shadows: which occluder model ran ("triangles": every edge of every occluder a
     /// hyperplane, the thesis; "silhouettes": only the edges that can be visual events).
     pub occluders: String,

@@ -26,7 +26,7 @@
 //! let blocker = [DVec3::new(-0.1, 1.0, -0.1), DVec3::new(0.1, 1.0, -0.1), DVec3::new(0.0, 1.0, 0.2)];
 //! let mut tree = OcclusionTree::new(&light, floor, 3.0, [(0u32, blocker)].into_iter(), 7);
 //! let shadowed = tree.irradiance_factor(DVec3::ZERO, DVec3::Y);
-//! let mut open = OcclusionTree::new(&light, floor, 3.0, std::iter::empty(), 7);
+//! let mut open = OcclusionTree::new(&light, floor, 3.0, std::iter::empty::<(u32, [DVec3; 3])>(), 7);
 //! let lit = open.irradiance_factor(DVec3::ZERO, DVec3::Y);
 //! assert!(shadowed < lit && shadowed > 0.0);
 //! tree.validate().unwrap();

@@ -144,7 +144,7 @@ fn visible_fragments_lie_in_the_light_and_add_up() {
 #[test]
 fn unoccluded_light_equals_lambert() {
     let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
-    let mut tree = OcclusionTree::new(&light(), receiver, 3.0, std::iter::empty(), 1);
+    let mut tree = OcclusionTree::new(&light(), receiver, 3.0, std::iter::empty::<(u32, [DVec3; 3])>(), 1);
     let x = DVec3::new(0.3, 0.0, -0.2);
     let e = tree.irradiance_factor(x, DVec3::Y);
     let direct = linespace_geom::lambert::irradiance_factor(&light(), x, DVec3::Y);
@@ -154,7 +154,7 @@ fn unoccluded_light_equals_lambert() {
 #[test]
 fn point_behind_light_gets_nothing() {
     let receiver = Plane::from_point_normal(DVec3::new(0.0, 3.0, 0.0), DVec3::Y);
-    let mut tree = OcclusionTree::new(&light(), receiver, 3.0, std::iter::empty(), 1);
+    let mut tree = OcclusionTree::new(&light(), receiver, 3.0, std::iter::empty::<(u32, [DVec3; 3])>(), 1);
     assert_eq!(tree.irradiance_factor(DVec3::new(0.0, 3.0, 0.0), DVec3::Y), 0.0);
 }
 

@@ -105,7 +105,7 @@ fn compare(tris: &[[DVec3; 3]], seed: u64) -> (usize, usize) {
         let mut fresh = OcclusionTree::with_topology(&l, receiver, 4.0, occ(), 3, &topo);
         fresh.set_reuse(false);
         fresh.set_budget(0);
-        let mut free = OcclusionTree::new(&l, receiver, 4.0, std::iter::empty(), 0);
+        let mut free = OcclusionTree::new(&l, receiver, 4.0, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
         for k in 0..40 {
             let x = DVec3::new(rng.next_f64() * 3.0 - 1.5, 0.0, rng.next_f64() * 3.0 - 1.5);
             let e0 = free.irradiance_factor(x, DVec3::Y);

@@ -42,7 +42,7 @@ impl VisibilityTree {
         source: &Polygon,
         up: DVec3,
         reach: f64,
-        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
     ) -> VisibilityTree {
         let origin = source.centroid();
@@ -65,11 +65,18 @@ impl VisibilityTree {
         let mut polytopes = Vec::new();
         let mut planes = Vec::new();
         let mut count = 0;
-        for (id, tri) in occluders {
+        for (id, occ) in occluders {
             count += 1;
-            let mut o = Polygon::from_slice(&[tri[0] - origin, tri[1] - origin, tri[2] - origin]);
+            let occ = occ.as_ref();
+            let mut o = Polygon { v: occ.iter().map(|p| *p - origin).collect() };
+            if o.v.len() < 3 {
+                continue;
+            }
             let mut kept = true;
-            let band = band_plane(&up_plane, (tri[1] - tri[0]).cross(tri[2] - tri[0]), COPLANAR_REL_EPS * scale);
+            // The occluder's normal: for a triangle its edges' cross product, for a (convex,
+            // planar) merged polygon its area vector.
+            let normal = if occ.len() == 3 { (occ[1] - occ[0]).cross(occ[2] - occ[0]) } else { Polygon::from_slice(occ).area_vector() };
+            let band = band_plane(&up_plane, normal, COPLANAR_REL_EPS * scale);
             for c in std::iter::once(&band).chain(&clips[1..]) {
                 match o.clip_above(c, scale) {
                     Some(p) => o = p,
@@ -132,6 +139,8 @@ impl VisibilityTree {
             hits: Vec::new(),
             reuse: true,
             cover_first: true,
+            settle_near: true,
+            settled_for: None,
             validate_each_expansion: false,
             budget: usize::MAX,
         };
@@ -284,6 +293,18 @@ impl VisibilityTree {
         out
     }
 
+    /// Whether the rays through polytope `o` may be settled as occluded (settled cells are on,
+    /// see `set_settle_near`): every vertex of its occluder lies within δ of every vertex of
+    /// the source (distance is convex, so every point of the one is within δ of every point
+    /// of the other), with a relative margin far above rounding so that the depth limit's
+    /// disc clip of any fragment projected onto it keeps the whole.
+    pub(super) fn settles(&self, o: u32) -> bool {
+        let Some(delta) = self.settled_for else { return false };
+        let r2 = (delta * (1.0 - 1e-9)).powi(2);
+        let occ = &self.polytopes[o as usize].occ;
+        self.source.v.iter().all(|s| occ.iter().all(|v| (*v - *s).length_squared() <= r2))
+    }
+
     /// Whether occluder `o` may come within the reach of `x` (its bounding sphere does).
     #[inline]
     pub(super) fn near(&self, o: u32, x: DVec3) -> bool {
@@ -372,7 +393,11 @@ impl VisibilityTree {
                 self.leaves.push(Leaf { hit, culled: true, list: l });
             }
         }
-        if !right.is_empty() {
+        if self.settles(pick) {
+            // Every ray of the right cell meets RO within δ: whatever comes before it, the
+            // cell is wholly occluded (see `set_settle_near`).
+            self.stats.settled_near += 1;
+        } else if !right.is_empty() {
             self.leaf_bytes += right.capacity() * 4;
             self.nodes[first + k - 1].child[1] = Ref::leaf(self.leaves.len());
             self.leaves.push(Leaf { hit: pick, culled: false, list: right });

@@ -183,6 +183,12 @@ pub struct VisibilityTree {
     hits: Vec<(Polygon, Plane, u32)>,
     reuse: bool,
     cover_first: bool,
+    /// Whether cells wholly occluded within δ may be settled by any occluder that covers
+    /// them (see [`VisibilityTree::set_settle_near`]).
+    settle_near: bool,
+    /// The δ the tree's settled cells were grown for (`None`: every hit terminal is a true
+    /// first hit).
+    settled_for: Option<f64>,
     validate_each_expansion: bool,
     /// Bytes past which a query restarts the tree (see [`VisibilityTree::set_budget`]).
     budget: usize,
@@ -231,6 +237,30 @@ impl VisibilityTree {
         self.budget = bytes;
     }
 
+    /// Settle near cells (default on; beyond the thesis). Without falloff and with the true
+    /// sphere as depth limit, a ray counts fully as soon as *anything* lies on it within δ, so
+    /// which occluder it hits first does not matter there: when BSP(RO) is grown for an
+    /// occluder RO whose every point lies within δ of every point of the source, the cell of
+    /// the rays through RO becomes RO's hit terminal at once, and the occluders in front of RO
+    /// are neither located in it nor split by. [`VisibilityTree::occlusion`] uses it only for
+    /// those parameters (the tree restarts when they change); [`VisibilityTree::visible_geometry`]
+    /// never does (it needs the true first hit).
+    pub fn set_settle_near(&mut self, on: bool) {
+        self.settle_near = on;
+    }
+
+    /// Use settled cells for `delta` (`None`: true first hits only), restarting the tree when
+    /// it was grown otherwise.
+    fn settle_for(&mut self, delta: Option<f64>) {
+        let delta = if self.settle_near { delta } else { None };
+        if delta != self.settled_for {
+            if self.settled_for.is_some() {
+                self.reset();
+            }
+            self.settled_for = delta;
+        }
+    }
+
     pub fn set_validate_each_expansion(&mut self, on: bool) {
         self.validate_each_expansion = on;
     }
@@ -241,6 +271,8 @@ impl VisibilityTree {
     pub fn occlusion(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere) -> f64 {
         let mut sum = 0.0;
         let (n, scale) = (self.up.n, self.scale);
+        let settle = (params.depth == DepthLimit::Sphere && !params.falloff && params.delta > 0.0).then_some(params.delta);
+        self.settle_for(settle);
         self.visit(x, params, hemi, |xl, face, hit, _| sum += fragment::occlusion(xl, face, hit, n, params, scale));
         sum.clamp(0.0, 1.0)
     }
@@ -251,6 +283,7 @@ impl VisibilityTree {
     pub fn visible_geometry(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere) -> Vec<(Polygon, u32, f64)> {
         let mut out = Vec::new();
         let (origin, n, scale) = (self.origin, self.up.n, self.scale);
+        self.settle_for(None);
         self.visit(x, params, hemi, |xl, face, hit, source| {
             if let Some(p) = fragment::visible_part(xl, face, hit, params, scale) {
                 let ao = fragment::part_occlusion(&p, xl, n, params);

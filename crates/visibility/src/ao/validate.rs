@@ -121,6 +121,9 @@ impl VisibilityTree {
                     }
                     return match t {
                         Some(t) if (t - best).abs() <= eps.max(1e-9 * best) => Ok(()),
+                        // A settled cell (`set_settle_near`): the ray meets p within δ, so it
+                        // counts fully whatever it meets first.
+                        Some(_) if self.settles(p) => Ok(()),
                         _ => fail(format!("hit class {p} at depth {t:?}, first hit at {best}")),
                     };
                 }

@@ -20,7 +20,7 @@ impl OcclusionTree {
         light: &Polygon,
         receiver: Plane,
         scale: f64,
-        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
     ) -> OcclusionTree {
         Self::build(light, receiver, scale, occluders, seed, None)
@@ -48,7 +48,7 @@ impl OcclusionTree {
         light: &Polygon,
         receiver: Plane,
         scale: f64,
-        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
         topology: &linespace_geom::topology::MeshTopology,
     ) -> OcclusionTree {
@@ -59,7 +59,7 @@ impl OcclusionTree {
         light: &Polygon,
         receiver: Plane,
         scale: f64,
-        occluders: impl Iterator<Item = (u32, [DVec3; 3])>,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
         topology: Option<&linespace_geom::topology::MeshTopology>,
     ) -> OcclusionTree {
@@ -80,7 +80,7 @@ impl OcclusionTree {
         if light_c.len() >= 3 {
             for (id, t) in occluders {
                 count += 1;
-                let o = Polygon::from_slice(&[t[0] - origin, t[1] - origin, t[2] - origin]);
+                let o = Polygon { v: t.as_ref().iter().map(|p| *p - origin).collect() };
                 let before = polytopes.len();
                 polytopes_for(&light_c, &light_plane, &receiver, &o, id, scale, &mut polytopes);
                 if topology.is_some() && polytopes.len() == before + 1 {

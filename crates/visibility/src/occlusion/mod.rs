@@ -81,6 +81,9 @@ pub struct TreeStats {
     pub depth_pieces: u64,
     /// Visibility trees: fragments settled by distance culling without growing the tree.
     pub far_cutoffs: u64,
+    /// Visibility trees: cells settled as wholly occluded within δ by an occluder near every
+    /// point of the source (`VisibilityTree::set_settle_near`).
+    pub settled_near: u64,
     /// Restarts inside a query: the tree passed its budget while a query was growing it, was
     /// reset, and the query went on from the root for the fragments it had not settled.
     pub query_restarts: u64,
@@ -109,6 +112,7 @@ impl TreeStats {
             depth_tests: self.depth_tests - before.depth_tests,
             depth_pieces: self.depth_pieces - before.depth_pieces,
             far_cutoffs: self.far_cutoffs - before.far_cutoffs,
+            settled_near: self.settled_near - before.settled_near,
             query_restarts: self.query_restarts - before.query_restarts,
             probes: self.probes - before.probes,
             event_tests: self.event_tests - before.event_tests,
