@@ -286,3 +286,51 @@ def test_dense_mesh_receivers_share_trees_in_clusters(linespace, tmp_path, seed,
     monkeypatch.setenv("LINESPACE_CLUSTER_POINTS", "0")
     linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "n.npy")
     assert np.allclose(got, np.load(tmp_path / "n.npy"), rtol=0, atol=1e-6 * want.max())
+
+
+def tessellated_plate_and_wall():
+    """A plate at y = 1 of 4 x 3 grid cells (two missing: an L-shaped hole), cells split along
+    either diagonal, one fanned about its centre, one with a triangle wound the other way; and
+    a wall standing on the floor at x = 0.6 of 2 x 2 quads: coplanar neighbours that merge into
+    convex polygons, and some that must not."""
+    tris = []
+    xs, zs = np.linspace(-1.0, 1.0, 5), np.linspace(-0.6, 0.6, 4)
+    for i in range(4):
+        for j in range(3):
+            a, b = (xs[i], 1.0, zs[j]), (xs[i + 1], 1.0, zs[j])
+            c, d = (xs[i + 1], 1.0, zs[j + 1]), (xs[i], 1.0, zs[j + 1])
+            mode = (i * 3 + j) % 5
+            if (i, j) in ((1, 1), (2, 1)):
+                continue  # the hole
+            if mode == 0:
+                tris += [[a, b, c], [a, c, d]]
+            elif mode == 1:
+                tris += [[a, b, d], [b, c, d]]
+            elif mode == 2:
+                e = tuple((np.asarray(a) + np.asarray(c)) / 2)
+                tris += [[a, b, e], [b, c, e], [c, d, e], [d, a, e]]
+            elif mode == 3:
+                tris += [[a, b, c], [a, d, c]]  # the second wound the other way
+            else:
+                tris += [[a, c, b], [a, d, c]]
+    ys, wz = np.linspace(0.0, 0.8, 3), np.linspace(-0.8, 0.8, 3)
+    for i in range(2):
+        for j in range(2):
+            p = lambda y, z: (0.6, y, z)
+            tris += [[p(ys[i], wz[j]), p(ys[i + 1], wz[j]), p(ys[i + 1], wz[j + 1])], [p(ys[i], wz[j]), p(ys[i + 1], wz[j + 1]), p(ys[i], wz[j + 1])]]
+    return tris
+
+
+def test_merged_coplanar_occluders_against_the_reference(linespace, tmp_path):
+    """Soft shadows of a tessellated plate and wall: the default engine merges coplanar
+    neighbours into convex polygons; the independent reference sees the triangles. Points under
+    the plate's cell edges and hole, at the wall's foot (contact points) and beside it; the
+    engine with every triangle alone must agree to rounding."""
+    light = [(-0.8, 2.0, -0.5), (0.8, 2.0, -0.5), (0.8, 2.0, 0.5), (-0.8, 2.0, 0.5)]  # emits down, as QUAD
+    extra = [(x, 0.0, z) for x in (-0.5, 0.0, 0.25) for z in (-0.2, 0.0, 0.2)]
+    extra += [(0.6, 0.0, z) for z in (-0.4, 0.0, 0.4)] + [(0.6 + 1e-7, 0.0, 0.1), (0.6 - 1e-7, 0.0, -0.1)]
+    (_, _), got, want = run_case(linespace, tmp_path, tessellated_plate_and_wall(), light=light, n=50, extra=extra)
+    linespace("shade", tmp_path / "s.toml", "--queries", tmp_path / "q.npz", "--out", tmp_path / "t.npy", "--no-merge-coplanar")
+    alone = np.load(tmp_path / "t.npy").astype(np.float64)
+    assert np.abs(alone - got).max() <= 1e-6 * max(float(want.max()), 1e-300)
+    assert (got[:, 0] < 0.5 * want.max()).any() and (got[:, 0] > 0.9 * want.max()).any()  # shadow and light both sampled

@@ -215,3 +215,27 @@ def test_aov_over_occludes_and_stochastic_converges(linespace, tmp_path):
     sto = shade_ao(linespace, tmp_path, scene, q_path, "--method", "stochastic", "--samples", "4096")
     assert (aov >= exact - 1e-6).all() and (aov - exact).max() > 0.1
     assert np.abs(sto - exact).max() < 0.03 and np.abs(sto - exact).mean() < 0.01
+
+
+@pytest.mark.parametrize("delta", [0.3, 1.5])
+def test_merged_and_settled_against_monte_carlo(linespace, tmp_path, delta):
+    """AO under a tessellated plate (y = 1, an L-shaped hole, diagonals both ways, a fan, a
+    flipped triangle) beside a tessellated wall standing on the floor, δ smaller and larger than
+    their features, with and without falloff: the default engine (coplanar neighbours merged,
+    cells settled within δ) against Monte Carlo over the triangles, and against the engine
+    with both off to rounding (points off the wall's foot)."""
+    from test_adversarial import tessellated_plate_and_wall
+
+    scene, tris = write_scene(tmp_path, tessellated_plate_and_wall(), delta)
+    extra = [[x, 0.0, z] for x in (-0.5, 0.0, 0.25) for z in (-0.2, 0.0, 0.2)] + [[0.6, 0.0, 0.0], [0.6 - 1e-7, 0.0, 0.3], [0.59, 0.0, -0.1]]
+    tri, pos, nrm = floor_points(extra=extra)
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, tri, pos, nrm)
+    q = dict(np.load(q_path))
+    away = np.abs(pos[:, 0] - 0.6) > 1e-3
+    for falloff in (False, True):
+        f = ("--falloff", str(falloff).lower())
+        got = shade_ao(linespace, tmp_path, scene, q_path, *f)
+        check(got, reference_ao(tris, q, delta, falloff, m=256))
+        off = shade_ao(linespace, tmp_path, scene, q_path, *f, "--no-merge-coplanar", "--no-settle-near")
+        assert np.abs(off - got)[away].max() < 1e-5
