@@ -473,8 +473,8 @@ pub fn coplanar(data: &[u8]) {
     for (k, (x, z)) in a.iter().zip(&b).enumerate() {
         assert!(x.is_finite() && (0.0..=1.0).contains(x), "query {k}: AO {x}");
         // Queries the boundary rule moves 1e-7 δ off a touching occluder are compared only
-        // for range: there, trees over multi-point tiles disagree with one-point trees by up
-        // to 2e-2 with either occluder model (fuzz/open/coplanar/README.md).
+        // for range: there the merged and the triangle model still disagree by up to 5e-4
+        // (one-point tiles; see docs/fuzzing.md, Open).
         if linespace_render::limit::moved(&scene, &bvh, &queries[k], delta).is_some() {
             continue;
         }

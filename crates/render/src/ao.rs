@@ -71,8 +71,8 @@ pub fn ambient_occlusion(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &
 /// Prepare an ambient-occlusion run (see [`Prepared`]): the queries on their triangle's
 /// boundary or touched by an occluder moved inside.
 pub fn prepare_ao(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions) -> Prepared {
-    let moved = crate::limit::interior_limit(scene, bvh, queries, |_| ao.delta).into_owned();
-    Prepared { queries: moved, exact: None, made_for: (false, false), ao_delta: Some(ao.delta.to_bits()) }
+    let (moved, which) = crate::limit::interior_limit(scene, bvh, queries, |_| ao.delta);
+    Prepared { queries: moved.into_owned(), exact: None, made_for: (false, false), ao_delta: Some(ao.delta.to_bits()), moved: which }
 }
 
 /// [`ambient_occlusion`] of a prepared run (prepared with the same δ; else it is prepared again).
@@ -87,7 +87,7 @@ pub fn ambient_occlusion_prepared(scene: &Scene, bvh: &SceneBvh, p: &Prepared, a
     }
     let mut out = vec![0f32; queries.len()];
     let mut stats = match opts.method {
-        Method::Exact | Method::Aov => analytic(scene, bvh, queries, ao, opts, &mut out),
+        Method::Exact | Method::Aov => analytic(scene, bvh, queries, &p.moved, ao, opts, &mut out),
         Method::Stochastic { samples } => stochastic(scene, bvh, queries, ao, samples, opts, &mut out),
     };
     if let Method::Stochastic { .. } = opts.method {
@@ -207,12 +207,17 @@ fn tiny_square(x: DVec3, n: DVec3, h: f64) -> Vec<DVec3> {
     vec![x + (t + b) * h, x + (b - t) * h, x - (t + b) * h, x + (t - b) * h]
 }
 
-fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> Vec<AoTile> {
-    tiles_of(scene, bvh, queries, group, ao, opts, false)
+fn tiles(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> Vec<AoTile> {
+    tiles_of(scene, bvh, queries, moved, group, ao, opts, false)
 }
 
 /// The tiles of a group; with `first_only`, the untiled group with its first selection.
-fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions, first_only: bool) -> Vec<AoTile> {
+/// Queries the boundary rule moved (`moved`, increasing indices) get a tile of their own: next
+/// to a touching occluder, whose plane would cut a wider tile's source into a sliver holding
+/// the point, a tile's tree can misclass rays that a one-point tree gets right (see
+/// ARCHITECTURE, Not done).
+#[allow(clippy::too_many_arguments)]
+fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], group: &[u32], ao: &AoOptions, opts: &ShadeOptions, first_only: bool) -> Vec<AoTile> {
     let t0 = Instant::now();
     let q0 = &queries[group[0] as usize];
     let tri = scene.triangle(q0.triangle as usize);
@@ -244,7 +249,24 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao:
         let (cands, _) = sel(&region);
         return vec![AoTile { triangle: q0.triangle, index: 0, side, points: group.to_vec(), cands, region, plane, degenerate, select_seconds: 0.0, unit: 0 }];
     }
-    let mut out: Vec<AoTile> = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), None, sel)
+    let mut pieces = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), None, sel);
+    if !degenerate && !moved.is_empty() {
+        let mut alone = Vec::new();
+        for t in &mut pieces {
+            if t.points.len() > 1 && t.points.iter().any(|q| moved.binary_search(q).is_ok()) {
+                let (m, rest): (Vec<u32>, Vec<u32>) = t.points.iter().partition(|q| moved.binary_search(q).is_ok());
+                alone.extend(m);
+                t.points = rest;
+            }
+        }
+        pieces.retain(|t| !t.points.is_empty());
+        for q in alone {
+            let region = rect_of(&[q]);
+            let (cands, scale) = sel(&region);
+            pieces.push(crate::shade::PointTile { points: vec![q], cands, scale, region });
+        }
+    }
+    let mut out: Vec<AoTile> = pieces
         .into_iter()
         .enumerate()
         .map(|(k, t)| AoTile {
@@ -270,10 +292,10 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao:
 /// The candidates of a receiver group's first shaft (its points' rectangle grown by δ), for
 /// the plan's cost estimate.
 pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> usize {
-    tiles_of(scene, bvh, queries, group, ao, opts, true).first().map_or(0, |t| t.cands.len())
+    tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.len())
 }
 
-fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
+fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     // Work units: the receiver groups (in `groups` order; see `ShadeOptions::units`).
     let groups = groups(scene, queries);
     let units_total = groups.len();
@@ -283,7 +305,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], ao: &AoOptions, op
         .flat_map_iter(|(k, g)| {
             // A part of a unit (see `ShadeOptions::pieces`): its tiles with index % m == j.
             let part = opts.piece_of(*k);
-            tiles(scene, bvh, queries, g, ao, opts).into_iter().filter(move |t| part.is_none_or(|(j, m)| t.index % m == j)).map(move |mut t| {
+            tiles(scene, bvh, queries, moved, g, ao, opts).into_iter().filter(move |t| part.is_none_or(|(j, m)| t.index % m == j)).map(move |mut t| {
                 t.unit = *k as u32;
                 t
             })

@@ -43,8 +43,9 @@ pub fn shadow_scale(scene: &Scene, x: DVec3) -> f64 {
 }
 
 /// The queries with those on their triangle's boundary, or touched by an occluder, moved into
-/// the triangle (see the module). Borrowed unchanged when none is.
-pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Query], scale: impl Fn(&Query) -> f64 + Sync) -> Cow<'a, [Query]> {
+/// the triangle (see the module), and the indices of those moved (increasing). Borrowed
+/// unchanged when none is.
+pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Query], scale: impl Fn(&Query) -> f64 + Sync) -> (Cow<'a, [Query]>, Vec<u32>) {
     use rayon::prelude::*;
     let moves: Vec<(usize, DVec3)> = queries
         .par_iter()
@@ -52,13 +53,13 @@ pub(crate) fn interior_limit<'a>(scene: &Scene, bvh: &SceneBvh, queries: &'a [Qu
         .filter_map(|(i, q)| moved(scene, bvh, q, scale(q)).map(|p| (i, p)))
         .collect();
     if moves.is_empty() {
-        return Cow::Borrowed(queries);
+        return (Cow::Borrowed(queries), Vec::new());
     }
     let mut out = queries.to_vec();
-    for (i, p) in moves {
+    for &(i, p) in &moves {
         out[i].position = p;
     }
-    Cow::Owned(out)
+    (Cow::Owned(out), moves.iter().map(|&(i, _)| i as u32).collect())
 }
 
 /// The point a query is answered for, when it is not its own (`s`: the configuration's size,

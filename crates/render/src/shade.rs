@@ -265,14 +265,17 @@ pub struct Prepared {
     pub(crate) made_for: (bool, bool),
     /// The scale of its boundary rule: `None` for soft shadows, δ's bits for ambient occlusion.
     pub(crate) ao_delta: Option<u64>,
+    /// The queries the boundary rule moved (indices, increasing).
+    pub(crate) moved: Vec<u32>,
 }
 
 /// Prepare a soft-shadow run (see [`Prepared`]).
 pub fn prepare(scene: &Scene, bvh: &SceneBvh, queries: &[Query], opts: &ShadeOptions) -> Prepared {
-    let moved = crate::limit::interior_limit(scene, bvh, queries, |q| crate::limit::shadow_scale(scene, q.position)).into_owned();
+    let (moved, which) = crate::limit::interior_limit(scene, bvh, queries, |q| crate::limit::shadow_scale(scene, q.position));
+    let moved = moved.into_owned();
     let exact_method = !matches!(opts.method, Method::Stochastic { .. });
     let exact = exact_method.then(|| exact_units(scene, &moved, opts));
-    Prepared { queries: moved, exact, made_for: (exact_method, opts.clusters), ao_delta: None }
+    Prepared { queries: moved, exact, made_for: (exact_method, opts.clusters), ao_delta: None, moved: which }
 }
 
 /// [`shade`] of a prepared run (made with the same options; else it is prepared again).
