@@ -82,7 +82,8 @@ impl CoplanarMerge {
                     // The neighbour runs b → a at its edge k2; a → c and c → b follow.
                     let k2 = (0..3).find(|&k| q[k] == b && q[(k + 1) % 3] == a)?;
                     let c = q[(k2 + 2) % 3];
-                    if normal.dot(c - t[0]).abs() > tol || normal.dot(q[0] - t[0]).abs() > tol || normal.dot(q[1] - t[0]).abs() > tol {
+                    // a and b are ring vertices, on the plane already.
+                    if normal.dot(c - t[0]).abs() > tol {
                         return None;
                     }
                     let m = ring.len();

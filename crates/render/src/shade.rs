@@ -163,13 +163,13 @@ impl ShadeOptions {
         self.units.is_some() || self.pieces.is_some()
     }
 
-    /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
     /// Whether exact soft-shadow trees take merged coplanar polygons (the silhouette model
     /// keeps triangles: its connectivity is theirs).
     pub(crate) fn merges_coplanar(&self) -> bool {
         self.merge_coplanar && self.occluders == Occluders::Triangles
     }
 
+    /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
     pub(crate) fn tree_fingerprint(&self, scene: &Scene) -> u64 {
         SplitMix64::from_parts(&[
             self.seed,
@@ -265,7 +265,8 @@ pub struct Prepared {
     pub(crate) made_for: (bool, bool),
     /// The scale of its boundary rule: `None` for soft shadows, δ's bits for ambient occlusion.
     pub(crate) ao_delta: Option<u64>,
-    /// The queries the boundary rule moved (indices, increasing).
+    /// The queries the boundary rule moved (indices, increasing; ambient occlusion gives each
+    /// a tile of its own).
     pub(crate) moved: Vec<u32>,
 }
 

@@ -75,7 +75,7 @@ impl VisibilityTree {
             let mut kept = true;
             // The occluder's normal: for a triangle its edges' cross product, for a (convex,
             // planar) merged polygon its area vector.
-            let normal = if occ.len() == 3 { (occ[1] - occ[0]).cross(occ[2] - occ[0]) } else { Polygon::from_slice(occ).area_vector() };
+            let normal = if occ.len() == 3 { (occ[1] - occ[0]).cross(occ[2] - occ[0]) } else { o.area_vector() };
             let band = band_plane(&up_plane, normal, COPLANAR_REL_EPS * scale);
             for c in std::iter::once(&band).chain(&clips[1..]) {
                 match o.clip_above(c, scale) {
