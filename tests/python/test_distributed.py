@@ -10,6 +10,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -25,7 +26,7 @@ from linespace import distributed  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
 sys.path.insert(0, str(ROOT / "tests" / "reference"))
-from conftest import runner  # noqa: E402
+from conftest import process_stacks, runner  # noqa: E402
 
 # Three nearby views of the Cornell box (a short dolly).
 PATH = [
@@ -261,9 +262,20 @@ def test_cli_ray_interrupt_writes_nothing(tmp_path):
         if not line and p.poll() is not None:
             break
     assert "Ray:" in line, line
+    # Keep draining stderr: a child that fills the pipe (Ray's warnings on a slow machine)
+    # blocks on write and never exits.
+    rest = []
+    drain = threading.Thread(target=lambda: rest.extend(p.stderr), daemon=True)
+    drain.start()
     time.sleep(1.0)
     os.killpg(p.pid, signal.SIGINT)
-    assert p.wait(timeout=60) != 0
+    try:
+        p.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        report = process_stacks(p.pid)
+        os.killpg(p.pid, signal.SIGKILL)
+        raise AssertionError(f"the CLI had not exited 60 s after Ctrl-C\n{''.join(rest)[-4000:]}\n{report}")
+    assert p.returncode != 0
     assert not out.exists()
 
 

@@ -29,7 +29,7 @@ import exact_reference as ref  # noqa: E402
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
 
 
-from conftest import runner  # noqa: E402  (the reference tests' CLI runner)
+from conftest import runner, wait_or_report  # noqa: E402  (the reference tests' CLI runner)
 
 
 @pytest.fixture(scope="module")
@@ -262,7 +262,7 @@ def test_ctrl_c_interrupts_a_long_call():
     time.sleep(1.0)
     t0 = time.time()
     p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    out, err = wait_or_report(p, 60)
     assert p.returncode == 3, (out, err)
     assert "interrupted" in out
     assert time.time() - t0 < 10

@@ -1,4 +1,5 @@
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -36,6 +37,44 @@ def runner():
         return p
 
     return run
+
+
+def process_stacks(pid: int) -> str:
+    """What a process that will not exit is doing: each thread's name, state and kernel wait
+    channel (from /proc), and its native stacks when gdb is installed. For the failure message
+    of tests that wait for a process to stop (so a hang on a loaded machine can be diagnosed)."""
+    lines = []
+    tasks = Path(f"/proc/{pid}/task")
+    for t in sorted(tasks.iterdir(), key=lambda t: int(t.name)) if tasks.exists() else []:
+        try:
+            comm = (t / "comm").read_text().strip()
+            state = (t / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            wchan = (t / "wchan").read_text().strip()
+        except OSError:
+            continue
+        lines.append(f"thread {t.name} {comm}: state {state}, waiting in {wchan or '-'}")
+    gdb = shutil.which("gdb")
+    if gdb:
+        try:
+            r = subprocess.run([gdb, "-p", str(pid), "-batch", "-ex", "thread apply all bt 30"],
+                               capture_output=True, text=True, timeout=60)
+            lines.append(r.stdout[-20000:])
+        except (subprocess.TimeoutExpired, OSError) as e:
+            lines.append(f"gdb: {e}")
+    return "\n".join(lines)
+
+
+def wait_or_report(p: subprocess.Popen, timeout: float, pids=()):
+    """p.communicate(timeout): the process's (stdout, stderr); when it has not exited in time,
+    an AssertionError naming what it (and `pids`, e.g. its workers) was doing, after a kill."""
+    try:
+        return p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        report = "\n".join(process_stacks(q) for q in (p.pid, *pids))
+        p.kill()
+        out, err = p.communicate()
+        raise AssertionError(f"process {p.pid} had not exited {timeout} s after the signal\n"
+                             f"stderr tail: {(err or '')[-4000:]}\n{report}")
 
 
 def write_queries(path: Path, tri, pos, nrm):
