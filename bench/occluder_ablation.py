@@ -5,8 +5,10 @@ engine before them), and the stochastic baseline at 1024 rays per point for the 
 
   python3 bench/occluder_ablation.py [--width 320 --height 180] [--out docs/results/ablation]
 
-Levers: --no-merge-coplanar (every triangle its own occluder; exact soft shadows and AO) and
---no-settle-near (AO cells hidden within δ by an occluder near the whole tile are not settled).
+Levers: --no-merge-coplanar (every triangle its own occluder; exact soft shadows and AO),
+--no-settle-near (AO cells hidden within δ by an occluder near the whole tile are not settled) and
+--no-mesh-events (with settled cells, every edge of a near occluder is an event, as without mesh
+connectivity). "both off" is the engine before these levers (mesh events need settled cells).
 Writes results.json (every run's wall seconds and counters, and the largest difference of each
 variant from the default) and README.md (the tables).
 """
@@ -44,6 +46,7 @@ VARIANTS = {
     "default": [],
     "no merge": ["--no-merge-coplanar"],
     "no settle": ["--no-settle-near"],
+    "no mesh events": ["--no-mesh-events"],
     "both off": ["--no-merge-coplanar", "--no-settle-near"],
     "stochastic 1024": ["--method", "stochastic", "--samples", "1024"],
 }
@@ -71,25 +74,28 @@ def main() -> int:
     ap.add_argument("--binary", type=Path, default=ROOT / "target/release/linespace")
     ap.add_argument("--out", type=Path, default=ROOT / "docs/results/ablation")
     ap.add_argument("--only", default="", help="comma-separated scene names")
+    ap.add_argument("--mode", default="", choices=["", "ao", "shadows"], help="run only these rows (the others are kept from an existing results.json)")
     ap.add_argument("--variants", default="", help="comma-separated variants to (re)run, kept with the other rows' runs in an existing results.json")
     a = ap.parse_args()
     only = {s for s in a.only.split(",") if s}
     variants = {v for v in a.variants.split(",") if v} or set(VARIANTS)
     old = {}
-    if (a.out / "results.json").exists() and a.variants:
+    if (a.out / "results.json").exists() and (a.variants or a.mode or only):
         old = {(r["scene"], r["mode"], r["delta"]): r for r in json.loads((a.out / "results.json").read_text())}
     rows = []
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
         for name, scene, mode, delta in CASES:
-            if only and name not in only:
+            if (only and name not in only) or (a.mode and mode != a.mode):
+                if (name, mode, delta) in old:
+                    rows.append(old[(name, mode, delta)])
                 continue
             if not (ROOT / scene).exists():
                 continue
             row = old.get((name, mode, delta)) or {"scene": name, "mode": mode, "delta": delta, "width": a.width, "height": a.height, "runs": {}}
             base = None
             for v, flags in VARIANTS.items():
-                if mode == "shadows" and v in ("no settle",):
+                if mode == "shadows" and v in ("no settle", "no mesh events"):
                     continue
                 if v not in variants and v != "default":
                     continue
@@ -114,18 +120,22 @@ def main() -> int:
         "same points for every column. Ratios are against the engine with both levers off "
         "(the engine before them) and against the stochastic baseline at 1024 rays.",
         "",
-        "| scene | mode | δ | both off s | no merge s | no settle s | default s | default vs both off | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | mode | δ | both off s | no merge s | no settle s | no mesh events s | default s | default vs both off | default vs no mesh events | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         R = r["runs"]
         d, off, st = R["default"], R["both off"], R["stochastic 1024"]
         ns = R.get("no settle", {}).get("seconds")
+        ne = R.get("no mesh events", {}).get("seconds")
+        ne_ratio = "" if ne is None else f"×{ne / d['seconds']:.2f}"
+        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events") if v in R]
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
-            f"{'' if ns is None else f'{ns:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
+            f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
+            f"{ne_ratio} | "
             f"×{st['seconds'] / d['seconds']:.2f} | {st['seconds']:.2f} ({st['tracer']}) | {off['occluders_mean']:.0f} → {d['occluders_mean']:.0f} | "
-            f"{off['fragments']} → {d['fragments']} | {max(off['max_rel_diff'], R['no merge']['max_rel_diff']):.1e} |"
+            f"{off['fragments']} → {d['fragments']} | {max(diffs):.1e} |"
         )
     lines += ["", "Max diff: the largest difference of the exact variants from the default, relative to the image's largest value (float32 outputs).", ""]
     (a.out / "README.md").write_text("\n".join(lines))

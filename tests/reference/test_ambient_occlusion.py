@@ -239,3 +239,56 @@ def test_merged_and_settled_against_monte_carlo(linespace, tmp_path, delta):
         check(got, reference_ao(tris, q, delta, falloff, m=256))
         off = shade_ao(linespace, tmp_path, scene, q_path, *f, "--no-merge-coplanar", "--no-settle-near")
         assert np.abs(off - got)[away].max() < 1e-5
+
+
+def bumpy_blob_and_folded_sheet():
+    """A closed bumpy blob (an icosahedron subdivided twice, vertices pushed out by a function of
+    their position, every fifth face wound the other way) sunk into the floor, and a folded open
+    sheet (a V of 6 x 6 grid cells, diagonals both ways) over part of the floor: mesh faces near
+    every point of a tile whose shared edges are, or are not, events."""
+    t = (1 + 5 ** 0.5) / 2
+    v = np.array([(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)], float)
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6), (7, 1, 8),
+         (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    tris = [[v[a], v[b], v[c]] for a, b, c in f]
+    for _ in range(2):
+        mid = lambda a, b: (a + b) / np.linalg.norm(a + b)
+        tris = [s for a, b, c in tris for s in ([a, mid(a, b), mid(c, a)], [mid(a, b), b, mid(b, c)], [mid(c, a), mid(b, c), c], [mid(a, b), mid(b, c), mid(c, a)])]
+    centre, r = np.array([0.25, 0.12, -0.1]), 0.4
+    push = lambda p: centre + p * r * (1 + 0.15 * np.sin(5 * p[0]) * np.cos(4 * p[1] + 1) * np.sin(3 * p[2]))
+    out = []
+    for k, tri in enumerate(tris):
+        tri = [push(p) for p in tri]
+        out.append(tri[::-1] if k % 5 == 0 else tri)
+    xs, zs = np.linspace(-1.1, -0.1, 7), np.linspace(-0.2, 0.9, 7)
+    h = lambda x: 0.25 + 0.8 * abs(x + 0.6)
+    for i in range(6):
+        for j in range(6):
+            a, b = (xs[i], h(xs[i]), zs[j]), (xs[i + 1], h(xs[i + 1]), zs[j])
+            c, d = (xs[i + 1], h(xs[i + 1]), zs[j + 1]), (xs[i], h(xs[i]), zs[j + 1])
+            out += [[a, b, c], [a, c, d]] if (i + j) % 2 else [[a, b, d], [b, c, d]]
+    return [[list(map(float, p)) for p in tri] for tri in out]
+
+
+@pytest.mark.parametrize("delta", [0.3, 1.5])
+def test_mesh_events_against_monte_carlo(linespace, tmp_path, delta):
+    """AO on the floor beside and under connected meshes (`bumpy_blob_and_folded_sheet`), δ
+    smaller and larger than their features, with and without falloff, at random points, at
+    points next to where the blob meets the floor and under the sheet's fold: the default
+    engine (mesh events with settled cells) against Monte Carlo over the triangles, and against
+    the engine without mesh events to rounding."""
+    scene, tris = write_scene(tmp_path, bumpy_blob_and_folded_sheet(), delta)
+    # The blob's footprint on the floor (where it crosses y = 0), found from the triangles.
+    rim = [[0.25 + 0.41 * np.cos(a), 0.0, -0.1 + 0.41 * np.sin(a)] for a in (0.3, 2.0, 4.0)]
+    extra = rim + [[-0.6, 0.0, 0.3], [-0.6, 0.0, -0.1], [-0.3, 0.0, 0.5], [0.7, 0.0, -0.1]]
+    tri, pos, nrm = floor_points(extra=extra)
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, tri, pos, nrm)
+    q = dict(np.load(q_path))
+    for falloff in (False, True):
+        f = ("--falloff", str(falloff).lower())
+        got = shade_ao(linespace, tmp_path, scene, q_path, *f)
+        check(got, reference_ao(tris, q, delta, falloff, m=128))
+        off = shade_ao(linespace, tmp_path, scene, q_path, *f, "--no-mesh-events")
+        assert np.abs(off - got).max() < 1e-5

@@ -170,6 +170,11 @@ struct EngineArgs {
     /// settling cells wholly occluded within δ buys; same values to rounding).
     #[arg(long)]
     no_settle_near: bool,
+    /// Exact ambient occlusion with settled cells: every edge of an occluder near the whole
+    /// tile is a hyperplane, as in the thesis (to measure what mesh events buy; same values to
+    /// rounding).
+    #[arg(long)]
+    no_mesh_events: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -223,8 +228,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near) {
-            return Err("--no-merge-coplanar and --no-settle-near measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events) {
+            return Err("--no-merge-coplanar, --no-settle-near and --no-mesh-events measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -248,6 +253,7 @@ impl EngineArgs {
             warm: None,
             merge_coplanar: !self.no_merge_coplanar,
             settle_near: !self.no_settle_near,
+            mesh_events: !self.no_mesh_events,
         })
     }
 

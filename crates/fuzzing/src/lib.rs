@@ -302,7 +302,8 @@ pub fn shadows(data: &[u8]) {
 
 /// Ambient occlusion: the visibility tree of the same configurations (the floor under the
 /// occluders, δ from the bytes): AO in [0, 1], equal across trees with different random
-/// choices (one under a budget that restarts it within queries), validating trees.
+/// choices and levers (mesh events; settled cells without them; every first hit sorted under a
+/// budget that restarts the tree within queries), validating trees.
 pub fn ao(data: &[u8]) {
     use linespace_visibility::ao::hemisphere::Hemisphere;
     use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
@@ -314,21 +315,36 @@ pub fn ao(data: &[u8]) {
     let occ: Vec<(u32, [DVec3; 3])> = cfg.occluders.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, t.map(|p| p - DVec3::Y * delta))).collect();
     let params = AoParams { delta, falloff, depth: DepthLimit::Sphere, weighting: Default::default() };
     let hemi = Hemisphere::new(1);
-    let mut a = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 1);
+    // Tree a knows the occluders' mesh connectivity (grid coordinates share edges often):
+    // mesh events when it settles cells.
+    let all: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
+    let topo = linespace_geom::topology::MeshTopology::build(&all, has_plane);
+    let mut a = VisibilityTree::with_mesh(&source, DVec3::Y, delta, occ.iter().copied(), 1, &topo, &|i| all[i as usize]);
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     b.set_budget(b.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
-    // One tree settles cells occluded within δ, the other sorts every first hit.
+    // One tree settles cells occluded within δ, the other sorts every first hit; a third
+    // settles without mesh events.
     b.set_settle_near(false);
-    let mut points = cfg.points.clone();
-    points.extend(contact_points(&occ.iter().map(|(_, t)| *t).collect::<Vec<_>>(), 3).into_iter().filter(|p| p.x.abs().max(p.z.abs()) <= span));
-    for &x in &points {
-        let (oa, ob) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi));
+    let mut c = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 3);
+    for &x in &cfg.points {
+        let (oa, ob, oc) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi), c.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
-        assert!((oa - ob).abs() <= 1e-6, "trees disagree at {x}: {oa} {ob}");
+        assert!((oa - ob).abs() <= 1e-6 && (oa - oc).abs() <= 1e-6, "trees disagree at {x}: {oa} (mesh events) {ob} (first hits) {oc} (settled)");
+    }
+    // Points exactly where an occluder meets the floor: an occluder seen edge on from them is
+    // cut out of different rays by different trees (which rays it "hides" there is a choice of
+    // limit, and the value jumps across the contact line; the renderer answers such points
+    // 1e-7 δ inside, see `limit`), so they are checked for range only (see docs/fuzzing.md).
+    let contacts: Vec<DVec3> = contact_points(&occ.iter().map(|(_, t)| *t).collect::<Vec<_>>(), 3).into_iter().filter(|p| p.x.abs().max(p.z.abs()) <= span).collect();
+    for &x in &contacts {
+        for o in [a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi), c.occlusion(x, &params, &hemi)] {
+            assert!(o.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&o), "AO {o} out of [0, 1] at contact point {x}");
+        }
     }
     a.validate().unwrap();
     b.validate().unwrap();
+    c.validate().unwrap();
     // Through the renderer: the floor's vertices, edges and contact points.
     let shifted: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
     let (scene, bvh, queries) = boundary_scene(&cfg, &shifted, false);

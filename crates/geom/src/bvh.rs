@@ -26,6 +26,8 @@ pub struct SceneBvh {
     tris: Vec<[DVec3; 3]>,
     /// Coplanar neighbours merged into convex polygons, made on first use.
     coplanar: std::sync::OnceLock<crate::merge::CoplanarMerge>,
+    /// The triangles' mesh connectivity, made on first use.
+    topology: std::sync::OnceLock<crate::topology::MeshTopology>,
 }
 
 /// A closest hit: the caller's triangle id and the distance along the (unit or not) direction.
@@ -42,9 +44,16 @@ impl SceneBvh {
     pub fn coplanar(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool + Copy) -> &crate::merge::CoplanarMerge {
         self.coplanar.get_or_init(|| {
             let big = self.tris.iter().flatten().map(|p| p.abs().max_element()).fold(0.0, f64::max);
-            let topo = crate::topology::MeshTopology::build(&self.tris, has_plane);
-            crate::merge::CoplanarMerge::build(&self.tris, &topo, has_plane, 1e-12 * big, crate::merge::MAX_MERGED_VERTICES)
+            let topo = self.topology(has_plane);
+            crate::merge::CoplanarMerge::build(&self.tris, topo, has_plane, 1e-12 * big, crate::merge::MAX_MERGED_VERTICES)
         })
+    }
+
+    /// The triangles' mesh connectivity ([`crate::topology`]; triangles for which `has_plane`
+    /// is false link nothing). Made once, by the first caller (every caller must pass the same
+    /// `has_plane`).
+    pub fn topology(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool) -> &crate::topology::MeshTopology {
+        self.topology.get_or_init(|| crate::topology::MeshTopology::build(&self.tris, has_plane))
     }
 
     pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
@@ -55,6 +64,7 @@ impl SceneBvh {
         if f32_tris.is_empty() {
             return SceneBvh {
                 coplanar: Default::default(),
+                topology: Default::default(),
                 bvh2: Bvh2::default(),
                 cw: CwBvh::default(),
                 cw_tris: Vec::new(),
@@ -68,7 +78,7 @@ impl SceneBvh {
         let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
         let cw_ids = cw.primitive_indices.clone();
         let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
-        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec(), coplanar: Default::default() }
+        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec(), coplanar: Default::default(), topology: Default::default() }
     }
 
     pub fn len(&self) -> usize {

@@ -218,6 +218,7 @@ impl Engine {
             warm: self.warm.clone(),
             merge_coplanar: true,
             settle_near: true,
+            mesh_events: true,
         }
     }
 }

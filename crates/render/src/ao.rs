@@ -337,7 +337,14 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
         }
         let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
         let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
-        let mut tree = VisibilityTree::new(&Polygon::from_slice(&tile.region), tile.plane.n, ao.delta, occluders.iter().map(|(i, v)| (*i, v)), seed);
+        let region = Polygon::from_slice(&tile.region);
+        let occ = occluders.iter().map(|(i, v)| (*i, v));
+        let settles = opts.settle_near && !ao.falloff && ao.depth == DepthLimit::Sphere;
+        let mut tree = if settles && opts.mesh_events {
+            VisibilityTree::with_mesh(&region, tile.plane.n, ao.delta, occ, seed, bvh.topology(has_plane), &|i| scene.triangle(i as usize))
+        } else {
+            VisibilityTree::new(&region, tile.plane.n, ao.delta, occ, seed)
+        };
         tree.set_reuse(opts.reuse);
         tree.set_budget(opts.tree_budget_bytes);
         tree.set_settle_near(opts.settle_near);

@@ -86,6 +86,11 @@ pub struct ShadeOptions {
     /// of it (`VisibilityTree::set_settle_near`). Off: every hit is a first hit, as in the
     /// thesis; the values agree to rounding.
     pub settle_near: bool,
+    /// Exact ambient occlusion with settled cells: the edges between two faces near every
+    /// point of the tile that it sees the same way are no events (`VisibilityTree::with_mesh`,
+    /// `set_mesh_events`). Off: every edge of a near occluder is a hyperplane; the values agree
+    /// to rounding.
+    pub mesh_events: bool,
 }
 
 /// How the occlusion trees treat occluders.
@@ -115,6 +120,7 @@ impl Default for ShadeOptions {
             warm: None,
             merge_coplanar: true,
             settle_near: true,
+            mesh_events: true,
         }
     }
 }

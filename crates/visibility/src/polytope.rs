@@ -302,3 +302,125 @@ pub fn polytopes_for(
         (None, None) => {}
     }
 }
+
+/// Which side of a face's plane (normal `(occ[1] − occ[0]) × (occ[2] − occ[0])`) every vertex
+/// of the polygon `source` lies on: `Some(true)` all strictly positive, `Some(false)` all
+/// strictly negative, `None` when the polygon touches or crosses the plane (within
+/// `PLANE_REL_EPS` of `scale`). Two faces across an edge that a source sees the same way
+/// (their normals made consistent across it) bound no visual event for lines from the source.
+pub fn facing(occ: &[DVec3], source: &[DVec3], scale: f64) -> Option<bool> {
+    let n = (occ[1] - occ[0]).cross(occ[2] - occ[0]);
+    let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * n.length();
+    let (mut pos, mut neg) = (true, true);
+    for y in source {
+        let v = n.dot(*y - occ[0]);
+        pos &= v > tol;
+        neg &= v < -tol;
+    }
+    if pos {
+        Some(true)
+    } else if neg {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// Whether some line from `x` through the convex fragment `frag` passes through the interior of
+/// the segment `a`–`b` (on line `h`), for the event tests of both trees. `frag` lies on
+/// `plane`, with `x` strictly on its positive side; `reach` is the query's scale for the
+/// tolerance. The fragment must straddle the plane through `x` and `h` by the queries' own
+/// split test (so that a split by `h` always divides it, and an edge never splits a fragment
+/// twice), and the fragment's chord on that plane must overlap the segment's projection from
+/// `x` (its part on the fragment's side of `x`). When `x` lies on `h` (the plane through them
+/// is undefined) the answer is `on_line`.
+pub fn fragment_meets_segment(x: DVec3, reach: f64, frag: &Polygon, plane: &Plane, h: &PluckerLine, a: DVec3, b: DVec3, on_line: bool) -> bool {
+    let (w, c) = h.side_plane_through(x);
+    let wl = w.length();
+    if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
+        return on_line;
+    }
+    let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
+    // The chord: where the fragment's boundary crosses the plane (values c − y · w).
+    let f: SmallVec<[f64; 8]> = frag.v.iter().map(|y| c - y.dot(w)).map(|v| if v.abs() <= tol { 0.0 } else { v }).collect();
+    if !(f.iter().any(|&v| v > 0.0) && f.iter().any(|&v| v < 0.0)) {
+        return false;
+    }
+    let mut chord: SmallVec<[DVec3; 2]> = SmallVec::new();
+    let k = frag.v.len();
+    for i in 0..k {
+        let (fa, fb) = (f[i], f[(i + 1) % k]);
+        if fa == 0.0 {
+            chord.push(frag.v[i]);
+        } else if (fa > 0.0 && fb < 0.0) || (fa < 0.0 && fb > 0.0) {
+            chord.push(frag.v[i] + (frag.v[(i + 1) % k] - frag.v[i]) * (fa / (fa - fb)));
+        }
+    }
+    if chord.len() < 2 {
+        return false;
+    }
+    let (c1, c2) = (chord[0], chord[chord.len() - 1]);
+    // The segment's part on the fragment's side of x, projected from x onto the plane.
+    let dx = plane.eval(x);
+    let (da, db) = (plane.eval(a), plane.eval(b));
+    let limit = dx * (1.0 - 1e-12);
+    let (mut a, mut b, mut da, mut db) = (a, b, da, db);
+    if da >= limit && db >= limit {
+        return false;
+    }
+    if da >= limit {
+        let t = (da - limit) / (da - db);
+        a += (b - a) * t;
+        da = limit;
+    } else if db >= limit {
+        let t = (db - limit) / (db - da);
+        b += (a - b) * t;
+        db = limit;
+    }
+    let project = |p: DVec3, dp: f64| x + (p - x) * (dx / (dx - dp));
+    let (pa, pb) = (project(a, da), project(b, db));
+    let axis = c2 - c1;
+    let len2 = axis.length_squared();
+    if !(len2 > 0.0) {
+        return false;
+    }
+    let (ta, tb) = ((pa - c1).dot(axis) / len2, (pb - c1).dot(axis) / len2);
+    let (lo, hi) = (ta.min(tb), ta.max(tb));
+    let eps = 1e-9;
+    lo.max(0.0) < hi.min(1.0) - eps
+}
+
+/// The events of `events` (indices; `owners` gives the polytopes on either side of each, the
+/// second `u32::MAX` when none) that may cross a cell whose polytopes are `list`: those with a
+/// polytope of `list` on either side (a line through an edge's interior is a limit of lines
+/// through its faces, so an edge none of whose faces has lines in the cell has none in its
+/// interior), without those `drop` rejects. `mark` is scratch of at least `polytopes` entries,
+/// left all false.
+pub fn events_in_cell(
+    mark: &mut Vec<bool>,
+    polytopes: usize,
+    list: &[u32],
+    events: &[u32],
+    owners: impl Fn(u32) -> [u32; 2],
+    drop: impl Fn([u32; 2]) -> bool,
+) -> Vec<u32> {
+    if events.is_empty() {
+        return Vec::new();
+    }
+    mark.resize(polytopes, false);
+    for &o in list {
+        mark[o as usize] = true;
+    }
+    let out = events
+        .iter()
+        .copied()
+        .filter(|&e| {
+            let [a, b] = owners(e);
+            !drop([a, b]) && (mark[a as usize] || (b != u32::MAX && mark[b as usize]))
+        })
+        .collect();
+    for &o in list {
+        mark[o as usize] = false;
+    }
+    out
+}

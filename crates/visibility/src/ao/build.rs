@@ -2,7 +2,9 @@
 //! 3.4.1), depth culling (Fig. 3.18), BSP(RO) with the inherited hit (Fig. 3.17), and occluder
 //! location in all leaves, right ones included (Algorithm 8).
 
+use super::events::MeshFace;
 use super::{Inner, Leaf, Ref, Slot, VisibilityTree, NO_HIT};
+use linespace_geom::topology::MeshTopology;
 use crate::occlusion::TreeStats;
 use crate::polytope::{locate_in_chain, Polytope};
 use linespace_geom::plucker::PluckerLine;
@@ -45,6 +47,35 @@ impl VisibilityTree {
         occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
     ) -> VisibilityTree {
+        Self::build(source, up, reach, occluders, seed, None)
+    }
+
+    /// [`VisibilityTree::new`] knowing the occluders' mesh connectivity (`topology` over the
+    /// scene's triangles, `triangle` giving scene triangle `i`'s vertices): with settled cells
+    /// (no falloff, the true sphere), the edges between two faces near every point of the
+    /// source that it sees the same way are then no events (see
+    /// [`VisibilityTree::set_mesh_events`]). Occluders that are not scene triangles kept whole
+    /// (merged polygons, clipped or split ones) have every edge as an event.
+    pub fn with_mesh(
+        source: &Polygon,
+        up: DVec3,
+        reach: f64,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
+        seed: u64,
+        topology: &MeshTopology,
+        triangle: &dyn Fn(u32) -> [DVec3; 3],
+    ) -> VisibilityTree {
+        Self::build(source, up, reach, occluders, seed, Some((topology, triangle)))
+    }
+
+    fn build(
+        source: &Polygon,
+        up: DVec3,
+        reach: f64,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
+        seed: u64,
+        mesh: Option<(&MeshTopology, &dyn Fn(u32) -> [DVec3; 3])>,
+    ) -> VisibilityTree {
         let origin = source.centroid();
         let src = source.translated(-origin);
         let n = up.normalize_or_zero();
@@ -64,6 +95,7 @@ impl VisibilityTree {
         ];
         let mut polytopes = Vec::new();
         let mut planes = Vec::new();
+        let mut faces: Vec<Option<MeshFace>> = Vec::new();
         let mut count = 0;
         for (id, occ) in occluders {
             count += 1;
@@ -72,6 +104,9 @@ impl VisibilityTree {
             if o.v.len() < 3 {
                 continue;
             }
+            // A scene triangle given as it is (not a merged polygon): its mesh neighbours.
+            let face = mesh.filter(|_| occ.len() == 3).and_then(|(topo, tri)| MeshFace::of(id, occ, &tri(id), topo));
+            let given = face.is_some().then(|| o.v.clone());
             let mut kept = true;
             // The occluder's normal: for a triangle its edges' cross product, for a (convex,
             // planar) merged polygon its area vector.
@@ -99,20 +134,25 @@ impl VisibilityTree {
                 continue;
             }
             let o_plane = Plane::from_point_normal(o.centroid(), av / area);
+            // Kept whole by the clips (the same vertices) and the source not split by its plane.
+            let intact = given.is_some_and(|g| g[..] == o.v[..]);
             match src.split_plane(&o_plane, scale) {
                 (Some(a), Some(c)) => {
                     polytopes.push(Polytope::new(&a, false, &o, id));
                     planes.push(o_plane);
                     polytopes.push(Polytope::new(&c, false, &o, id));
                     planes.push(o_plane.flipped());
+                    faces.extend([None, None]);
                 }
                 (Some(p), None) => {
                     polytopes.push(Polytope::new(&p, true, &o, id));
                     planes.push(o_plane);
+                    faces.push(if intact { face } else { None });
                 }
                 (None, Some(p)) => {
                     polytopes.push(Polytope::new(&p, true, &o, id));
                     planes.push(o_plane.flipped());
+                    faces.push(if intact { face } else { None });
                 }
                 (None, None) => {}
             }
@@ -130,6 +170,7 @@ impl VisibilityTree {
             nodes: Vec::new(),
             leaves: Vec::new(),
             root: Ref::FREE,
+            near_root: Ref::FREE,
             pieces: HashMap::new(),
             shafts: Vec::new(),
             shaft_bytes: 0,
@@ -141,6 +182,13 @@ impl VisibilityTree {
             cover_first: true,
             settle_near: true,
             settled_for: None,
+            has_mesh: mesh.is_some(),
+            mesh_events: true,
+            faces,
+            near: Vec::new(),
+            lone: Vec::new(),
+            events: Vec::new(),
+            mark: Vec::new(),
             validate_each_expansion: false,
             budget: usize::MAX,
         };
@@ -160,13 +208,22 @@ impl VisibilityTree {
         self.nodes = Vec::new();
         self.leaves = Vec::new();
         self.leaf_bytes = 0;
-        self.root = if base == 0 {
+        // With mesh events the near occluders have a tree of their own (see `events`).
+        let (near, far): (Vec<u32>, Vec<u32>) = (0..base as u32).partition(|&o| self.is_near(o));
+        self.root = if far.is_empty() {
             Ref::FREE
         } else {
-            let all: Vec<u32> = (0..base as u32).collect();
-            self.leaf_bytes = all.capacity() * 4;
-            self.leaves.push(Leaf { hit: NO_HIT, culled: true, list: all });
-            Ref::leaf(0)
+            self.leaf_bytes += far.capacity() * 4;
+            self.leaves.push(Leaf { hit: NO_HIT, culled: true, list: far, events: Vec::new() });
+            Ref::leaf(self.leaves.len() - 1)
+        };
+        self.near_root = if near.is_empty() {
+            Ref::FREE
+        } else {
+            let events: Vec<u32> = (0..self.events.len() as u32).collect();
+            self.leaf_bytes += (near.capacity() + events.capacity()) * 4;
+            self.leaves.push(Leaf { hit: NO_HIT, culled: true, list: near, events });
+            Ref::leaf(self.leaves.len() - 1)
         };
         self.note_memory();
     }
@@ -174,13 +231,15 @@ impl VisibilityTree {
     pub(super) fn get_slot(&self, slot: Slot) -> Ref {
         match slot {
             Slot::Root => self.root,
+            Slot::NearRoot => self.near_root,
             Slot::Child { node, side } => self.nodes[node as usize].child[side as usize],
         }
     }
 
-    fn set_slot(&mut self, slot: Slot, r: Ref) {
+    pub(super) fn set_slot(&mut self, slot: Slot, r: Ref) {
         match slot {
             Slot::Root => self.root = r,
+            Slot::NearRoot => self.near_root = r,
             Slot::Child { node, side } => self.nodes[node as usize].child[side as usize] = r,
         }
     }
@@ -277,7 +336,7 @@ impl VisibilityTree {
     /// rays all hit `hit` that can come before it, each restricted to what lies in front of
     /// H's plane (crossing occluders are cut, not assumed away) and inside H's shaft (dense
     /// neighbours whose planes all cross H's are dropped unless they reach into the shaft).
-    fn cull(&mut self, list: Vec<u32>, hit: u32) -> Vec<u32> {
+    pub(super) fn cull(&mut self, list: Vec<u32>, hit: u32) -> Vec<u32> {
         let mut out = Vec::with_capacity(list.len());
         for q in list {
             self.stats.depth_tests += 1;
@@ -366,7 +425,7 @@ impl VisibilityTree {
     /// replaced by BSP(RO): left leaves keep the inherited hit, the right leaf hits RO, and the
     /// other occluders are located in all of them. Returns what now stands at `slot`.
     pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon) -> Ref {
-        let Leaf { hit, culled, list } = std::mem::take(&mut self.leaves[leaf]);
+        let Leaf { hit, culled, list, .. } = std::mem::take(&mut self.leaves[leaf]);
         self.leaf_bytes -= list.capacity() * 4;
         let list = if hit != NO_HIT && !culled { self.cull(list, hit) } else { list };
         if list.is_empty() {
@@ -390,7 +449,7 @@ impl VisibilityTree {
             if !l.is_empty() {
                 self.leaf_bytes += l.capacity() * 4;
                 self.nodes[first + i].child[0] = Ref::leaf(self.leaves.len());
-                self.leaves.push(Leaf { hit, culled: true, list: l });
+                self.leaves.push(Leaf { hit, culled: true, list: l, events: Vec::new() });
             }
         }
         if self.settles(pick) {
@@ -400,7 +459,7 @@ impl VisibilityTree {
         } else if !right.is_empty() {
             self.leaf_bytes += right.capacity() * 4;
             self.nodes[first + k - 1].child[1] = Ref::leaf(self.leaves.len());
-            self.leaves.push(Leaf { hit: pick, culled: false, list: right });
+            self.leaves.push(Leaf { hit: pick, culled: false, list: right, events: Vec::new() });
         }
         let r = Ref(first as u32);
         self.set_slot(slot, r);

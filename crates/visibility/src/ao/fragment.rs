@@ -91,9 +91,17 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
     }
 }
 
+/// The "plane" of a fragment every ray of which is occluded within δ whatever it meets first
+/// (mesh events with settled cells, no falloff): it counts whole.
+pub const FULL: Plane = Plane { n: DVec3::ZERO, d: 0.0 };
+
 /// The ambient occlusion a fragment contributes: Lambert's formula over its visible part, with
 /// the falloff weight when asked. `n` is the unit normal at `x`.
 pub fn occlusion(x: DVec3, face: &Face, hit: Plane, n: DVec3, params: &AoParams, scale: f64) -> f64 {
+    if hit.n == DVec3::ZERO {
+        debug_assert!(!params.falloff, "wholly occluded fragments are only made without falloff");
+        return measure(&face.frag, x, n, params.weighting);
+    }
     visible_part(x, face, hit, params, scale).map_or(0.0, |p| part_occlusion(&p, x, n, params))
 }
 

@@ -26,6 +26,7 @@
 //! polygonal hemisphere) and [`validate`].
 
 mod build;
+mod events;
 pub mod fragment;
 pub mod hemisphere;
 mod query;
@@ -143,11 +144,16 @@ struct Leaf {
     /// Whether `list` was already depth-culled against `hit`.
     culled: bool,
     list: Vec<u32>,
+    /// With mesh events: the events (indices into `VisibilityTree::events`) that may cross
+    /// the leaf's cell.
+    events: Vec<u32>,
 }
 
 #[derive(Clone, Copy, Debug)]
 enum Slot {
     Root,
+    /// The root of the near occluders' tree (mesh events).
+    NearRoot,
     Child { node: u32, side: u8 },
 }
 
@@ -169,6 +175,10 @@ pub struct VisibilityTree {
     nodes: Vec<Inner>,
     leaves: Vec<Leaf>,
     root: Ref,
+    /// With mesh events: the root of the tree over the near occluders (see `events`); its
+    /// free terminal means "meets none of them" (the query goes on in the tree at `root`,
+    /// which holds the other occluders), its hit terminals "meets one" (wholly occluded).
+    near_root: Ref,
     /// Front pieces made by depth culling: (occluder, hit) → piece (`NO_HIT`: nothing in front).
     pieces: HashMap<(u32, u32), u32>,
     /// Face planes of each polytope's shaft (hull of its source part and occluder), on demand.
@@ -178,7 +188,8 @@ pub struct VisibilityTree {
     rng: SplitMix64,
     leaf_bytes: usize,
     stats: TreeStats,
-    stack: Vec<(Slot, Polygon)>,
+    /// Fragments still to push: where, the fragment, and whether in the near tree.
+    stack: Vec<(Slot, Polygon, bool)>,
     /// Reused list of (fragment, hit occluder's plane, its scene index) of one face query.
     hits: Vec<(Polygon, Plane, u32)>,
     reuse: bool,
@@ -192,6 +203,21 @@ pub struct VisibilityTree {
     validate_each_expansion: bool,
     /// Bytes past which a query restarts the tree (see [`VisibilityTree::set_budget`]).
     budget: usize,
+    /// Whether the tree was made with the occluders' mesh connectivity.
+    has_mesh: bool,
+    /// Whether mesh events are used when cells are settled (see `set_mesh_events`).
+    mesh_events: bool,
+    /// Per base polytope: its mesh neighbours when it is a scene triangle kept whole.
+    faces: Vec<Option<events::MeshFace>>,
+    /// Per base polytope: whether it lies within δ of every point of the source (the
+    /// settled δ; empty when cells are not settled).
+    near: Vec<bool>,
+    /// Per base polytope: near, and every edge of it an event.
+    lone: Vec<bool>,
+    /// The event edges of the near polytopes (empty outside event mode).
+    events: Vec<events::Event>,
+    /// Scratch marks per polytope (`events_of`).
+    mark: Vec<bool>,
 }
 
 impl VisibilityTree {
@@ -212,6 +238,11 @@ impl VisibilityTree {
             + self.shafts.capacity() * std::mem::size_of::<Option<Vec<Plane>>>()
             + self.shaft_bytes
             + self.leaf_bytes
+            + self.faces.capacity() * std::mem::size_of::<Option<events::MeshFace>>()
+            + self.events.capacity() * std::mem::size_of::<events::Event>()
+            + self.near.capacity()
+            + self.lone.capacity()
+            + self.mark.capacity()
     }
 
     fn note_memory(&mut self) {
@@ -254,10 +285,29 @@ impl VisibilityTree {
     fn settle_for(&mut self, delta: Option<f64>) {
         let delta = if self.settle_near { delta } else { None };
         if delta != self.settled_for {
-            if self.settled_for.is_some() {
+            let grown_settled = self.settled_for.is_some();
+            self.settled_for = delta;
+            self.build_events();
+            if grown_settled || self.event_mode() {
                 self.reset();
             }
-            self.settled_for = delta;
+        }
+    }
+
+    /// Mesh events (default on; beyond the thesis), for trees made [`VisibilityTree::with_mesh`]
+    /// whose cells are settled (see [`VisibilityTree::set_settle_near`]): a ray that meets any
+    /// occluder near every point of the source is occluded, so only where the union of those
+    /// near occluders begins and ends matters, not which of them a ray meets — the edges between
+    /// two near faces that the source sees the same way are no events. A leaf is then split by
+    /// one event at a time (an event edge that the queried fragment's rays cross); a fragment
+    /// that no event of its leaf crosses is classified by the ray through its centroid: wholly
+    /// occluded when that ray meets a near occluder, else on by the thesis's expansion over the
+    /// other occluders. Exact: such a fragment's rays all meet the near union or all miss it.
+    pub fn set_mesh_events(&mut self, on: bool) {
+        if on != self.mesh_events {
+            self.mesh_events = on;
+            self.build_events();
+            self.reset();
         }
     }
 

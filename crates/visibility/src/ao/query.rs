@@ -4,7 +4,8 @@
 //! grow the tree there first; fragments reaching a hit terminal are reported with their hit.
 //! An explicit stack replaces the recursion.
 
-use super::{Kind, Slot, VisibilityTree};
+use super::events::Step;
+use super::{fragment, Kind, Slot, VisibilityTree};
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
@@ -20,13 +21,20 @@ impl VisibilityTree {
     pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, hits: &mut Vec<(Polygon, Plane, u32)>) {
         let reach = 2.0 * self.scale + x.abs().max_element();
         let mut stack = std::mem::take(&mut self.stack);
-        stack.push((Slot::Root, face));
+        // With mesh events every face starts in the near occluders' tree (see `events`).
+        let events = self.event_mode();
+        stack.push(if events { (Slot::NearRoot, face, true) } else { (Slot::Root, face, false) });
         // Whether a fragment was settled since the tree was last (re)started.
         let mut settled = false;
-        'fragments: while let Some((mut slot, mut frag)) = stack.pop() {
+        'fragments: while let Some((mut slot, mut frag, mut in_near)) = stack.pop() {
             let mut r = self.get_slot(slot);
             loop {
                 let i = match r.kind() {
+                    Kind::Free if in_near => {
+                        // Misses every near occluder: what the far tree says.
+                        (slot, r, in_near) = (Slot::Root, self.root, false);
+                        continue;
+                    }
                     Kind::Free => {
                         settled = true;
                         break;
@@ -38,6 +46,34 @@ impl VisibilityTree {
                         break;
                     }
                     Kind::Leaf(leaf) => {
+                        if settled && self.bytes() > self.budget {
+                            // Over budget within the query: restart the tree (hits already
+                            // found carry their plane, not a polytope index the reset drops);
+                            // what is not settled yet goes on from the new roots (a fragment
+                            // known to miss every near occluder from the far one).
+                            self.reset();
+                            self.stats.query_restarts += 1;
+                            settled = false;
+                            for e in stack.iter_mut() {
+                                e.0 = if e.2 { Slot::NearRoot } else { Slot::Root };
+                            }
+                            stack.push((if in_near { Slot::NearRoot } else { Slot::Root }, frag, in_near));
+                            continue 'fragments;
+                        }
+                        if in_near {
+                            match self.near_step(leaf, slot, x, &frag, reach) {
+                                Step::Grown(g) => r = g,
+                                Step::Full(o, one) => {
+                                    self.stats.fragments += 1;
+                                    let plane = if one { self.planes[o as usize] } else { fragment::FULL };
+                                    hits.push((frag, plane, self.polytopes[o as usize].source));
+                                    settled = true;
+                                    break;
+                                }
+                                Step::Miss => (slot, r, in_near) = (Slot::Root, self.root, false),
+                            }
+                            continue;
+                        }
                         // Distance culling (beyond the thesis): nothing left to sort is within
                         // reach of x, so the inherited hit answers for x as it stands.
                         if self.all_far(leaf, x) {
@@ -49,16 +85,6 @@ impl VisibilityTree {
                             }
                             settled = true;
                             break;
-                        }
-                        if settled && self.bytes() > self.budget {
-                            // Over budget within the query: restart the tree (hits already
-                            // found carry their plane, not a polytope index the reset drops);
-                            // what is not settled yet goes on from the new root.
-                            self.reset();
-                            self.stats.query_restarts += 1;
-                            settled = false;
-                            crate::restart_from_root(&mut stack, Slot::Root, frag);
-                            continue 'fragments;
                         }
                         r = self.expand(leaf, slot, x, &frag);
                         continue;
@@ -105,7 +131,7 @@ impl VisibilityTree {
                         self.stats.splits += 1;
                         let (pos, neg) = parts.expect("split parts");
                         if pos.len() >= 3 {
-                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos));
+                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos, in_near));
                         }
                         if neg.len() < 3 {
                             break;

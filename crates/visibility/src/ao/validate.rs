@@ -8,7 +8,7 @@
 //!   none, a hit class must name a polytope at that depth, and an undefined leaf must hold (or
 //!   inherit) one at that depth.
 
-use super::{Kind, VisibilityTree};
+use super::{Kind, Ref, VisibilityTree};
 use linespace_geom::polygon::Polygon;
 use linespace_geom::DVec3;
 use std::collections::HashSet;
@@ -33,7 +33,7 @@ impl VisibilityTree {
         let np = self.polytopes.len();
         let mut seen_nodes = vec![false; self.nodes.len()];
         let mut seen_leaves = HashSet::new();
-        let mut stack = vec![self.root];
+        let mut stack = vec![self.root, self.near_root];
         while let Some(r) = stack.pop() {
             match r.kind() {
                 Kind::Free => {}
@@ -85,29 +85,64 @@ impl VisibilityTree {
         let eps = tol * self.scale;
         // Brute force over the base polytopes' occluders: nearest hit depth, and whether the
         // ray passes near any boundary (then ambiguous).
+        // With mesh events the near occluders are apart (their own tree): `best` is then over
+        // the far ones, and `near_hit` says whether the ray meets a near one.
+        let events = self.event_mode();
         let mut best = f64::INFINITY;
         let mut near_edge = false;
-        for p in &self.polytopes[..self.stats.polytopes] {
+        let mut near_hit = false;
+        for (i, p) in self.polytopes[..self.stats.polytopes].iter().enumerate() {
             if let Some((t, margin)) = ray_polygon(xl, d, &Polygon::from_slice(&p.occ)) {
                 if margin < eps {
                     near_edge = true;
                 }
-                best = best.min(t);
+                if events && self.is_near(i as u32) {
+                    near_hit = true;
+                } else {
+                    best = best.min(t);
+                }
+            }
+        }
+        // The child of inner node i the ray goes to; `None` when it lies within `eps` of the
+        // node's plane (not decisive).
+        let step = |i: usize| {
+            let node = &self.nodes[i];
+            let (w, c) = node.line.side_plane_through(xl);
+            let s = (xl + d).dot(w) - c;
+            (s.abs() >= eps * (w.length() + 1e-300)).then(|| node.child[(s > 0.0) as usize])
+        };
+        // The near tree first: a hit terminal must meet a near occluder, its free terminal
+        // none; an undefined leaf must hold one the ray meets.
+        let mut r = if events { self.near_root } else { Ref::FREE };
+        loop {
+            match r.kind() {
+                Kind::Inner(i) => match step(i) {
+                    Some(c) => r = c,
+                    None => return Ok(()),
+                },
+                Kind::Free => {
+                    if near_hit && !near_edge {
+                        return fail("near tree: free class but the ray meets a near occluder".into());
+                    }
+                    break;
+                }
+                Kind::Hit(p) => {
+                    return if near_hit || near_edge { Ok(()) } else { fail(format!("near tree: occluded class {p} but the ray meets no near occluder")) };
+                }
+                Kind::Leaf(l) => {
+                    let ok = !near_hit || near_edge || self.leaves[l].list.iter().any(|&p| self.depth_of(p, xl, d).is_some());
+                    return if ok { Ok(()) } else { fail(format!("near leaf {l} misses the near occluder the ray meets")) };
+                }
             }
         }
         // Descend.
         let mut r = self.root;
         loop {
             match r.kind() {
-                Kind::Inner(i) => {
-                    let node = &self.nodes[i];
-                    let (w, c) = node.line.side_plane_through(xl);
-                    let s = (xl + d).dot(w) - c;
-                    if s.abs() < eps * (w.length() + 1e-300) {
-                        return Ok(());
-                    }
-                    r = node.child[(s > 0.0) as usize];
-                }
+                Kind::Inner(i) => match step(i) {
+                    Some(c) => r = c,
+                    None => return Ok(()),
+                },
                 Kind::Free => {
                     if best.is_finite() && !near_edge {
                         return fail(format!("free class but the ray hits at depth {best}"));

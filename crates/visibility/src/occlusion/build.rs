@@ -2,7 +2,7 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
-use crate::polytope::{locate_in_chain, polytopes_for, Polytope, ON_LINE_REL_EPS};
+use crate::polytope::{locate_in_chain, polytopes_for, Polytope};
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
@@ -293,23 +293,7 @@ fn skip_non_events(
     twins: &mut std::collections::HashMap<(u32, u8), u32>,
 ) -> usize {
     let mut cleared = 0;
-    let side = |occ: &[DVec3]| -> Option<bool> {
-        let n = (occ[1] - occ[0]).cross(occ[2] - occ[0]);
-        let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * n.length();
-        let vals = light.v.iter().map(|y| n.dot(*y - occ[0]));
-        let (mut pos, mut neg) = (true, true);
-        for v in vals {
-            pos &= v > tol;
-            neg &= v < -tol;
-        }
-        if pos {
-            Some(true)
-        } else if neg {
-            Some(false)
-        } else {
-            None
-        }
-    };
+    let side = |occ: &[DVec3]| crate::polytope::facing(occ, &light.v, scale);
     // Which side of each whole face the light is on, once per face (flipping a normal swaps it).
     let facing: std::collections::HashMap<u32, Option<bool>> = whole.values().map(|&pi| (pi, side(&polytopes[pi as usize].occ))).collect();
     for (&id, &pi) in whole {
@@ -342,24 +326,8 @@ impl OcclusionTree {
     /// faces, so an edge none of whose faces has lines in the cell has none in its interior),
     /// without those of occluder `skip`.
     fn events_of(&mut self, list: &[u32], events: &[u32], skip: u32) -> Vec<u32> {
-        let mut mark = std::mem::take(&mut self.mark);
-        mark.resize(self.polytopes.len(), false);
-        for &o in list {
-            mark[o as usize] = true;
-        }
-        let out = events
-            .iter()
-            .copied()
-            .filter(|&e| {
-                let [a, b] = self.event_owner[e as usize];
-                a != skip && (mark[a as usize] || (b != u32::MAX && mark[b as usize]))
-            })
-            .collect();
-        for &o in list {
-            mark[o as usize] = false;
-        }
-        self.mark = mark;
-        out
+        let owner = &self.event_owner;
+        crate::polytope::events_in_cell(&mut self.mark, self.polytopes.len(), list, events, |e| owner[e as usize], |[a, _]| a == skip)
     }
 
     /// A silhouette tree's leaf replaced by BSP(O) for occluder `pick` (a chain over its edges,
@@ -405,65 +373,10 @@ impl OcclusionTree {
 
 impl OcclusionTree {
     /// Whether some line from the fragment `frag` (on the light) to `x` passes through the
-    /// interior of the segment `a`–`b` (an edge of occluder line `h`): the fragment straddles
-    /// the plane through `x` and `h` by the query's own split test (so that a split by `h`
-    /// always divides it, and an edge never splits a fragment twice), and the chord of the
-    /// fragment on that plane overlaps the projection of the segment from `x`.
+    /// interior of the segment `a`–`b` (an edge of occluder line `h`); x on the line: no (the
+    /// segments from the light to x meet it at x only, and they are open there).
     fn crosses(&self, x: DVec3, reach: f64, frag: &Polygon, h: &PluckerLine, a: DVec3, b: DVec3) -> bool {
-        let (w, c) = h.side_plane_through(x);
-        let wl = w.length();
-        if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
-            return false;
-        }
-        let tol = linespace_geom::tolerance::SIDE_REL_EPS * (c.abs() + wl * reach);
-        // The chord: where the fragment's boundary crosses the plane (values c − y · w).
-        let f: SmallVec<[f64; 8]> = frag.v.iter().map(|y| c - y.dot(w)).map(|v| if v.abs() <= tol { 0.0 } else { v }).collect();
-        if !(f.iter().any(|&v| v > 0.0) && f.iter().any(|&v| v < 0.0)) {
-            return false;
-        }
-        let mut chord: SmallVec<[DVec3; 2]> = SmallVec::new();
-        let k = frag.v.len();
-        for i in 0..k {
-            let (fa, fb) = (f[i], f[(i + 1) % k]);
-            if fa == 0.0 {
-                chord.push(frag.v[i]);
-            } else if (fa > 0.0 && fb < 0.0) || (fa < 0.0 && fb > 0.0) {
-                chord.push(frag.v[i] + (frag.v[(i + 1) % k] - frag.v[i]) * (fa / (fa - fb)));
-            }
-        }
-        if chord.len() < 2 {
-            return false;
-        }
-        let (c1, c2) = (chord[0], chord[chord.len() - 1]);
-        // The segment's part nearer to the light than x, projected from x onto the light's plane.
-        let lp = self.light_plane;
-        let dx = lp.eval(x);
-        let (da, db) = (lp.eval(a), lp.eval(b));
-        let limit = dx * (1.0 - 1e-12);
-        let (mut a, mut b, mut da, mut db) = (a, b, da, db);
-        if da >= limit && db >= limit {
-            return false;
-        }
-        if da >= limit {
-            let t = (da - limit) / (da - db);
-            a += (b - a) * t;
-            da = limit;
-        } else if db >= limit {
-            let t = (db - limit) / (db - da);
-            b += (a - b) * t;
-            db = limit;
-        }
-        let project = |p: DVec3, dp: f64| x + (p - x) * (dx / (dx - dp));
-        let (pa, pb) = (project(a, da), project(b, db));
-        let axis = c2 - c1;
-        let len2 = axis.length_squared();
-        if !(len2 > 0.0) {
-            return false;
-        }
-        let (ta, tb) = ((pa - c1).dot(axis) / len2, (pb - c1).dot(axis) / len2);
-        let (lo, hi) = (ta.min(tb), ta.max(tb));
-        let eps = 1e-9;
-        lo.max(0.0) < hi.min(1.0) - eps
+        crate::polytope::fragment_meets_segment(x, reach, frag, &self.light_plane, h, a, b, false)
     }
 
     /// A silhouette tree's step at undefined leaf `leaf` (stored at `slot`) for fragment `frag`
