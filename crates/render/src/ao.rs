@@ -192,8 +192,11 @@ pub(crate) fn triangle_distance2(t: &[DVec3; 3], p: DVec3) -> f64 {
 /// split down to single points if need be (a from-segment tree through a dense balustrade
 /// grew to 2 GB for 4 points; from each point alone it is small). Beyond
 /// the thesis: a tree only needs the geometry within δ of its own points, and a large wall
-/// otherwise drags every occluder within δ of any of its points into every query.
-pub const AO_TILE_EXTENT: f64 = 0.5;
+/// otherwise drags every occluder within δ of any of its points into every query. A quarter
+/// of δ since settled cells and mesh events (more of the geometry lies within δ of a whole
+/// smaller tile): against half of δ, 640×360, same run, Sibenik δ 2 28.4 → 25.8 s (peak tree
+/// 41 → 8 MB), Sponza δ 1 18.6 → 17.1 s (19 → 6 MB); the dragon and Cornell unchanged.
+pub const AO_TILE_EXTENT: f64 = 0.25;
 
 /// [`AO_TILE_EXTENT`], overridden by `LINESPACE_AO_TILE_EXTENT` (a tuning knob).
 fn ao_tile_extent() -> f64 {
