@@ -74,12 +74,17 @@ def main() -> int:
     ap.add_argument("--binary", type=Path, default=ROOT / "target/release/linespace")
     ap.add_argument("--out", type=Path, default=ROOT / "docs/results/ablation")
     ap.add_argument("--only", default="", help="comma-separated scene names")
+    ap.add_argument("--report-only", action="store_true", help="rewrite README.md from results.json, running nothing")
     ap.add_argument("--mode", default="", choices=["", "ao", "shadows"], help="run only these rows (the others are kept from an existing results.json)")
     ap.add_argument("--variants", default="", help="comma-separated variants to (re)run, kept with the other rows' runs in an existing results.json")
     a = ap.parse_args()
     only = {s for s in a.only.split(",") if s}
     variants = {v for v in a.variants.split(",") if v} or set(VARIANTS)
     old = {}
+    if a.report_only:
+        rows = json.loads((a.out / "results.json").read_text())
+        write_report(a, rows)
+        return 0
     if (a.out / "results.json").exists() and (a.variants or a.mode or only):
         old = {(r["scene"], r["mode"], r["delta"]): r for r in json.loads((a.out / "results.json").read_text())}
     rows = []
@@ -93,6 +98,7 @@ def main() -> int:
             if not (ROOT / scene).exists():
                 continue
             row = old.get((name, mode, delta)) or {"scene": name, "mode": mode, "delta": delta, "width": a.width, "height": a.height, "runs": {}}
+            row["measured"] = time.strftime("%Y-%m-%d")
             base = None
             for v, flags in VARIANTS.items():
                 if mode == "shadows" and v in ("no settle", "no mesh events"):
@@ -113,15 +119,21 @@ def main() -> int:
             rows.append(row)
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "results.json").write_text(json.dumps(rows, indent=1))
+    write_report(a, rows)
+    return 0
+
+
+def write_report(a, rows) -> None:
     lines = [
         "# Occluder levers: ablation (bench/occluder_ablation.py)",
         "",
         f"The scene's camera view at {a.width}×{a.height}, 2 threads, one run each on a shared machine; "
-        "same points for every column. Ratios are against the engine with both levers off "
-        "(the engine before them) and against the stochastic baseline at 1024 rays.",
+        "same points for every column of a row (a row's variants run one after the other; rows rerun alone "
+        "carry their date). Ratios are against the engine with merging and settling off and against the "
+        "stochastic baseline at 1024 rays.",
         "",
-        "| scene | mode | δ | both off s | no merge s | no settle s | no mesh events s | default s | default vs both off | default vs no mesh events | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | default s | default vs both off | default vs no mesh events | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         R = r["runs"]
@@ -131,7 +143,7 @@ def main() -> int:
         ne_ratio = "" if ne is None else f"×{ne / d['seconds']:.2f}"
         diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events") if v in R]
         lines.append(
-            f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
+            f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {r.get('measured', 'earlier')} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
             f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
             f"{ne_ratio} | "
             f"×{st['seconds'] / d['seconds']:.2f} | {st['seconds']:.2f} ({st['tracer']}) | {off['occluders_mean']:.0f} → {d['occluders_mean']:.0f} | "
@@ -139,7 +151,6 @@ def main() -> int:
         )
     lines += ["", "Max diff: the largest difference of the exact variants from the default, relative to the image's largest value (float32 outputs).", ""]
     (a.out / "README.md").write_text("\n".join(lines))
-    return 0
 
 
 if __name__ == "__main__":
