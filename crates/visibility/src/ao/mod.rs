@@ -298,11 +298,12 @@ impl VisibilityTree {
     /// whose cells are settled (see [`VisibilityTree::set_settle_near`]): a ray that meets any
     /// occluder near every point of the source is occluded, so only where the union of those
     /// near occluders begins and ends matters, not which of them a ray meets — the edges between
-    /// two near faces that the source sees the same way are no events. A leaf is then split by
-    /// one event at a time (an event edge that the queried fragment's rays cross); a fragment
-    /// that no event of its leaf crosses is classified by the ray through its centroid: wholly
-    /// occluded when that ray meets a near occluder, else on by the thesis's expansion over the
-    /// other occluders. Exact: such a fragment's rays all meet the near union or all miss it.
+    /// two near faces that the source sees the same way are no events. The near occluders get a
+    /// tree of their own, split by one event at a time (an event edge that the queried
+    /// fragment's rays cross); a fragment that no event of its leaf crosses is classified by
+    /// the ray through its centroid: wholly occluded when that ray meets a near occluder, else
+    /// on to the thesis's tree over the other occluders. Exact: such a fragment's rays all meet
+    /// the near union or all miss it (see the `events` module).
     pub fn set_mesh_events(&mut self, on: bool) {
         if on != self.mesh_events {
             self.mesh_events = on;
