@@ -312,14 +312,16 @@ pub fn ao(data: &[u8]) {
     let falloff = data.first().is_some_and(|b| b & 1 == 1);
     let span = cfg.points.iter().map(|p| p.length()).fold(delta * 1e-3, f64::max);
     let source = Polygon::from_slice(&[DVec3::new(-span, 0.0, -span), DVec3::new(-span, 0.0, span), DVec3::new(span, 0.0, span), DVec3::new(span, 0.0, -span)]);
-    let occ: Vec<(u32, [DVec3; 3])> = cfg.occluders.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, t.map(|p| p - DVec3::Y * delta))).collect();
+    // The occluders moved down by δ (the floor at y = 0 sees them within reach), all of them
+    // (scene indices) and those with a plane.
+    let shifted: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
+    let occ: Vec<(u32, [DVec3; 3])> = shifted.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, *t)).collect();
     let params = AoParams { delta, falloff, depth: DepthLimit::Sphere, weighting: Default::default() };
     let hemi = Hemisphere::new(1);
     // Tree a knows the occluders' mesh connectivity (grid coordinates share edges often):
     // mesh events when it settles cells.
-    let all: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
-    let topo = linespace_geom::topology::MeshTopology::build(&all, has_plane);
-    let mut a = VisibilityTree::with_mesh(&source, DVec3::Y, delta, occ.iter().copied(), 1, &topo, &|i| all[i as usize]);
+    let topo = linespace_geom::topology::MeshTopology::build(&shifted, has_plane);
+    let mut a = VisibilityTree::with_mesh(&source, DVec3::Y, delta, occ.iter().copied(), 1, &topo, &|i| shifted[i as usize]);
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
     b.set_budget(b.bytes() + 64 * *data.last().unwrap_or(&0) as usize);
@@ -346,7 +348,6 @@ pub fn ao(data: &[u8]) {
     b.validate().unwrap();
     c.validate().unwrap();
     // Through the renderer: the floor's vertices, edges and contact points.
-    let shifted: Vec<[DVec3; 3]> = cfg.occluders.iter().map(|t| t.map(|p| p - DVec3::Y * delta)).collect();
     let (scene, bvh, queries) = boundary_scene(&cfg, &shifted, false);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
     let ao = linespace_render::ao::AoOptions { delta, falloff, rings: 1, depth: DepthLimit::Sphere, weighting: Default::default() };

@@ -342,8 +342,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
         let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
         let region = Polygon::from_slice(&tile.region);
         let occ = occluders.iter().map(|(i, v)| (*i, v));
-        let settles = opts.settle_near && !ao.falloff && ao.depth == DepthLimit::Sphere;
-        let mut tree = if settles && opts.mesh_events {
+        let mut tree = if opts.settle_near && opts.mesh_events && params.settles() {
             VisibilityTree::with_mesh(&region, tile.plane.n, ao.delta, occ, seed, bvh.topology(has_plane), &|i| scene.triangle(i as usize))
         } else {
             VisibilityTree::new(&region, tile.plane.n, ao.delta, occ, seed)

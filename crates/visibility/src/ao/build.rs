@@ -106,7 +106,6 @@ impl VisibilityTree {
             }
             // A scene triangle given as it is (not a merged polygon): its mesh neighbours.
             let face = mesh.filter(|_| occ.len() == 3).and_then(|(topo, tri)| MeshFace::of(id, occ, &tri(id), topo));
-            let given = face.is_some().then(|| o.v.clone());
             let mut kept = true;
             // The occluder's normal: for a triangle its edges' cross product, for a (convex,
             // planar) merged polygon its area vector.
@@ -134,8 +133,9 @@ impl VisibilityTree {
                 continue;
             }
             let o_plane = Plane::from_point_normal(o.centroid(), av / area);
-            // Kept whole by the clips (the same vertices) and the source not split by its plane.
-            let intact = given.is_some_and(|g| g[..] == o.v[..]);
+            // Kept whole by the clips (the same vertices, as translated) and the source not split
+            // by its plane.
+            let intact = face.is_some() && o.v.len() == 3 && o.v.iter().zip(occ).all(|(a, b)| *a == *b - origin);
             match src.split_plane(&o_plane, scale) {
                 (Some(a), Some(c)) => {
                     polytopes.push(Polytope::new(&a, false, &o, id));

@@ -208,8 +208,9 @@ impl VisibilityTree {
     }
 
     /// The near tree's step at undefined leaf `leaf` (at `slot`) for fragment `frag` from `x`
-    /// (local frame; `reach` the query's scale), see the module's documentation.
-    pub(super) fn near_step(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> Step {
+    /// (local frame; `plane` the hemisphere face's, positive on x's side; `reach` the query's
+    /// scale), see the module's documentation.
+    pub(super) fn near_step(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, plane: &Plane, reach: f64) -> Step {
         let centre = frag.centroid();
         let (mut inside, mut unsure) = (None, None);
         for j in 0..self.leaves[leaf].list.len() {
@@ -227,17 +228,6 @@ impl VisibilityTree {
                 Class::Outside => {}
             }
         }
-        let av = frag.area_vector();
-        if !(av.length() > 0.0) {
-            return match inside.or(unsure) {
-                Some(o) => Step::Grown(self.near_chain(leaf, slot, o)),
-                None => Step::Miss,
-            };
-        }
-        let mut plane = Plane::from_point_normal(frag.v[0], av.normalize());
-        if plane.eval(x) < 0.0 {
-            plane = plane.flipped();
-        }
         // An event of the leaf whose edge the fragment's rays cross, from a random start.
         let n = self.leaves[leaf].events.len();
         let start = self.rng.below(n.max(1));
@@ -245,7 +235,7 @@ impl VisibilityTree {
             let e = self.leaves[leaf].events[(start + j) % n];
             let ev = self.events[e as usize];
             self.stats.event_tests += 1;
-            if fragment_meets_segment(x, reach, frag, &plane, &ev.line, ev.a, ev.b, true) {
+            if fragment_meets_segment(x, reach, frag, plane, &ev.line, ev.a, ev.b, true) {
                 return Step::Grown(self.split_by_event(leaf, slot, e));
             }
         }

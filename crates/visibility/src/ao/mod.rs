@@ -76,6 +76,14 @@ pub struct AoParams {
     pub weighting: Weighting,
 }
 
+impl AoParams {
+    /// Whether a ray counts fully as soon as anything lies on it within δ (no falloff, the
+    /// true sphere): the parameters for which trees settle cells and use mesh events.
+    pub fn settles(&self) -> bool {
+        self.depth == DepthLimit::Sphere && !self.falloff && self.delta > 0.0
+    }
+}
+
 /// A node reference: an inner node, an undefined leaf, a hit terminal (the polytope index) or
 /// the shared free terminal.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -322,8 +330,7 @@ impl VisibilityTree {
     pub fn occlusion(&mut self, x: DVec3, params: &AoParams, hemi: &Hemisphere) -> f64 {
         let mut sum = 0.0;
         let (n, scale) = (self.up.n, self.scale);
-        let settle = (params.depth == DepthLimit::Sphere && !params.falloff && params.delta > 0.0).then_some(params.delta);
-        self.settle_for(settle);
+        self.settle_for(params.settles().then_some(params.delta));
         self.visit(x, params, hemi, |xl, face, hit, _| sum += fragment::occlusion(xl, face, hit, n, params, scale));
         sum.clamp(0.0, 1.0)
     }
@@ -359,7 +366,7 @@ impl VisibilityTree {
         for face in hemi.faces_at(xl, self.up.n, params.delta) {
             let plane = fragment::face_plane(&face, xl);
             hits.clear();
-            self.query_face(xl, face, &mut hits);
+            self.query_face(xl, face, &plane, &mut hits);
             for (frag, hit, source) in hits.drain(..) {
                 f(xl, &fragment::Face { frag, plane }, hit, source);
             }

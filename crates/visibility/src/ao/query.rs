@@ -15,10 +15,10 @@ use linespace_geom::DVec3;
 use crate::polytope::ON_LINE_REL_EPS;
 
 impl VisibilityTree {
-    /// Push `face` (local frame) from `x` (local, on the source) down the tree, appending each
-    /// fragment that reaches a hit class, with its hit occluder's plane and scene index, to
-    /// `hits`.
-    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, hits: &mut Vec<(Polygon, Plane, u32)>) {
+    /// Push `face` (local frame; its plane `plane`, positive on x's side) from `x` (local, on
+    /// the source) down the tree, appending each fragment that reaches a hit class, with its
+    /// hit occluder's plane and scene index, to `hits`.
+    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, plane: &Plane, hits: &mut Vec<(Polygon, Plane, u32)>) {
         let reach = 2.0 * self.scale + x.abs().max_element();
         let mut stack = std::mem::take(&mut self.stack);
         // With mesh events every face starts in the near occluders' tree (see `events`).
@@ -61,7 +61,7 @@ impl VisibilityTree {
                             continue 'fragments;
                         }
                         if in_near {
-                            match self.near_step(leaf, slot, x, &frag, reach) {
+                            match self.near_step(leaf, slot, x, &frag, plane, reach) {
                                 Step::Grown(g) => r = g,
                                 Step::Full(o, one) => {
                                     self.stats.fragments += 1;
