@@ -91,6 +91,10 @@ pub struct ShadeOptions {
     /// `set_mesh_events`). Off: every edge of a near occluder is a hyperplane; the values agree
     /// to rounding.
     pub mesh_events: bool,
+    /// Exact soft shadows: occluders are clipped to the shaft from the tree's light part to
+    /// the region of its points ([`clip_to_shaft`]). Off: clipped only by the light's and the
+    /// receiver's planes, as in the thesis; the values agree to rounding.
+    pub clip_to_shaft: bool,
 }
 
 /// How the occlusion trees treat occluders.
@@ -121,6 +125,7 @@ impl Default for ShadeOptions {
             merge_coplanar: true,
             settle_near: true,
             mesh_events: true,
+            clip_to_shaft: true,
         }
     }
 }
@@ -184,6 +189,7 @@ impl ShadeOptions {
             self.clusters as u64,
             (self.occluders == Occluders::Silhouettes) as u64,
             self.merges_coplanar() as u64,
+            self.clip_to_shaft as u64,
             self.tree_budget_bytes as u64,
             scene.triangle_count() as u64,
             scene.lights.len() as u64,
@@ -374,6 +380,10 @@ struct Tile {
     /// The key of the tree in a warm cache: only the one tile of a whole receiver that sees the
     /// whole light (its tree does not depend on the points; see [`crate::warm`]).
     warm_key: Option<crate::warm::WarmKey>,
+    /// A convex polygon (or a cluster's box) holding every point of the tile (its rectangle,
+    /// or the triangle), when there is one: occluders are clipped to the shaft from the light
+    /// part to it (see [`clip_to_shaft`]).
+    region: Option<Vec<DVec3>>,
 }
 
 /// Split a group of queries (one light, one triangle side) into tiles with their occluders.
@@ -455,7 +465,8 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
             let index = out.len() as u32;
             let first_part = k == 0;
-            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None, warm_key: None });
+            let region = (!degenerate).then(|| t.region.clone());
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None, warm_key: None, region });
         }
     }
     // One tile of all the group's points with the whole light: its tree is the receiver's own.
@@ -521,6 +532,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             select_seconds: 0.0,
             slab: Some(slab),
             warm_key: None,
+            region: Some(corners.clone()),
         });
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -728,7 +740,18 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             trees_warm.fetch_add(1, Ordering::Relaxed);
         }
         let mut tree = cached.unwrap_or_else(|| {
-            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
+            let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
+            // Not for a tree kept in a warm cache: another frame's points may lie elsewhere.
+            let kept_warm = warm.is_some() && tile.warm_key.is_some();
+            if let (Some(region), true) = (&tile.region, opts.clip_to_shaft && !kept_warm) {
+                // The points as the queries below will ask (on the tile's or their own plane).
+                let at = |qi: &u32| {
+                    let q = &queries[*qi as usize];
+                    let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
+                    plane_point(&p, q.position)
+                };
+                clip_to_shaft(&mut occluders, &tile.light_part.v, region, tile.points.iter().map(at), tile.scale);
+            }
             make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref())
         });
         let before = tree.stats();
@@ -924,6 +947,38 @@ pub(crate) fn occluder_polygons(scene: &Scene, bvh: &SceneBvh, cands: &[u32], me
     } else {
         cands.iter().map(|&i| (i, Vertices::from_slice(&scene.triangle(i as usize)))).collect()
     }
+}
+
+/// Clip occluders to the shaft of a tree (beyond the thesis, which clips only by the light's
+/// and the receiver's planes): every segment from the light part `light` to a point of the
+/// convex receiver `region` lies in the convex hull of both, so the parts of an occluder
+/// outside it block nothing the tree is asked about. Each face plane of the hull is moved
+/// outwards by 1e-9 of `scale` (the kept part is a superset of what lies inside); occluders
+/// entirely outside are dropped, and one inside every plane keeps its vertices as given.
+/// Smaller occluders have smaller polytopes, which straddle fewer hyperplanes and are hidden
+/// behind others more often. Nothing is clipped (returns false) unless every point the tree
+/// will be asked about (`points`) lies in the moved hull: a query off its triangle (the
+/// Python API takes any position) keeps the thesis's occluders.
+pub(crate) fn clip_to_shaft(occluders: &mut Vec<(u32, Vertices)>, light: &[DVec3], region: &[DVec3], mut points: impl Iterator<Item = DVec3>, scale: f64) -> bool {
+    let pts: Vec<DVec3> = light.iter().chain(region).copied().collect();
+    let eps = 1e-9 * scale;
+    let planes: Vec<Plane> = linespace_geom::plane::hull_planes(&pts, scale).into_iter().map(|p| Plane { n: p.n, d: p.d + eps }).collect();
+    if planes.len() < 4 || !points.all(|x| planes.iter().all(|p| p.eval(x) >= 0.0)) {
+        return false;
+    }
+    occluders.retain_mut(|(_, v)| {
+        for p in &planes {
+            if v.iter().all(|q| p.eval(*q) >= 0.0) {
+                continue;
+            }
+            match (Polygon { v: v.clone() }).clip_above_within(p, 0.0) {
+                Some(c) => *v = c.v,
+                None => return false,
+            }
+        }
+        true
+    });
+    true
 }
 
 /// The scene's mesh connectivity (for silhouette trees).

@@ -114,9 +114,16 @@ fn warm_trees_are_reused_and_agree_with_cold() {
 #[test]
 fn warm_cache_keeps_to_its_budget() {
     let (s, bvh) = cornell();
-    let cache = Arc::new(TreeCache::new(2, 200_000));
     let q = camera_queries(&s, &bvh, 40, 40, 0.0);
-    shade(&s, &bvh, &q, &ShadeOptions { warm: Some(Warm { cache: cache.clone(), frame: 1 }), ..Default::default() });
-    let st = cache.stats();
-    assert!(st.bytes <= 200_000 && st.evicted_budget > 0, "{st:?}");
+    let run = |budget| {
+        let cache = Arc::new(TreeCache::new(2, budget));
+        shade(&s, &bvh, &q, &ShadeOptions { warm: Some(Warm { cache: cache.clone(), frame: 1 }), ..Default::default() });
+        cache.stats()
+    };
+    // The frame's trees without a budget, then with half their bytes.
+    let all = run(usize::MAX);
+    assert!(all.evicted_budget == 0 && all.trees > 2, "{all:?}");
+    let half = all.bytes / 2;
+    let st = run(half);
+    assert!(st.bytes <= half && st.evicted_budget > 0, "{st:?} (budget {half})");
 }

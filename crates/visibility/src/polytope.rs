@@ -32,21 +32,27 @@ pub enum Orientation {
 /// `o · (m_h + d_h × s) − m_h · s`, so a node's per-light-vertex planes are computed once and
 /// each V-rep line costs one dot product (see [`SidePlanes`]).
 #[derive(Clone, Debug)]
+#[repr(C)]
 pub struct Polytope {
+    /// A bounding sphere of O's vertices, to settle most side tests with one dot product
+    /// (first: the fields location reads most share a cache line).
+    center: DVec3,
+    radius: f64,
     /// The light part when S was split by O's plane (Fig. 2.13); `None`: the whole light.
-    pub part: Option<SmallVec<[DVec3; 8]>>,
+    pub part: Option<Box<[DVec3]>>,
+    /// The part's vertices on the tree's source polygon: `(a, b, t)` for `(1 − t)·s_a + t·s_b`
+    /// (a vertex, or a point of the edge `a → b`). Empty when the part is not expressed so
+    /// (then side planes are computed for its own vertices). See [`Polytope::orientation`].
+    part_on_source: Box<[(u8, u8, f64)]>,
     /// O's vertices after clipping.
-    pub occ: SmallVec<[DVec3; 6]>,
+    pub occ: SmallVec<[DVec3; 4]>,
     /// O's edge lines, oriented so that lines through S then O are positive on each.
-    pub hrep: SmallVec<[PluckerLine; 6]>,
+    pub hrep: SmallVec<[PluckerLine; 4]>,
     /// Index of the scene triangle O comes from.
     pub source: u32,
     /// Which edges of O (bit k: `hrep[k]`) can be visual events for the tree's light: all of
     /// them unless the tree knows O's mesh neighbours (see `OcclusionTree::with_topology`).
     pub events: u8,
-    /// A bounding sphere of O's vertices, to settle most side tests with one dot product.
-    center: DVec3,
-    radius: f64,
 }
 
 /// The planes `(m_h + d_h × s, m_h · s)` of a hyperplane `h` for each vertex `s` of a light
@@ -74,11 +80,12 @@ impl SidePlanes {
 impl Polytope {
     /// Algorithm 1 (`create5DOccluder`). `light_part` must lie on one side of O's support plane
     /// and O in front of the light's plane (the caller clips and splits); `whole` says whether
-    /// the part is the whole (clipped) light of the tree.
-    pub fn new(light_part: &Polygon, whole: bool, occluder: &Polygon, source: u32) -> Polytope {
+    /// the part is the whole (clipped) light of the tree, `tree_source` (that whole light, as
+    /// the tree passes it to [`locate_in_chain`]) is what a part was cut from.
+    pub fn new(tree_source: &[DVec3], light_part: &Polygon, whole: bool, occluder: &Polygon, source: u32) -> Polytope {
         // Partial H-representation: O's edge lines.
         let k = occluder.len();
-        let mut hrep: SmallVec<[PluckerLine; 6]> =
+        let mut hrep: SmallVec<[PluckerLine; 4]> =
             (0..k).map(|i| PluckerLine::through(occluder.v[i], occluder.v[(i + 1) % k])).collect();
         // Orientation check: the line between the barycentres must be positive on every edge.
         let l = PluckerLine::through(light_part.centroid(), occluder.centroid());
@@ -90,8 +97,10 @@ impl Polytope {
         }
         let center = occluder.centroid();
         let radius = occluder.v.iter().map(|o| (*o - center).length()).fold(0.0, f64::max);
+        let part_on_source = if whole { Box::default() } else { on_polygon(&light_part.v, tree_source) };
         Polytope {
-            part: (!whole).then(|| SmallVec::from_slice(&light_part.v)),
+            part: (!whole).then(|| light_part.v.to_vec().into_boxed_slice()),
+            part_on_source,
             occ: SmallVec::from_slice(&occluder.v),
             hrep,
             source,
@@ -109,6 +118,7 @@ impl Polytope {
         let center = (a + b) * 0.5;
         Polytope {
             part: self.part.clone(),
+            part_on_source: self.part_on_source.clone(),
             occ: SmallVec::from_slice(&[a, b]),
             hrep: SmallVec::from_slice(&[self.hrep[e]]),
             source: self.source,
@@ -135,29 +145,27 @@ impl Polytope {
     /// do not decide; uncertain cases answer `Both`, which is always safe.
     #[inline]
     pub fn orientation(&self, h: &PluckerLine, planes: &SidePlanes, scale: f64) -> Orientation {
-        let (mut pos, mut neg) = (false, false);
-        // The V-rep lines from one light vertex: first bounded over O's sphere (one dot
-        // product), then vertex by vertex only when the bound straddles the hyperplane.
-        let mut test = |w: DVec3, c: f64, wl: f64, tol: f64| {
-            let mid = self.center.dot(w) - c;
-            let spread = self.radius * wl * (1.0 + 1e-12);
-            if mid - spread > tol {
-                pos = true;
-            } else if mid + spread < -tol {
-                neg = true;
-            } else {
-                for o in &self.occ {
-                    let side = o.dot(w) - c;
-                    pos |= side > tol;
-                    neg |= side < -tol;
-                }
-            }
-            pos && neg
-        };
+        // Bits of the sides met so far: 1 positive, 2 negative.
+        let mut sides = 0u8;
         match &self.part {
             None => {
                 for &(w, c, wl) in &planes.planes {
-                    if test(w, c, wl, planes.tol) {
+                    sides |= self.sides_from(w, c, wl, planes.tol);
+                    if sides == 3 {
+                        return Orientation::Both;
+                    }
+                }
+            }
+            // A part cut from the source: its vertices' side planes interpolate the source's
+            // (w and c are affine in the light vertex; |w| is convex, so the interpolated
+            // length bounds it), and the source's tolerance bounds the part's.
+            Some(_) if !self.part_on_source.is_empty() => {
+                let p = &planes.planes;
+                for &(a, b, t) in &self.part_on_source {
+                    let ((wa, ca, la), (wb, cb, lb)) = (p[a as usize], p[b as usize]);
+                    let s = 1.0 - t;
+                    sides |= self.sides_from(wa * s + wb * t, ca * s + cb * t, la * s + lb * t, planes.tol);
+                    if sides == 3 {
                         return Orientation::Both;
                     }
                 }
@@ -165,16 +173,38 @@ impl Polytope {
             Some(part) => {
                 let own = SidePlanes::new(h, part, scale);
                 for &(w, c, wl) in &own.planes {
-                    if test(w, c, wl, own.tol) {
+                    sides |= self.sides_from(w, c, wl, own.tol);
+                    if sides == 3 {
                         return Orientation::Both;
                     }
                 }
             }
         }
-        match (pos, neg) {
-            (true, false) => Orientation::Positive,
-            (false, true) => Orientation::Negative,
+        match sides {
+            1 => Orientation::Positive,
+            2 => Orientation::Negative,
             _ => Orientation::Both,
+        }
+    }
+
+    /// The sides (bit 1 positive, bit 2 negative; none within `tol`) of the V-rep lines from
+    /// one light vertex, whose side plane is `(w, c)` with `|w| ≤ wl`: first bounded over O's
+    /// sphere (one dot product), then vertex by vertex only when the bound straddles zero.
+    #[inline(always)]
+    fn sides_from(&self, w: DVec3, c: f64, wl: f64, tol: f64) -> u8 {
+        let mid = self.center.dot(w) - c;
+        let spread = self.radius * wl * (1.0 + 1e-12);
+        if mid - spread > tol {
+            1
+        } else if mid + spread < -tol {
+            2
+        } else {
+            let mut m = 0u8;
+            for o in &self.occ {
+                let side = o.dot(w) - c;
+                m |= (side > tol) as u8 | (((side < -tol) as u8) << 1);
+            }
+            m
         }
     }
 
@@ -210,6 +240,49 @@ impl Polytope {
         }
         (whole, point)
     }
+}
+
+/// The vertices of `part` as points of the boundary of the convex polygon `source` it was cut
+/// from (`(a, b, t)`: `(1 − t)·source[a] + t·source[b]`, `b` following `a`), or nothing when
+/// one of them is farther than 1e-12 of the source's size from that boundary (or the source
+/// has more vertices than the index holds).
+fn on_polygon(part: &[DVec3], source: &[DVec3]) -> Box<[(u8, u8, f64)]> {
+    let n = source.len();
+    if n < 3 || n > u8::MAX as usize {
+        return Box::default();
+    }
+    let size = source.iter().map(|s| (*s - source[0]).length_squared()).fold(0.0, f64::max).sqrt();
+    let tol2 = (1e-12 * size).powi(2);
+    let mut out = Vec::with_capacity(part.len());
+    for v in part {
+        let mut best = (f64::INFINITY, 0u8, 0u8, 0.0);
+        for a in 0..n {
+            let b = if a + 1 == n { 0 } else { a + 1 };
+            let (sa, sb) = (source[a], source[b]);
+            let e = sb - sa;
+            let el = e.length_squared();
+            let t = if el > 0.0 { ((*v - sa).dot(e) / el).clamp(0.0, 1.0) } else { 0.0 };
+            let (t, p) = if *v == sa {
+                (0.0, sa)
+            } else if *v == sb {
+                (1.0, sb)
+            } else {
+                (t, sa + e * t)
+            };
+            let d = (p - *v).length_squared();
+            if d < best.0 {
+                best = (d, a as u8, b as u8, t);
+            }
+            if d == 0.0 {
+                break;
+            }
+        }
+        if !(best.0 <= tol2) {
+            return Box::default();
+        }
+        out.push((best.1, best.2, best.3));
+    }
+    out.into_boxed_slice()
 }
 
 /// Algorithms 4 and 8 for one new BSP(RO): locate each polytope of `list` (except `pick`) along
@@ -295,10 +368,10 @@ pub fn polytopes_for(
     let o_plane = Plane::from_point_normal(o.centroid(), av / av.length());
     match light.split_plane(&o_plane, scale) {
         (Some(a), Some(b)) => {
-            out.push(Polytope::new(&a, false, &o, source));
-            out.push(Polytope::new(&b, false, &o, source));
+            out.push(Polytope::new(&light.v, &a, false, &o, source));
+            out.push(Polytope::new(&light.v, &b, false, &o, source));
         }
-        (Some(p), None) | (None, Some(p)) => out.push(Polytope::new(&p, true, &o, source)),
+        (Some(p), None) | (None, Some(p)) => out.push(Polytope::new(&light.v, &p, true, &o, source)),
         (None, None) => {}
     }
 }
@@ -423,4 +496,110 @@ pub fn events_in_cell(
         mark[o as usize] = false;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use linespace_geom::rng::SplitMix64;
+
+    fn point(rng: &mut SplitMix64, c: DVec3, r: f64) -> DVec3 {
+        c + DVec3::new(
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+            rng.next_f64() - 0.5,
+        ) * (2.0 * r)
+    }
+
+    /// A light part's side planes interpolated from the whole light's: whatever it decides,
+    /// the part's own V-rep lines agree with (a line decided the other way beyond rounding
+    /// would be a located occluder missing from a leaf), and it decides as often as the part's
+    /// own side planes do (an interpolation that always answered `Both` would be safe and
+    /// useless).
+    #[test]
+    fn parts_located_from_the_whole_lights_side_planes() {
+        let mut rng = SplitMix64::new(7);
+        let (mut decided, mut decided_own, mut parts) = (0, 0, 0);
+        for _ in 0..4000 {
+            // A convex light in the plane y = 2 (a regular polygon of 3 to 8 vertices, skewed).
+            let n = 3 + rng.below(6);
+            let (sx, sz) = (0.3 + rng.next_f64(), 0.3 + rng.next_f64());
+            let light = Polygon {
+                v: (0..n)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / n as f64;
+                        DVec3::new(sx * a.cos(), 2.0, sz * a.sin())
+                    })
+                    .collect(),
+            };
+            // An occluder below the light whose plane crosses it (steep), so the light splits.
+            let c = DVec3::new(
+                rng.next_f64() - 0.5,
+                0.5 + rng.next_f64(),
+                rng.next_f64() - 0.5,
+            );
+            let o = Polygon::from_slice(&[
+                point(&mut rng, c, 0.4),
+                point(&mut rng, c, 0.4),
+                point(&mut rng, c, 0.4),
+            ]);
+            let av = o.area_vector();
+            if av.length() < 1e-3 {
+                continue;
+            }
+            let plane = Plane::from_point_normal(o.centroid(), av.normalize());
+            let (Some(a), Some(b)) = light.split_plane(&plane, 4.0) else {
+                continue;
+            };
+            for part in [a, b] {
+                parts += 1;
+                let p = Polytope::new(&light.v, &part, false, &o, 0);
+                assert!(
+                    !p.part_on_source.is_empty(),
+                    "a part of the light not found on its boundary"
+                );
+                let slow = Polytope {
+                    part_on_source: Box::default(),
+                    ..p.clone()
+                };
+                let lines = p.vrep(&light.v);
+                for _ in 0..4 {
+                    // The hyperplane of a random line near the occluder (often straddling).
+                    let h = PluckerLine::through(point(&mut rng, c, 0.6), point(&mut rng, c, 0.6));
+                    let planes = SidePlanes::new(&h, &light.v, 4.0);
+                    let fast = p.orientation(&h, &planes, 4.0);
+                    let own = slow.orientation(&h, &planes, 4.0);
+                    let worst = lines
+                        .iter()
+                        .map(|l| h.side(l))
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
+                            (lo.min(s), hi.max(s))
+                        });
+                    let eps = 1e-12 * (h.d.length() + h.m.length()) * 16.0;
+                    match fast {
+                        Orientation::Positive => {
+                            assert!(worst.0 > -eps, "positive, but a V-rep line at {}", worst.0)
+                        }
+                        Orientation::Negative => {
+                            assert!(worst.1 < eps, "negative, but a V-rep line at {}", worst.1)
+                        }
+                        Orientation::Both => {}
+                    }
+                    if fast != Orientation::Both {
+                        assert_eq!(
+                            fast, own,
+                            "the interpolated and the part's own side planes disagree"
+                        );
+                        decided += 1;
+                    }
+                    decided_own += (own != Orientation::Both) as usize;
+                }
+            }
+        }
+        assert!(parts > 1000, "only {parts} split lights");
+        assert!(
+            decided as f64 >= 0.98 * decided_own as f64 && decided > 1000,
+            "interpolated decided {decided}, own {decided_own}"
+        );
+    }
 }

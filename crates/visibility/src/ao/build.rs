@@ -138,19 +138,19 @@ impl VisibilityTree {
             let intact = face.is_some() && o.v.len() == 3 && o.v.iter().zip(occ).all(|(a, b)| *a == *b - origin);
             match src.split_plane(&o_plane, scale) {
                 (Some(a), Some(c)) => {
-                    polytopes.push(Polytope::new(&a, false, &o, id));
+                    polytopes.push(Polytope::new(&src.v, &a, false, &o, id));
                     planes.push(o_plane);
-                    polytopes.push(Polytope::new(&c, false, &o, id));
+                    polytopes.push(Polytope::new(&src.v, &c, false, &o, id));
                     planes.push(o_plane.flipped());
                     faces.extend([None, None]);
                 }
                 (Some(p), None) => {
-                    polytopes.push(Polytope::new(&p, true, &o, id));
+                    polytopes.push(Polytope::new(&src.v, &p, true, &o, id));
                     planes.push(o_plane);
                     faces.push(if intact { face } else { None });
                 }
                 (None, Some(p)) => {
-                    polytopes.push(Polytope::new(&p, true, &o, id));
+                    polytopes.push(Polytope::new(&src.v, &p, true, &o, id));
                     planes.push(o_plane.flipped());
                     faces.push(if intact { face } else { None });
                 }
@@ -319,7 +319,7 @@ impl VisibilityTree {
             Some(p) => {
                 let qp = &self.polytopes[q as usize];
                 let part = qp.part.as_ref().map(|v| Polygon::from_slice(v));
-                let poly = Polytope::new(part.as_ref().unwrap_or(&self.source), part.is_none(), &p, qp.source);
+                let poly = Polytope::new(&self.source.v, part.as_ref().unwrap_or(&self.source), part.is_none(), &p, qp.source);
                 let plane = self.planes[q as usize];
                 self.polytopes.push(poly);
                 self.planes.push(plane);
@@ -442,7 +442,7 @@ impl VisibilityTree {
             let next = if i + 1 == k { Ref::hit(pick) } else { Ref((first + i + 1) as u32) };
             self.nodes.push(Inner { line, child: [inherit, next] });
         }
-        let chain: SmallVec<[PluckerLine; 6]> = (0..k).map(|i| self.nodes[first + i].line).collect();
+        let chain: SmallVec<[PluckerLine; 4]> = (0..k).map(|i| self.nodes[first + i].line).collect();
         let (left, right, tests) = locate_in_chain(&self.polytopes, &chain, &self.source.v, self.scale, &list, pick);
         self.stats.locate_tests += tests;
         for (i, l) in left.into_iter().enumerate() {

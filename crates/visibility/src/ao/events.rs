@@ -259,7 +259,7 @@ impl VisibilityTree {
         let Leaf { list, events, .. } = std::mem::take(&mut self.leaves[leaf]);
         self.leaf_bytes -= (list.capacity() + events.capacity()) * 4;
         let first = self.nodes.len();
-        let chain: smallvec::SmallVec<[PluckerLine; 6]> = self.polytopes[pick as usize].hrep.clone();
+        let chain: smallvec::SmallVec<[PluckerLine; 4]> = self.polytopes[pick as usize].hrep.clone();
         let k = chain.len();
         for (i, &line) in chain.iter().enumerate() {
             let next = if i + 1 == k { Ref::hit(pick) } else { Ref((first + i + 1) as u32) };

@@ -176,7 +176,7 @@ impl OcclusionTree {
     /// BSP(O) for occluder `pick`: a chain over its edge hyperplanes, every left child
     /// unoccluded until an occluder is located there, the last right child occluded. Returns
     /// the first node's index and the chain's lines.
-    fn push_chain(&mut self, pick: u32) -> (usize, SmallVec<[PluckerLine; 6]>) {
+    fn push_chain(&mut self, pick: u32) -> (usize, SmallVec<[PluckerLine; 4]>) {
         let first = self.nodes.len();
         let chain = self.polytopes[pick as usize].hrep.clone();
         let k = chain.len();
