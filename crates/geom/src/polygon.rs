@@ -93,6 +93,25 @@ impl Polygon {
         (pos.len() >= 3).then_some(Polygon { v: pos })
     }
 
+    /// Classify the polygon by the affine function `g(y) = c − y · w` without splitting it (the
+    /// sides [`Polygon::split_affine`] gives, values within `tol` of zero on the function's
+    /// zero set): `None` when every vertex is on it.
+    #[inline]
+    pub fn side_affine(&self, w: DVec3, c: f64, tol: f64) -> Option<Side> {
+        let (mut any_pos, mut any_neg) = (false, false);
+        for p in &self.v {
+            let g = c - p.dot(w);
+            any_pos |= g > tol;
+            any_neg |= g < -tol;
+        }
+        match (any_pos, any_neg) {
+            (false, false) => None,
+            (true, false) => Some(Side::Positive),
+            (false, true) => Some(Side::Negative),
+            (true, true) => Some(Side::Straddling),
+        }
+    }
+
     /// Classify and, if needed, split the polygon by the affine function `g(y) = c − y · w`.
     /// Returns the side, and for `Straddling` the positive and negative parts.
     pub fn split_affine(&self, w: DVec3, c: f64, tol: f64) -> (Side, Option<(Polygon, Polygon)>) {

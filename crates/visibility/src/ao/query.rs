@@ -98,12 +98,9 @@ impl VisibilityTree {
                 let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
                 // Side of x → p: p · w − c, the split function c' − p · w' with (w', c') = −(w, c).
-                let mut side = if on_line { None } else { Some(frag.split_affine(-w, -c, tol)) };
-                if let Some((Side::Positive, _)) = side {
-                    if !frag.v.iter().any(|p| p.dot(w) - c > tol) {
-                        side = None;
-                    }
-                }
+                // Classified first (splitting only when it straddles: fragments are moved by value).
+                let mut cut = (-w, -c, tol);
+                let side = if on_line { None } else { frag.side_affine(-w, -c, tol) };
                 // x on the node's line, or every vertex within tolerance of its plane: decide as
                 // for x lifted by an infinitesimal ε along the normal (the limit from the open
                 // side): the side gains ε (p · (d × n) − m · n). An occluder standing on the
@@ -113,22 +110,21 @@ impl VisibilityTree {
                     let w2 = node.line.d.cross(self.up.n);
                     let c2 = node.line.m.dot(self.up.n);
                     let tol2 = SIDE_REL_EPS * (c2.abs() + w2.length() * reach);
-                    match frag.split_affine(-w2, -c2, tol2) {
-                        (Side::Positive, _) if !frag.v.iter().any(|p| p.dot(w2) - c2 > tol2) => (Side::Negative, None),
-                        other => other,
-                    }
+                    cut = (-w2, -c2, tol2);
+                    frag.side_affine(-w2, -c2, tol2).unwrap_or(Side::Negative)
                 });
                 match side {
-                    (Side::Positive, _) => {
+                    Side::Positive => {
                         slot = Slot::Child { node: i as u32, side: 1 };
                         r = node.child[1];
                     }
-                    (Side::Negative, _) => {
+                    Side::Negative => {
                         slot = Slot::Child { node: i as u32, side: 0 };
                         r = node.child[0];
                     }
-                    (Side::Straddling, parts) => {
+                    Side::Straddling => {
                         self.stats.splits += 1;
+                        let (_, parts) = frag.split_affine(cut.0, cut.1, cut.2);
                         let (pos, neg) = parts.expect("split parts");
                         if pos.len() >= 3 {
                             stack.push((Slot::Child { node: i as u32, side: 1 }, pos, in_near));

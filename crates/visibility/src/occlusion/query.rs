@@ -66,18 +66,20 @@ impl OcclusionTree {
                 let wl = w.length();
                 let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
-                let side = if on_line { (Side::Negative, None) } else { frag.split_affine(w, c, tol) };
+                // Classified first (splitting only when it straddles: fragments are moved by value).
+                let side = if on_line { Side::Negative } else { frag.side_affine(w, c, tol).unwrap_or(Side::Positive) };
                 match side {
-                    (Side::Positive, _) => {
+                    Side::Positive => {
                         slot = Slot::Child { node: i as u32, side: 1 };
                         r = node.child[1];
                     }
-                    (Side::Negative, _) => {
+                    Side::Negative => {
                         slot = Slot::Child { node: i as u32, side: 0 };
                         r = node.child[0];
                     }
-                    (Side::Straddling, parts) => {
+                    Side::Straddling => {
                         self.stats.splits += 1;
+                        let (_, parts) = frag.split_affine(w, c, tol);
                         let (pos, neg) = parts.expect("split parts");
                         if pos.len() >= 3 {
                             stack.push((Slot::Child { node: i as u32, side: 1 }, pos));
