@@ -750,7 +750,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                     let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
                     plane_point(&p, q.position)
                 };
-                clip_to_shaft(&mut occluders, &tile.light_part.v, region, tile.points.iter().map(at), tile.scale);
+                if let Some(cut) = clip_to_shaft(&mut occluders, &tile.light_part.v, region, tile.points.iter().map(at), tile.scale) {
+                    total.lock().unwrap().shaft_clipped += cut as u64;
+                }
             }
             make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref())
         });
@@ -956,29 +958,37 @@ pub(crate) fn occluder_polygons(scene: &Scene, bvh: &SceneBvh, cands: &[u32], me
 /// outwards by 1e-9 of `scale` (the kept part is a superset of what lies inside); occluders
 /// entirely outside are dropped, and one inside every plane keeps its vertices as given.
 /// Smaller occluders have smaller polytopes, which straddle fewer hyperplanes and are hidden
-/// behind others more often. Nothing is clipped (returns false) unless every point the tree
+/// behind others more often. Nothing is clipped (returns `None`) unless every point the tree
 /// will be asked about (`points`) lies in the moved hull: a query off its triangle (the
-/// Python API takes any position) keeps the thesis's occluders.
-pub(crate) fn clip_to_shaft(occluders: &mut Vec<(u32, Vertices)>, light: &[DVec3], region: &[DVec3], mut points: impl Iterator<Item = DVec3>, scale: f64) -> bool {
+/// Python API takes any position) keeps the thesis's occluders. Returns how many occluders
+/// were cut or dropped.
+pub(crate) fn clip_to_shaft(occluders: &mut Vec<(u32, Vertices)>, light: &[DVec3], region: &[DVec3], mut points: impl Iterator<Item = DVec3>, scale: f64) -> Option<usize> {
     let pts: Vec<DVec3> = light.iter().chain(region).copied().collect();
     let eps = 1e-9 * scale;
     let planes: Vec<Plane> = linespace_geom::plane::hull_planes(&pts, scale).into_iter().map(|p| Plane { n: p.n, d: p.d + eps }).collect();
     if planes.len() < 4 || !points.all(|x| planes.iter().all(|p| p.eval(x) >= 0.0)) {
-        return false;
+        return None;
     }
+    let mut cut = 0;
     occluders.retain_mut(|(_, v)| {
+        let mut changed = false;
         for p in &planes {
             if v.iter().all(|q| p.eval(*q) >= 0.0) {
                 continue;
             }
+            changed = true;
             match (Polygon { v: v.clone() }).clip_above_within(p, 0.0) {
                 Some(c) => *v = c.v,
-                None => return false,
+                None => {
+                    cut += 1;
+                    return false;
+                }
             }
         }
+        cut += changed as usize;
         true
     });
-    true
+    Some(cut)
 }
 
 /// The scene's mesh connectivity (for silhouette trees).
@@ -1044,6 +1054,7 @@ pub(crate) fn record_tree(
     s.edges_total += ts.edges as u64;
     s.event_edges_total += ts.event_edges as u64;
     s.probes += ts.probes;
+    s.missed_all += ts.missed_all;
     s.event_tests += ts.event_tests;
     s.peak_tree_bytes = s.peak_tree_bytes.max(ts.peak_bytes);
     s.per_tree.push(TreeRow {

@@ -50,6 +50,12 @@ pub struct ShadeStats {
     /// crossing tests of fragments against event edges.
     pub probes: u64,
     pub event_tests: u64,
+    /// Exact soft shadows: occluders cut or dropped by the clip to their tree's shaft
+    /// (`ShadeOptions::clip_to_shaft`), summed over trees.
+    pub shaft_clipped: u64,
+    /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
+    /// answered free without growing the tree.
+    pub missed_all: u64,
     /// Largest tree memory seen on each worker thread (bytes): with one live tree per thread,
     /// the engine's peak memory is about their sum.
     pub peak_tree_bytes_per_thread: Vec<usize>,

@@ -145,37 +145,18 @@ fn queries(s: &Scene, floor_tris: usize, rng: &mut SplitMix64) -> Vec<Query> {
 
 #[test]
 fn shaft_clipped_occluders_give_the_same_values() {
-    let mut clipped_tests = 0;
-    let mut plain_tests = 0;
     for seed in 0..4 {
         let (s, bvh, n) = scene(seed);
         let mut rng = SplitMix64::new(100 + seed);
         let q = queries(&s, n, &mut rng);
         let (clip, sc) = shade(&s, &bvh, &q, &ShadeOptions::default());
-        let (plain, sp) = shade(
-            &s,
-            &bvh,
-            &q,
-            &ShadeOptions {
-                clip_to_shaft: false,
-                ..Default::default()
-            },
-        );
+        let (plain, sp) = shade(&s, &bvh, &q, &ShadeOptions { clip_to_shaft: false, ..Default::default() });
         let scale = plain.iter().fold(0f32, |m, v| m.max(*v));
         assert!(scale > 0.0);
         for (i, (a, b)) in clip.iter().zip(&plain).enumerate() {
-            assert!(
-                a.is_finite() && (a - b).abs() <= 1e-6 * scale,
-                "seed {seed}, query {i} at {:?}: clipped {a}, plain {b}",
-                q[i].position
-            );
+            assert!(a.is_finite() && (a - b).abs() <= 1e-6 * scale, "seed {seed}, query {i} at {:?}: clipped {a}, plain {b}", q[i].position);
         }
-        clipped_tests += sc.locate_tests;
-        plain_tests += sp.locate_tests;
+        // The clip is in effect (the long occluders reach out of every shaft), and only then.
+        assert!(sc.shaft_clipped > 0 && sp.shaft_clipped == 0, "seed {seed}: {} and {} occluders clipped", sc.shaft_clipped, sp.shaft_clipped);
     }
-    // The clip is in effect: the long occluders cost fewer location tests once cut to the shafts.
-    assert!(
-        clipped_tests < plain_tests,
-        "clipped {clipped_tests} against {plain_tests} location tests"
-    );
 }

@@ -218,6 +218,58 @@ impl Polytope {
         })
     }
 
+    /// Whether every ray from `x` (on the source) through the convex polygon `frag` misses O by
+    /// a margin (rays oriented as for [`Polytope::covers_outward`]): for one of O's edge
+    /// hyperplanes every vertex of `frag` lies on the outer side beyond the query's tolerance.
+    /// Not when x lies on an edge's line.
+    #[inline]
+    pub fn misses_outward(&self, x: DVec3, frag: &Polygon, reach: f64) -> bool {
+        let mut misses = false;
+        for h in &self.hrep {
+            let (w, c) = h.side_plane_through(x);
+            let wl = w.length();
+            if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
+                return false;
+            }
+            let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
+            misses |= frag.v.iter().all(|y| c - y.dot(w) > tol);
+        }
+        misses
+    }
+
+    /// [`Polytope::covers_and_probe`], and whether every line from `frag` to `x` misses O by a
+    /// margin: `(whole, probe, misses)`, `misses` when for one of O's edge hyperplanes every
+    /// vertex of `frag` is negative beyond the query's tolerance (the side is affine over the
+    /// fragment, so then every line from it passes O on the outer side of that edge). Not when
+    /// x lies on an edge's line (neither of the others then either).
+    #[inline]
+    pub fn cover_probe_miss(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool, bool) {
+        let (mut whole, mut point, mut misses) = (true, true, false);
+        for h in &self.hrep {
+            let (w, c) = h.side_plane_through(x);
+            let wl = w.length();
+            if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
+                return (false, false, false);
+            }
+            point &= c - probe.dot(w) > 0.0;
+            if whole || !misses {
+                let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
+                let (mut all_pos, mut all_neg) = (true, true);
+                for y in &frag.v {
+                    let s = c - y.dot(w);
+                    all_pos &= s > 0.0;
+                    all_neg &= s < -tol;
+                }
+                whole &= all_pos;
+                misses |= all_neg;
+            }
+            if !whole && !point && misses {
+                break;
+            }
+        }
+        (whole, point, misses)
+    }
+
     /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
     /// O (every fragment vertex strictly on the positive side of every edge hyperplane), and
     /// whether the line from the single point `probe` does, in one pass over the edge

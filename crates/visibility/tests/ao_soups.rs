@@ -82,6 +82,7 @@ fn random_soups_match_monte_carlo() {
     let mut rng = SplitMix64::new(42);
     let hemi = Hemisphere::new(2);
     let mut worst: f64 = 0.0;
+    let mut cut = 0;
     for case in 0..6 {
         let tris = soup(&mut rng, 14, 0.9);
         let delta = [0.5, 0.8, 1.5][case % 3];
@@ -90,6 +91,7 @@ fn random_soups_match_monte_carlo() {
         t.set_validate_each_expansion(true);
         let mut plain = tree(&tris, delta, 99);
         plain.set_reuse(false);
+        plain.set_miss_cutoff(false);
         let p = AoParams { delta, falloff, depth: DepthLimit::Sphere, weighting: Default::default() };
         for k in 0..6 {
             let x = DVec3::new(rng.next_f64() * 1.6 - 0.8, 0.0, rng.next_f64() * 1.6 - 0.8);
@@ -97,16 +99,18 @@ fn random_soups_match_monte_carlo() {
             let x = if x.x < x.z { DVec3::new(x.z, 0.0, x.x) } else { x };
             let ao = t.occlusion(x, &p, &hemi);
             let again = plain.occlusion(x, &p, &hemi);
+            assert_eq!(plain.stats().missed_all, 0);
             // With falloff, the weights depend on how the visible polygons are cut (one
             // barycentre per piece), and the chords of the δ-disc arcs by where fragments end:
             // the two trees cut them differently.
             let same = 1e-6;
-            assert!((ao - again).abs() < same, "case {case} point {k}: reuse {ao} vs no reuse {again}");
+            assert!((ao - again).abs() < same, "case {case} point {k}: reuse {ao} vs no reuse without miss cut-offs {again}");
             let mc = monte_carlo(&tris, x, delta, falloff, 160, &mut rng);
             let tol = if falloff { 0.01 } else { 0.006 };
             assert!((ao - mc).abs() < tol, "case {case} point {k}: exact {ao} vs MC {mc}");
             worst = worst.max((ao - mc).abs());
             t.validate().unwrap();
+            cut += t.stats().missed_all;
             for _ in 0..200 {
                 let u = rng.next_f64();
                 let phi = TAU * rng.next_f64();
@@ -116,6 +120,7 @@ fn random_soups_match_monte_carlo() {
         }
     }
     eprintln!("worst |exact − MC| = {worst:.2e}");
+    assert!(cut > 0, "no fragment missed every occluder of its leaf");
 }
 
 #[test]

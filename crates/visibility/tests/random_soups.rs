@@ -120,6 +120,9 @@ fn random_and_cover_first_choices_agree() {
             assert!(f.len() >= 3);
         }
     }
+    // The cover-first tree answers fragments that miss every occluder of their leaf without
+    // growing it; the random one grows the tree for them (the same values above).
+    assert!(a.stats().missed_all > 0 && b.stats().missed_all == 0, "{:?} / {:?}", a.stats(), b.stats());
 }
 
 #[test]

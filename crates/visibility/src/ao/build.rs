@@ -180,6 +180,7 @@ impl VisibilityTree {
             hits: Vec::new(),
             reuse: true,
             cover_first: true,
+            miss_cutoff: true,
             settle_near: true,
             settled_for: None,
             has_mesh: mesh.is_some(),
@@ -377,6 +378,20 @@ impl VisibilityTree {
     /// within reach cannot be hidden by one (what hides a point is nearer than it).
     pub(super) fn all_far(&self, leaf: usize, x: DVec3) -> bool {
         !self.leaves[leaf].list.iter().any(|&o| self.near(o, x))
+    }
+
+    /// Whether every ray from `x` through `frag` misses every occluder of undefined leaf `leaf`
+    /// by a margin ([`Polytope::misses_outward`]). Then, as for [`VisibilityTree::all_far`],
+    /// the leaf's inherited hit answers for the fragment without growing the tree.
+    pub(super) fn all_miss(&mut self, leaf: usize, x: DVec3, frag: &Polygon, reach: f64) -> bool {
+        let list = &self.leaves[leaf].list;
+        let mut tests = 0;
+        let all = list.iter().all(|&o| {
+            tests += 1;
+            self.polytopes[o as usize].misses_outward(x, frag, reach)
+        });
+        self.stats.cover_tests += tests;
+        all
     }
 
     /// The occluder that replaces a leaf (beyond the thesis's random choice, which Section

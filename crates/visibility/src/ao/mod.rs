@@ -202,6 +202,9 @@ pub struct VisibilityTree {
     hits: Vec<(Polygon, Plane, u32)>,
     reuse: bool,
     cover_first: bool,
+    /// Whether a fragment whose rays miss every occluder of its undefined leaf is answered by
+    /// the leaf's inherited hit without growing it (see [`VisibilityTree::set_miss_cutoff`]).
+    miss_cutoff: bool,
     /// Whether cells wholly occluded within δ may be settled by any occluder that covers
     /// them (see [`VisibilityTree::set_settle_near`]).
     settle_near: bool,
@@ -266,6 +269,14 @@ impl VisibilityTree {
 
     pub fn set_cover_first(&mut self, on: bool) {
         self.cover_first = on;
+    }
+
+    /// Answer a fragment whose rays all miss every occluder of the undefined leaf it reaches
+    /// (each by a margin: `Polytope::misses_outward`) with the leaf's inherited hit, without
+    /// growing the tree (on by default; off grows the leaf as the thesis does, same values to
+    /// rounding).
+    pub fn set_miss_cutoff(&mut self, on: bool) {
+        self.miss_cutoff = on;
     }
 
     /// Bound the tree's memory within a query, as [`crate::occlusion::OcclusionTree::set_budget`]

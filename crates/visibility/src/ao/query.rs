@@ -76,8 +76,15 @@ impl VisibilityTree {
                         }
                         // Distance culling (beyond the thesis): nothing left to sort is within
                         // reach of x, so the inherited hit answers for x as it stands.
-                        if self.all_far(leaf, x) {
-                            self.stats.far_cutoffs += 1;
+                        // Or (beyond the thesis) every ray of the fragment misses every listed
+                        // occluder: the inherited hit answers too.
+                        let far = self.all_far(leaf, x);
+                        if far || (self.miss_cutoff && self.all_miss(leaf, x, &frag, reach)) {
+                            if far {
+                                self.stats.far_cutoffs += 1;
+                            } else {
+                                self.stats.missed_all += 1;
+                            }
                             let h = self.leaves[leaf].hit;
                             if h != super::NO_HIT {
                                 self.stats.fragments += 1;

@@ -221,20 +221,27 @@ impl OcclusionTree {
     /// the fragment is tiled by the layer nearest to x, whose shadows are the largest, rather
     /// than cut by the edges of every layer); a random one when that line meets none (thesis
     /// 2.3.3). Every choice is exact.
-    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon, reach: f64) -> u32 {
+    ///
+    /// `None` (with the cover-first choice): every line from the fragment to x misses every
+    /// occluder of the leaf by a margin ([`Polytope::cover_probe_miss`]), so the fragment is
+    /// free as it stands and the leaf need not grow for it (it stays undefined; a point in full
+    /// light no longer grows a path of expansions through the occluders around its shaft).
+    fn choose(&mut self, list: &[u32], x: DVec3, frag: &Polygon, reach: f64) -> Option<u32> {
         let start = self.rng.below(list.len());
         if self.cover_first {
             let centre = frag.centroid();
             let dir = centre - x;
             let mut best = (f64::INFINITY, u32::MAX);
+            let mut all_miss = true;
             for k in 0..list.len() {
                 let o = list[(start + k) % list.len()];
                 self.stats.cover_tests += 1;
                 let p = &self.polytopes[o as usize];
-                let (whole, probe) = p.covers_and_probe(x, frag, centre, reach);
+                let (whole, probe, misses) = p.cover_probe_miss(x, frag, centre, reach);
                 if whole {
-                    return o;
+                    return Some(o);
                 }
+                all_miss &= misses;
                 if probe {
                     let n = (p.occ[1] - p.occ[0]).cross(p.occ[2] - p.occ[0]);
                     let den = n.dot(dir);
@@ -247,10 +254,13 @@ impl OcclusionTree {
                 }
             }
             if best.1 != u32::MAX {
-                return best.1;
+                return Some(best.1);
+            }
+            if all_miss {
+                return None;
             }
         }
-        list[start]
+        Some(list[start])
     }
 
     /// Replace undefined leaf `leaf` (stored at `slot`) by BSP(RO) for an occluder RO of
@@ -260,8 +270,12 @@ impl OcclusionTree {
     /// leaf of lines missing RO, the positive child of h_k the occluded class.
     pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> NodeRef {
         let list = std::mem::take(&mut self.leaves[leaf]);
+        let Some(pick) = self.choose(&list, x, frag, reach) else {
+            self.leaves[leaf] = list;
+            self.stats.missed_all += 1;
+            return NodeRef::FREE;
+        };
         self.leaf_bytes -= list.capacity() * 4;
-        let pick = self.choose(&list, x, frag, reach);
         let (first, chain) = self.push_chain(pick);
         // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
         // mixed orientation, on down the chain on a positive or mixed one (the occluded end

@@ -95,6 +95,9 @@ pub struct TreeStats {
     pub probes: u64,
     /// Silhouette trees: crossing tests of a fragment against an event edge.
     pub event_tests: u64,
+    /// Fragments found to miss every occluder of their undefined leaf, answered free without
+    /// growing it (`choose`).
+    pub missed_all: u64,
 }
 
 impl TreeStats {
@@ -116,6 +119,7 @@ impl TreeStats {
             query_restarts: self.query_restarts - before.query_restarts,
             probes: self.probes - before.probes,
             event_tests: self.event_tests - before.event_tests,
+            missed_all: self.missed_all - before.missed_all,
             ..*self
         }
     }
