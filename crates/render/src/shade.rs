@@ -741,9 +741,11 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         }
         let mut tree = cached.unwrap_or_else(|| {
             let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
-            // Not for a tree kept in a warm cache: another frame's points may lie elsewhere.
+            // Not for a tree kept in a warm cache (another frame's points may lie elsewhere),
+            // nor for a silhouette tree (it tells faces kept whole, whose edges need not be
+            // events, by their vertices as given: a clipped triangle would pass for whole).
             let kept_warm = warm.is_some() && tile.warm_key.is_some();
-            if let (Some(region), true) = (&tile.region, opts.clip_to_shaft && !kept_warm) {
+            if let (Some(region), true) = (&tile.region, opts.clip_to_shaft && !kept_warm && topology.is_none()) {
                 // The points as the queries below will ask (on the tile's or their own plane).
                 let at = |qi: &u32| {
                     let q = &queries[*qi as usize];
