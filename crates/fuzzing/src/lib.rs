@@ -412,10 +412,22 @@ pub fn clusters(data: &[u8]) {
     let (b, _) = shade(&scene, &bvh, &queries, &off);
     let (c, _) = shade(&scene, &bvh, &queries, &sil);
     let top = b.iter().copied().fold(0f32, f32::max) as f64;
+    // The unoccluded value at each query, for a floor of tolerance: where the whole image is
+    // at rounding level (a light grazing the receivers), the largest value is no scale.
+    let scale = queries.iter().map(|q| q.position).chain(cfg.light.v.iter().copied()).map(|p| p.length()).fold(1e-300, f64::max) * 2.0;
+    let unoccluded = |q: &Query| {
+        let n = q.normal.normalize();
+        let mut t = linespace_visibility::occlusion::OcclusionTree::new(&cfg.light, Plane::from_point_normal(q.position, n), scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
+        t.irradiance_factor(q.position, n)
+    };
     for (k, ((x, y), z)) in a.iter().zip(&b).zip(&c).enumerate() {
         assert!(x.is_finite() && *x >= 0.0, "query {k}: {x}");
-        assert!(((*x - *y) as f64).abs() <= 1e-5 * top + 1e-30, "query {k}: clusters {x}, alone {y} (largest {top})");
-        assert!(((*z - *y) as f64).abs() <= 1e-5 * top + 1e-30, "query {k}: silhouettes {z}, triangles alone {y} (largest {top})");
+        // And rounding of the light's own size: a light whose plane nearly holds the receiver
+        // is clipped to a sliver of 1e-16 of its irradiance, whose class is rounding.
+        let nominal = cfg.light.area() / (cfg.light.centroid() - queries[k].position).length_squared().max(1e-300);
+        let tol = 1e-5 * top + 1e-6 * unoccluded(&queries[k]) + 1e-12 * nominal + 1e-30;
+        assert!(((*x - *y) as f64).abs() <= tol, "query {k}: clusters {x}, alone {y} (largest {top})");
+        assert!(((*z - *y) as f64).abs() <= tol, "query {k}: silhouettes {z}, triangles alone {y} (largest {top}, unoccluded {})", unoccluded(&queries[k]));
     }
 }
 
