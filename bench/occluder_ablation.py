@@ -57,7 +57,8 @@ VARIANTS = {
 KEYS = ["fragments", "expansions", "locate_tests", "depth_tests", "settled_near", "occluders_mean", "peak_tree_bytes", "trees", "tracer"]
 
 
-def run(binary: Path, scene: str, mode: str, delta, width: int, height: int, flags: list[str], tmp: Path):
+def run(binary: Path, scene: str, mode: str, delta, width: int, height: int, flags: list[str], tmp: Path, keys: list[str] = KEYS):
+    """One render of the scene's camera view, 2 threads: (wall seconds, the raw image, the stats' `keys`)."""
     raw, stats = tmp / "raw.npy", tmp / "stats.json"
     cmd = [str(binary), "render", str(ROOT / scene), "--width", str(width), "--height", str(height), "--threads", "2",
            "--out", str(tmp / "o.exr"), "--raw", str(raw), "--stats", str(stats), "--quiet"]
@@ -67,7 +68,7 @@ def run(binary: Path, scene: str, mode: str, delta, width: int, height: int, fla
     subprocess.run(cmd + flags, check=True, capture_output=True)
     wall = time.perf_counter() - t0
     s = json.loads(stats.read_text())
-    return wall, np.load(raw).astype(np.float64), {k: s.get(k) for k in KEYS}
+    return wall, np.load(raw).astype(np.float64), {k: s.get(k) for k in keys}
 
 
 def main() -> int:
