@@ -8,8 +8,8 @@ engine before them), and the stochastic baseline at 1024 rays per point for the 
 Levers: --no-merge-coplanar (every triangle its own occluder; exact soft shadows and AO),
 --no-settle-near (AO cells hidden within δ by an occluder near the whole tile are not settled) and
 --no-mesh-events (with settled cells, every edge of a near occluder is an event, as without mesh
-connectivity) and --no-shaft-clip (soft shadows: occluders clipped only by the light's and the
-receiver's planes, not to each tree's shaft). "both off" is the engine before merging and settling
+connectivity); --shaft-clip (soft shadows, off by default: occluders clipped to each tree's
+shaft, not only by the light's and the receiver's planes) is run as a variant too. "both off" is the engine before merging and settling
 (mesh events need settled cells).
 Writes results.json (every run's wall seconds and counters, and the largest difference of each
 variant from the default) and README.md (the tables).
@@ -49,7 +49,7 @@ VARIANTS = {
     "no merge": ["--no-merge-coplanar"],
     "no settle": ["--no-settle-near"],
     "no mesh events": ["--no-mesh-events"],
-    "no shaft clip": ["--no-shaft-clip"],
+    "shaft clip": ["--shaft-clip"],
     "both off": ["--no-merge-coplanar", "--no-settle-near"],
     "stochastic 1024": ["--method", "stochastic", "--samples", "1024"],
 }
@@ -107,7 +107,7 @@ def main() -> int:
             for v, flags in VARIANTS.items():
                 if mode == "shadows" and v in ("no settle", "no mesh events"):
                     continue
-                if mode == "ao" and v == "no shaft clip":
+                if mode == "ao" and v == "shaft clip":
                     continue
                 if v not in variants and v != "default":
                     continue
@@ -138,7 +138,7 @@ def write_report(a, rows) -> None:
         "carry their date). Ratios are against the engine with merging and settling off and against the "
         "stochastic baseline at 1024 rays.",
         "",
-        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | no shaft clip s | default s | default vs both off | default vs no mesh events | default vs no shaft clip | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
+        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | shaft clip s | default s | default vs both off | default vs no mesh events | default vs shaft clip | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
         "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -147,9 +147,9 @@ def write_report(a, rows) -> None:
         ns = R.get("no settle", {}).get("seconds")
         ne = R.get("no mesh events", {}).get("seconds")
         ne_ratio = "" if ne is None else f"×{ne / d['seconds']:.2f}"
-        nc = R.get("no shaft clip", {}).get("seconds")
+        nc = R.get("shaft clip", {}).get("seconds")
         nc_ratio = "" if nc is None else f"×{nc / d['seconds']:.2f}"
-        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "no shaft clip") if v in R]
+        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "shaft clip") if v in R]
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {r.get('measured', 'earlier')} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
             f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {'' if nc is None else f'{nc:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "

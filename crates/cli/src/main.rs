@@ -175,11 +175,11 @@ struct EngineArgs {
     /// rounding).
     #[arg(long)]
     no_mesh_events: bool,
-    /// Exact soft shadows: clip occluders only by the light's and the receiver's planes, as in
-    /// the thesis, not to each tree's shaft (to measure what the shaft clip buys; same values
-    /// to rounding).
+    /// Exact soft shadows: clip occluders to each tree's shaft, not only by the light's and the
+    /// receiver's planes as in the thesis (to measure what the shaft clip buys; same values to
+    /// rounding).
     #[arg(long)]
-    no_shaft_clip: bool,
+    shaft_clip: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -233,8 +233,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.no_shaft_clip) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events and --no-shaft-clip measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events and --shaft-clip measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -259,7 +259,7 @@ impl EngineArgs {
             merge_coplanar: !self.no_merge_coplanar,
             settle_near: !self.no_settle_near,
             mesh_events: !self.no_mesh_events,
-            clip_to_shaft: !self.no_shaft_clip,
+            clip_to_shaft: self.shaft_clip,
         })
     }
 

@@ -219,7 +219,7 @@ impl Engine {
             merge_coplanar: true,
             settle_near: true,
             mesh_events: true,
-            clip_to_shaft: true,
+            clip_to_shaft: false,
         }
     }
 }

@@ -92,8 +92,10 @@ pub struct ShadeOptions {
     /// to rounding.
     pub mesh_events: bool,
     /// Exact soft shadows: occluders are clipped to the shaft from the tree's light part to
-    /// the region of its points ([`clip_to_shaft`]). Off: clipped only by the light's and the
-    /// receiver's planes, as in the thesis; the values agree to rounding.
+    /// the region of its points ([`clip_to_shaft`]). Off (the default): clipped only by the
+    /// light's and the receiver's planes, as in the thesis; the values agree to rounding. It
+    /// paid before fragments that miss every occluder of their leaf stopped growing trees and
+    /// no longer does (neutral at 640×360, ×0.89 on Conference at 320×180): kept to measure.
     pub clip_to_shaft: bool,
 }
 
@@ -125,7 +127,7 @@ impl Default for ShadeOptions {
             merge_coplanar: true,
             settle_near: true,
             mesh_events: true,
-            clip_to_shaft: true,
+            clip_to_shaft: false,
         }
     }
 }

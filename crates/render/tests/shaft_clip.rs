@@ -149,8 +149,8 @@ fn shaft_clipped_occluders_give_the_same_values() {
         let (s, bvh, n) = scene(seed);
         let mut rng = SplitMix64::new(100 + seed);
         let q = queries(&s, n, &mut rng);
-        let (clip, sc) = shade(&s, &bvh, &q, &ShadeOptions::default());
-        let (plain, sp) = shade(&s, &bvh, &q, &ShadeOptions { clip_to_shaft: false, ..Default::default() });
+        let (clip, sc) = shade(&s, &bvh, &q, &ShadeOptions { clip_to_shaft: true, ..Default::default() });
+        let (plain, sp) = shade(&s, &bvh, &q, &ShadeOptions::default());
         let scale = plain.iter().fold(0f32, |m, v| m.max(*v));
         assert!(scale > 0.0);
         for (i, (a, b)) in clip.iter().zip(&plain).enumerate() {
