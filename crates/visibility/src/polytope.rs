@@ -237,39 +237,6 @@ impl Polytope {
         misses
     }
 
-    /// [`Polytope::covers_and_probe`], and whether every line from `frag` to `x` misses O by a
-    /// margin: `(whole, probe, misses)`, `misses` when for one of O's edge hyperplanes every
-    /// vertex of `frag` is negative beyond the query's tolerance (the side is affine over the
-    /// fragment, so then every line from it passes O on the outer side of that edge). Not when
-    /// x lies on an edge's line (neither of the others then either).
-    #[inline]
-    pub fn cover_probe_miss(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool, bool) {
-        let (mut whole, mut point, mut misses) = (true, true, false);
-        for h in &self.hrep {
-            let (w, c) = h.side_plane_through(x);
-            let wl = w.length();
-            if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
-                return (false, false, false);
-            }
-            point &= c - probe.dot(w) > 0.0;
-            if whole || !misses {
-                let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
-                let (mut all_pos, mut all_neg) = (true, true);
-                for y in &frag.v {
-                    let s = c - y.dot(w);
-                    all_pos &= s > 0.0;
-                    all_neg &= s < -tol;
-                }
-                whole &= all_pos;
-                misses |= all_neg;
-            }
-            if !whole && !point && misses {
-                break;
-            }
-        }
-        (whole, point, misses)
-    }
-
     /// Whether every line from the convex fragment `frag` (of the light) to `x` passes through
     /// O (every fragment vertex strictly on the positive side of every edge hyperplane), and
     /// whether the line from the single point `probe` does, in one pass over the edge
@@ -278,19 +245,48 @@ impl Polytope {
     /// x meet O at x only, and they are open there (the query's rule for touching occluders).
     #[inline]
     pub fn covers_and_probe(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool) {
-        let (mut whole, mut point) = (true, true);
+        let (whole, point, _) = self.cover_probe_miss_with::<false>(x, frag, probe, reach);
+        (whole, point)
+    }
+
+    /// [`Polytope::covers_and_probe`], and whether every line from `frag` to `x` misses O by a
+    /// margin: `(whole, probe, misses)`, `misses` when for one of O's edge hyperplanes every
+    /// vertex of `frag` is negative beyond the query's tolerance (the side is affine over the
+    /// fragment, so then every line from it passes O on the outer side of that edge). Not when
+    /// x lies on an edge's line (neither of the others then either).
+    #[inline]
+    pub fn cover_probe_miss(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool, bool) {
+        self.cover_probe_miss_with::<true>(x, frag, probe, reach)
+    }
+
+    /// One pass over O's edge planes through x for both: `misses` only when `MISS`.
+    #[inline(always)]
+    fn cover_probe_miss_with<const MISS: bool>(&self, x: DVec3, frag: &Polygon, probe: DVec3, reach: f64) -> (bool, bool, bool) {
+        let (mut whole, mut point, mut misses) = (true, true, false);
         for h in &self.hrep {
             let (w, c) = h.side_plane_through(x);
-            if w.length() <= ON_LINE_REL_EPS * h.d.length() * reach {
-                return (false, false);
+            let wl = w.length();
+            if wl <= ON_LINE_REL_EPS * h.d.length() * reach {
+                return (false, false, false);
             }
             point &= c - probe.dot(w) > 0.0;
-            whole = whole && frag.v.iter().all(|y| c - y.dot(w) > 0.0);
-            if !whole && !point {
+            let miss_wanted = MISS && !misses;
+            if whole || miss_wanted {
+                let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
+                let (mut all_pos, mut all_neg) = (true, true);
+                for y in &frag.v {
+                    let s = c - y.dot(w);
+                    all_pos &= s > 0.0;
+                    all_neg &= s < -tol;
+                }
+                whole &= all_pos;
+                misses |= miss_wanted && all_neg;
+            }
+            if !whole && !point && (!MISS || misses) {
                 break;
             }
         }
-        (whole, point)
+        (whole, point, misses)
     }
 }
 

@@ -372,26 +372,28 @@ impl VisibilityTree {
         (c - x).length() - r <= self.reach
     }
 
-    /// Whether every occluder of undefined leaf `leaf` is out of reach of `x`. Then what the
-    /// leaf's rays see within reach from x is settled without growing the tree: a listed
-    /// occluder that comes first is out of reach, and the part of the inherited hit that lies
-    /// within reach cannot be hidden by one (what hides a point is nearer than it).
-    pub(super) fn all_far(&self, leaf: usize, x: DVec3) -> bool {
-        !self.leaves[leaf].list.iter().any(|&o| self.near(o, x))
-    }
-
-    /// Whether every ray from `x` through `frag` misses every occluder of undefined leaf `leaf`
-    /// by a margin ([`Polytope::misses_outward`]). Then, as for [`VisibilityTree::all_far`],
-    /// the leaf's inherited hit answers for the fragment without growing the tree.
-    pub(super) fn all_miss(&mut self, leaf: usize, x: DVec3, frag: &Polygon, reach: f64) -> bool {
-        let list = &self.leaves[leaf].list;
+    /// Whether undefined leaf `leaf` answers for the fragment `frag` from `x` as it stands, by
+    /// its inherited hit, in one pass over its occluders: when every one is out of reach of x
+    /// (`Some(true)`: a listed occluder that comes first is out of reach, and the part of the
+    /// inherited hit within reach cannot be hidden by one, what hides a point being nearer than
+    /// it), or, with the miss cut-off, when every ray of the fragment misses by a margin each
+    /// one within reach ([`Polytope::misses_outward`]; `Some(false)`; those out of reach do not
+    /// matter, as before). `None`: the leaf must grow.
+    pub(super) fn settled_as_is(&mut self, leaf: usize, x: DVec3, frag: &Polygon, reach: f64) -> Option<bool> {
+        let mut far = true;
         let mut tests = 0;
-        let all = list.iter().all(|&o| {
-            tests += 1;
-            self.polytopes[o as usize].misses_outward(x, frag, reach)
-        });
+        for &o in &self.leaves[leaf].list {
+            if self.near(o, x) {
+                far = false;
+                tests += 1;
+                if !(self.miss_cutoff && self.polytopes[o as usize].misses_outward(x, frag, reach)) {
+                    self.stats.cover_tests += tests;
+                    return None;
+                }
+            }
+        }
         self.stats.cover_tests += tests;
-        all
+        Some(far)
     }
 
     /// The occluder that replaces a leaf (beyond the thesis's random choice, which Section

@@ -75,11 +75,9 @@ impl VisibilityTree {
                             continue;
                         }
                         // Distance culling (beyond the thesis): nothing left to sort is within
-                        // reach of x, so the inherited hit answers for x as it stands.
-                        // Or (beyond the thesis) every ray of the fragment misses every listed
-                        // occluder: the inherited hit answers too.
-                        let far = self.all_far(leaf, x);
-                        if far || (self.miss_cutoff && self.all_miss(leaf, x, &frag, reach)) {
+                        // reach of x, or (also beyond it) every ray of the fragment misses every
+                        // listed occluder within reach: the inherited hit answers for x as it stands.
+                        if let Some(far) = self.settled_as_is(leaf, x, &frag, reach) {
                             if far {
                                 self.stats.far_cutoffs += 1;
                             } else {
