@@ -349,31 +349,52 @@ pub fn locate_in_chain(
     pick: u32,
 ) -> (Vec<Vec<u32>>, Vec<u32>, u64) {
     let planes: SmallVec<[SidePlanes; 6]> = chain.iter().map(|h| SidePlanes::new(h, source, scale)).collect();
-    let mut left: Vec<Vec<u32>> = vec![Vec::new(); chain.len()];
-    let mut right = Vec::new();
+    let k = chain.len();
+    let mut counts: SmallVec<[usize; 8]> = SmallVec::from_elem(0, k + 1);
     let mut tests = 0u64;
-    for &o in list {
-        if o == pick {
-            continue;
-        }
-        let poly = &polytopes[o as usize];
-        let mut through = true;
-        for (i, l) in left.iter_mut().enumerate() {
-            tests += 1;
-            let orient = poly.orientation(&chain[i], &planes[i], scale);
-            if orient != Orientation::Positive {
-                l.push(o);
+    // (polytope, list: a hyperplane's left leaf, or `k` for the right one) in one reused
+    // buffer, then the lists allocated to size (growing them as they fill was 6% of a
+    // soft-shadow render in reallocations).
+    LOCATED.with_borrow_mut(|pairs| {
+        pairs.clear();
+        for &o in list {
+            if o == pick {
+                continue;
             }
-            if orient == Orientation::Negative {
-                through = false;
-                break;
+            let poly = &polytopes[o as usize];
+            let mut through = true;
+            for (i, (h, pl)) in chain.iter().zip(&planes).enumerate() {
+                tests += 1;
+                let orient = poly.orientation(h, pl, scale);
+                if orient != Orientation::Positive {
+                    pairs.push((o, i as u32));
+                    counts[i] += 1;
+                }
+                if orient == Orientation::Negative {
+                    through = false;
+                    break;
+                }
+            }
+            if through {
+                pairs.push((o, k as u32));
+                counts[k] += 1;
             }
         }
-        if through {
-            right.push(o);
+        let mut left: Vec<Vec<u32>> = counts[..k].iter().map(|&c| Vec::with_capacity(c)).collect();
+        let mut right = Vec::with_capacity(counts[k]);
+        for &(o, i) in pairs.iter() {
+            match left.get_mut(i as usize) {
+                Some(l) => l.push(o),
+                None => right.push(o),
+            }
         }
-    }
-    (left, right, tests)
+        (left, right, tests)
+    })
+}
+
+thread_local! {
+    /// Scratch of [`locate_in_chain`].
+    static LOCATED: std::cell::RefCell<Vec<(u32, u32)>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// The part of an occluder that can block a segment from the light to a receiver: O clipped
@@ -385,6 +406,18 @@ pub fn clip_occluder(light_plane: &Plane, receiver_plane: &Plane, occluder: &Pol
     // parallel occluders are clipped by the band's top, steeper ones by the plane itself.
     let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
     let on = occluder.area_vector();
+    // Most occluders lie well above both planes (beyond twice the band and the clipping
+    // tolerance, whichever band plane applies): kept as they are, which is what the clips
+    // below would give, without building them.
+    let clear = |p: &Plane| {
+        let nl = p.n.length();
+        let margin = 2.0 * (band + linespace_geom::tolerance::PLANE_REL_EPS * scale) * nl;
+        occluder.v.iter().all(|v| p.eval(*v) > margin)
+    };
+    if clear(light_plane) && clear(receiver_plane) {
+        let area = on.length();
+        return (area > linespace_geom::tolerance::AREA_REL_EPS * scale * scale).then(|| occluder.clone());
+    }
     let o = occluder.clip_above(&band_plane(light_plane, on, band), scale)?;
     let o = o.clip_above(&band_plane(receiver_plane, on, band), scale)?;
     // What is left entirely within the band of either plane is part of that plane.
@@ -414,6 +447,18 @@ pub fn polytopes_for(
     let Some(o) = clip_occluder(light_plane, receiver_plane, occluder, scale) else { return };
     let av = o.area_vector();
     let o_plane = Plane::from_point_normal(o.centroid(), av / av.length());
+    // The light on one side of O's plane (the common case): the whole light, without a copy.
+    let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * o_plane.n.length();
+    let (mut any_pos, mut any_neg) = (false, false);
+    for p in &light.v {
+        let f = o_plane.eval(*p);
+        any_pos |= f > tol;
+        any_neg |= f < -tol;
+    }
+    if any_pos != any_neg {
+        out.push(Polytope::new(&light.v, light, true, &o, source));
+        return;
+    }
     match light.split_plane(&o_plane, scale) {
         (Some(a), Some(b)) => {
             out.push(Polytope::new(&light.v, &a, false, &o, source));

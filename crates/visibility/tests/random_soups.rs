@@ -126,6 +126,39 @@ fn random_and_cover_first_choices_agree() {
 }
 
 #[test]
+fn lazy_location_gives_the_same_tree_for_fewer_tests() {
+    let mut rng = SplitMix64::new(99);
+    let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+    let (mut lazy_tests, mut eager_tests) = (0, 0);
+    for scene in 0..3 {
+        let tris = soup(&mut rng, 60);
+        let occ = || tris.iter().enumerate().map(|(i, t)| (i as u32, *t));
+        let mut lazy = OcclusionTree::new(&light(), receiver, 3.0, occ(), scene);
+        lazy.set_validate_each_expansion(true);
+        let mut eager = OcclusionTree::new(&light(), receiver, 3.0, occ(), scene);
+        eager.set_lazy_location(false);
+        for _ in 0..30 {
+            let x = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0);
+            let (a, b) = (lazy.visible_fragments(x), eager.visible_fragments(x));
+            assert_eq!(a.len(), b.len());
+            for (p, q) in a.iter().zip(&b) {
+                assert_eq!(p.v[..], q.v[..], "a fragment differs at {x:?}");
+            }
+            for _ in 0..10 {
+                let y = DVec3::new(rng.next_f64() * 1.2 - 0.6, 2.0, rng.next_f64() * 0.8 - 0.4);
+                lazy.check_line(y, x).unwrap();
+            }
+        }
+        assert_eq!(lazy.node_count(), eager.node_count());
+        assert_eq!(lazy.stats().expansions, eager.stats().expansions);
+        lazy_tests += lazy.stats().locate_tests;
+        eager_tests += eager.stats().locate_tests;
+    }
+    assert!(lazy_tests < eager_tests, "lazy {lazy_tests} against eager {eager_tests} location tests");
+    eprintln!("location tests: lazy {lazy_tests}, eager {eager_tests}");
+}
+
+#[test]
 fn visible_fragments_lie_in_the_light_and_add_up() {
     let mut rng = SplitMix64::new(4242);
     let tris = soup(&mut rng, 30);

@@ -1,14 +1,18 @@
 //! Root creation (Algorithm 3) and the growth step: a leaf replaced by BSP(RO), the leaf's other
 //! occluders located in it (Algorithm 4).
 
-use super::{Inner, NodeRef, OcclusionTree, Slot, TreeStats};
-use crate::polytope::{locate_in_chain, polytopes_for, Polytope};
+use super::{Inner, NodeRef, OcclusionTree, Pending, Slot, TreeStats};
+use crate::polytope::{locate_in_chain, polytopes_for, Orientation, Polytope, SidePlanes};
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
+
+/// Chains of at most this many hyperplanes have their left leaves located one by one (see
+/// `Pending`); longer ones (merged coplanar polygons) all at once.
+const PENDING_MAX_EDGES: u32 = 16;
 
 impl OcclusionTree {
     /// Algorithm 3 (`createRoot`). `light` is the emitting polygon in world coordinates (it emits
@@ -73,7 +77,7 @@ impl OcclusionTree {
         // The light first clipped to the receiver's upper hemisphere.
         let light_c = local.clip_above(&receiver, scale).unwrap_or_default();
 
-        let mut polytopes = Vec::new();
+        let mut polytopes = Vec::with_capacity(occluders.size_hint().0 + occluders.size_hint().0 / 8);
         let mut count = 0;
         // Scene index → the polytope of an occluder kept whole (not clipped, not split).
         let mut whole: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
@@ -131,7 +135,9 @@ impl OcclusionTree {
             stats: TreeStats { occluders: count, polytopes: polytopes.len(), edges, event_edges, ..Default::default() },
             polytopes,
             nodes: Vec::new(),
+            leaf_chain: vec![u32::MAX; leaves.len()],
             leaves,
+            pending: Vec::new(),
             root,
             rng: SplitMix64::new(seed),
             leaf_bytes,
@@ -140,6 +146,7 @@ impl OcclusionTree {
             reuse: true,
             cover_first: true,
             validate_each_expansion: false,
+            lazy_location: true,
             budget: usize::MAX,
             events: topology.is_some(),
             event_lines,
@@ -156,6 +163,8 @@ impl OcclusionTree {
     pub fn reset(&mut self) {
         self.nodes = Vec::new();
         self.leaves = Vec::new();
+        self.leaf_chain = Vec::new();
+        self.pending = Vec::new();
         self.leaf_events = Vec::new();
         self.leaf_bytes = 0;
         if self.polytopes.is_empty() {
@@ -164,6 +173,7 @@ impl OcclusionTree {
             let all: Vec<u32> = (0..self.polytopes.len() as u32).collect();
             self.leaf_bytes = all.capacity() * 4;
             self.leaves.push(all);
+            self.leaf_chain.push(u32::MAX);
             if self.events {
                 let ev: Vec<u32> = (0..self.event_lines.len() as u32).collect();
                 self.leaf_bytes += ev.capacity() * 4;
@@ -269,29 +279,112 @@ impl OcclusionTree {
     /// BSP(RO) is a chain over RO's edge hyperplanes h_1..h_k: the negative child of each is a
     /// leaf of lines missing RO, the positive child of h_k the occluded class.
     pub(super) fn expand(&mut self, leaf: usize, slot: Slot, x: DVec3, frag: &Polygon, reach: f64) -> NodeRef {
+        if let Some(&c) = self.leaf_chain.get(leaf).filter(|&&c| c != u32::MAX) {
+            self.locate_pending(c as usize, leaf);
+            if self.get_slot(slot) == NodeRef::FREE {
+                return NodeRef::FREE;
+            }
+        }
         let list = std::mem::take(&mut self.leaves[leaf]);
         let Some(pick) = self.choose(&list, x, frag, reach) else {
             self.leaves[leaf] = list;
             self.stats.missed_all += 1;
             return NodeRef::FREE;
         };
-        self.leaf_bytes -= list.capacity() * 4;
         let (first, chain) = self.push_chain(pick);
-        // Locate the others (Algorithm 4): along the chain, to the left leaf on a negative or
-        // mixed orientation, on down the chain on a positive or mixed one (the occluded end
-        // needs no list).
-        let (left_lists, _, tests) = locate_in_chain(&self.polytopes, &chain, &self.light.v, self.scale, &list, pick);
-        self.stats.locate_tests += tests;
-        for (i, l) in left_lists.into_iter().enumerate() {
-            if !l.is_empty() {
-                self.leaf_bytes += l.capacity() * 4;
+        let r = NodeRef(first as u32);
+        if list.len() == 1 {
+            // RO alone: every left leaf is free.
+            self.leaf_bytes -= list.capacity() * 4;
+        } else {
+            // The others are located when a fragment first reaches a left leaf
+            // ([`OcclusionTree::locate_pending`]); the list stays counted until then.
+            let (c, k) = (self.pending.len() as u32, chain.len() as u32);
+            let leaf0 = self.leaves.len() as u32;
+            for i in 0..chain.len() {
                 self.nodes[first + i].child[0] = NodeRef::leaf(self.leaves.len());
-                self.leaves.push(l);
+                self.leaves.push(Vec::new());
+                self.leaf_chain.push(c);
+            }
+            let state = if k <= PENDING_MAX_EDGES { vec![0u32; list.len()] } else { Vec::new() };
+            self.leaf_bytes += state.capacity() * 4;
+            self.pending.push(Pending { list, state, pick, first: first as u32, leaf0, k, unresolved: k });
+            if !self.lazy_location {
+                for leaf in leaf0..leaf0 + k {
+                    if self.leaf_chain[leaf as usize] != u32::MAX {
+                        self.locate_pending(c as usize, leaf as usize);
+                    }
+                }
             }
         }
-        let r = NodeRef(first as u32);
         self.finish_expansion(slot, r);
         r
+    }
+
+    /// Locate the occluders of left leaf `leaf` of pending chain `c` (Algorithm 4, for that
+    /// leaf): an occluder goes to the left leaf of hyperplane `h_i` when it is not entirely
+    /// positive on `h_i` and not entirely negative on any earlier one (location down the chain
+    /// stops there). A leaf that gets none becomes free. A chain of more than
+    /// [`PENDING_MAX_EDGES`] hyperplanes is located whole at its first reached leaf.
+    fn locate_pending(&mut self, c: usize, leaf: usize) {
+        let p = &mut self.pending[c];
+        let (first, k) = (p.first as usize, p.k as usize);
+        let lines: SmallVec<[PluckerLine; 4]> = self.nodes[first..first + k].iter().map(|n| n.line).collect();
+        let mut located: SmallVec<[(usize, Vec<u32>); 4]> = SmallVec::new();
+        if p.state.is_empty() {
+            let (left, _, tests) = locate_in_chain(&self.polytopes, &lines, &self.light.v, self.scale, &p.list, p.pick);
+            self.stats.locate_tests += tests;
+            located.extend(left.into_iter().enumerate());
+            p.unresolved = 0;
+        } else {
+            let i = leaf - p.leaf0 as usize;
+            let planes: SmallVec<[SidePlanes; 4]> = lines[..=i].iter().map(|h| SidePlanes::new(h, &self.light.v, self.scale)).collect();
+            let mut out = Vec::with_capacity(p.list.len());
+            let mut tests = 0u64;
+            for (&o, st) in p.list.iter().zip(p.state.iter_mut()) {
+                if o == p.pick {
+                    continue;
+                }
+                let (mut s, mut t) = (*st, (*st >> 16) & 0xff);
+                let stopped = |s: u32| s & (1 << 24) != 0;
+                while t as usize <= i && !stopped(s) {
+                    tests += 1;
+                    match self.polytopes[o as usize].orientation(&lines[t as usize], &planes[t as usize], self.scale) {
+                        Orientation::Positive => s |= 1 << t,
+                        Orientation::Negative => s |= 1 << 24,
+                        Orientation::Both => {}
+                    }
+                    t += 1;
+                }
+                *st = (s & !(0xff << 16)) | (t << 16);
+                // Stopped before h_i: not in this leaf; else in it unless positive on h_i.
+                let before = stopped(s) && ((t - 1) as usize) < i;
+                if !before && s & (1 << i) == 0 {
+                    out.push(o);
+                }
+            }
+            self.stats.locate_tests += tests;
+            located.push((i, out));
+            p.unresolved -= 1;
+        }
+        if p.unresolved == 0 {
+            self.leaf_bytes -= (p.list.capacity() + p.state.capacity()) * 4;
+            p.list = Vec::new();
+            p.state = Vec::new();
+        }
+        for (i, mut l) in located {
+            let leaf = self.nodes[first + i].child[0].leaf_index().expect("a pending chain's left leaf");
+            self.leaf_chain[leaf] = u32::MAX;
+            if l.is_empty() {
+                // The emptied leaf stays in the vector, unreferenced.
+                self.nodes[first + i].child[0] = NodeRef::FREE;
+            } else {
+                l.shrink_to_fit();
+                self.leaf_bytes += l.capacity() * 4;
+                self.leaves[leaf] = l;
+            }
+        }
+        self.note_memory();
     }
 }
 

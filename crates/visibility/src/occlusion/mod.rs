@@ -137,6 +137,11 @@ pub struct OcclusionTree {
     polytopes: Vec<Polytope>,
     nodes: Vec<Inner>,
     leaves: Vec<Vec<u32>>,
+    /// Per leaf (same index as `leaves`): the pending chain whose location it waits for, or
+    /// `u32::MAX` when its list is final (see [`Pending`]).
+    leaf_chain: Vec<u32>,
+    /// Chains whose occluders are not located yet.
+    pending: Vec<Pending>,
     root: NodeRef,
     rng: SplitMix64,
     leaf_bytes: usize,
@@ -149,6 +154,9 @@ pub struct OcclusionTree {
     cover_first: bool,
     /// Check the whole tree after every expansion (tests; quadratic cost).
     validate_each_expansion: bool,
+    /// Locate a new chain's occluders in its left leaves when a fragment first reaches each
+    /// (default), or at once as the thesis does (see [`Pending`]).
+    lazy_location: bool,
     /// Bytes past which a query restarts the tree (see [`OcclusionTree::set_budget`]).
     budget: usize,
     /// Silhouette events (see [`OcclusionTree::with_topology`]): leaves are split by one event
@@ -166,6 +174,27 @@ pub struct OcclusionTree {
     /// Silhouette trees: per undefined leaf (same index as `leaves`), the event edges that may
     /// cross its cell, located from their V-rep like the occluders.
     leaf_events: Vec<Vec<u32>>,
+}
+
+/// A BSP(RO) chain hung in the tree whose left leaves' occluders are located only when a
+/// fragment first reaches the leaf (beyond the thesis, which locates them all at once: most
+/// left leaves are never reached, and a chain whose replaced leaf's fragment RO covers may
+/// have none reached at all). `list` is the replaced leaf's occluders, `pick` RO; the chain's
+/// nodes are `first .. first + k`, their left leaves `leaf0 .. leaf0 + k`. `state` keeps, per
+/// entry of `list`, what location has found so far: the orientations on the hyperplanes tested
+/// (bit j set: positive on `h_j`), how many were tested (bits 16..24) and whether the last was
+/// negative (bit 24: location stops there). Same lists, so the same tree, as locating at once;
+/// no hyperplane is tested twice for an entry.
+#[derive(Default)]
+struct Pending {
+    list: Vec<u32>,
+    state: Vec<u32>,
+    pick: u32,
+    first: u32,
+    leaf0: u32,
+    k: u32,
+    /// Left leaves not located yet (the lists are dropped at zero).
+    unresolved: u32,
 }
 
 /// Where a node reference is stored: the root, or child `side` of inner node `node`.
@@ -195,6 +224,8 @@ impl OcclusionTree {
         self.static_bytes
             + self.nodes.capacity() * std::mem::size_of::<Inner>()
             + self.leaves.capacity() * std::mem::size_of::<Vec<u32>>()
+            + self.leaf_chain.capacity() * 4
+            + self.pending.capacity() * std::mem::size_of::<Pending>()
             + self.leaf_events.capacity() * std::mem::size_of::<Vec<u32>>()
             + self.leaf_bytes
     }
@@ -267,6 +298,13 @@ impl OcclusionTree {
     /// what one fragment needs cost time, never termination. `usize::MAX`: no bound (default).
     pub fn set_budget(&mut self, bytes: usize) {
         self.budget = bytes;
+    }
+
+    /// Locate the occluders of a new BSP(RO) chain's left leaves when a fragment first reaches
+    /// each (default), or all at once when the chain is made, as in the thesis (to measure what
+    /// the lazy location saves: the same lists, so the same tree and values).
+    pub fn set_lazy_location(&mut self, on: bool) {
+        self.lazy_location = on;
     }
 
     /// Run [`OcclusionTree::validate`] after every expansion and panic on the first failure

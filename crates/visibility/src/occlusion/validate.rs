@@ -43,7 +43,7 @@ impl OcclusionTree {
                 if !seen_leaves.insert(l) {
                     return fail(format!("leaf {l} referenced twice"));
                 }
-                let list = &self.leaves[l];
+                let list = self.leaf_list(l);
                 if list.is_empty() {
                     return fail(format!("undefined leaf {l} has no occluder"));
                 }
@@ -78,6 +78,15 @@ impl OcclusionTree {
         Ok(())
     }
 
+    /// The occluders of undefined leaf `l`: its list, or while its chain is pending the
+    /// replaced leaf's (a superset of what location will give it).
+    fn leaf_list(&self, l: usize) -> &[u32] {
+        match self.leaf_chain.get(l) {
+            Some(&c) if c != u32::MAX => &self.pending[c as usize].list,
+            _ => &self.leaves[l],
+        }
+    }
+
     /// Check the classes along the line from `y` (a point of the clipped light) to `x` (a point
     /// of the receiver), both in world coordinates.
     pub fn check_line(&self, y: DVec3, x: DVec3) -> Result<(), ValidationError> {
@@ -91,7 +100,7 @@ impl OcclusionTree {
             return Ok(());
         }
         let listed: &[u32] = match r.leaf_index() {
-            Some(leaf) => &self.leaves[leaf],
+            Some(leaf) => self.leaf_list(leaf),
             None => &[],
         };
         for (k, p) in self.polytopes.iter().enumerate() {
