@@ -290,6 +290,56 @@ impl Polytope {
     }
 }
 
+/// A circular cone from `x` around the lines from x through a convex fragment (of the light,
+/// or of the hemisphere polygon), `dir` its axis: apex, unit axis, cosine and sine of its
+/// half-angle. It passes over the occluders whose bounding spheres lie wholly outside it
+/// (every line from x through the fragment, on the fragment's side of x, misses them) with one
+/// dot product and two square roots, before their edge planes through x are built (beyond the
+/// thesis; the trees' miss cut-offs).
+pub struct FragmentCone {
+    x: DVec3,
+    axis: DVec3,
+    cos: f64,
+    sin: f64,
+}
+
+impl FragmentCone {
+    /// `None` when the fragment is seen wider than 60° from the axis (the test would decide
+    /// little) or the axis is undefined.
+    pub fn new(x: DVec3, frag: &Polygon, dir: DVec3) -> Option<FragmentCone> {
+        let axis = dir.try_normalize()?;
+        let mut cos = 1.0f64;
+        for y in &frag.v {
+            let v = *y - x;
+            let l = v.length();
+            if !(l > 0.0) {
+                return None;
+            }
+            cos = cos.min(axis.dot(v) / l);
+        }
+        (cos > 0.5).then(|| FragmentCone { x, axis, cos, sin: (1.0 - cos * cos).max(0.0).sqrt() })
+    }
+
+    /// Whether the polytope's bounding sphere lies outside the cone by a margin (1e-7 in the
+    /// cosine of the angles, far above their rounding): then no line from the fragment to x
+    /// meets the occluder. Never for a sphere holding x.
+    #[inline]
+    pub fn misses(&self, p: &Polytope) -> bool {
+        let (c, r) = p.bounding_sphere();
+        let v = c - self.x;
+        let d2 = v.length_squared();
+        let r = r * (1.0 + 1e-9);
+        if !(d2 > 4.0 * r * r) {
+            return false;
+        }
+        let d = d2.sqrt();
+        let (sin_r, cos_v) = (r / d, self.axis.dot(v) / d);
+        let cos_r = (1.0 - sin_r * sin_r).sqrt();
+        // The angle from the axis to the sphere's centre beyond the cone's and the sphere's.
+        cos_v < self.cos * cos_r - self.sin * sin_r - 1e-7
+    }
+}
+
 /// The vertices of `part` as points of the boundary of the convex polygon `source` it was cut
 /// from (`(a, b, t)`: `(1 − t)·source[a] + t·source[b]`, `b` following `a`), or nothing when
 /// one of them is farther than 1e-12 of the source's size from that boundary (or the source
@@ -602,6 +652,48 @@ mod tests {
             rng.next_f64() - 0.5,
             rng.next_f64() - 0.5,
         ) * (2.0 * r)
+    }
+
+    /// The fragment cone passes over an occluder only when no ray from x through the fragment
+    /// comes near its bounding sphere, and it does pass over many (a test that never decided
+    /// would be safe and useless).
+    #[test]
+    fn fragment_cone_misses_only_spheres_no_ray_meets() {
+        let mut rng = SplitMix64::new(11);
+        let (mut missed, mut tried) = (0, 0);
+        for _ in 0..3000 {
+            let x = point(&mut rng, DVec3::ZERO, 0.5);
+            let c = DVec3::new(rng.next_f64() - 0.5, 2.0, rng.next_f64() - 0.5);
+            let frag = Polygon::from_slice(&[
+                c + DVec3::new(-0.1 - 0.3 * rng.next_f64(), 0.0, -0.1),
+                c + DVec3::new(0.2, 0.0, -0.1 - 0.3 * rng.next_f64()),
+                c + DVec3::new(0.1 + 0.3 * rng.next_f64(), 0.0, 0.2),
+                c + DVec3::new(-0.2, 0.0, 0.1 + 0.3 * rng.next_f64()),
+            ]);
+            let Some(cone) = FragmentCone::new(x, &frag, frag.centroid() - x) else { continue };
+            let oc = DVec3::new(3.0 * rng.next_f64() - 1.5, 0.5 + rng.next_f64(), 3.0 * rng.next_f64() - 1.5);
+            let size = 0.4 * rng.next_f64();
+            let o = Polygon::from_slice(&[point(&mut rng, oc, size), point(&mut rng, oc, size), point(&mut rng, oc, size)]);
+            let p = Polytope::new(&frag.v, &frag, true, &o, 0);
+            let (centre, r) = p.bounding_sphere();
+            tried += 1;
+            if !cone.misses(&p) {
+                continue;
+            }
+            missed += 1;
+            for _ in 0..200 {
+                // A point of the fragment (a convex combination of its vertices), and the ray
+                // from x through it: its nearest point to the sphere's centre.
+                let w: Vec<f64> = (0..4).map(|_| rng.next_f64()).collect();
+                let sum: f64 = w.iter().sum();
+                let y = frag.v.iter().zip(&w).fold(DVec3::ZERO, |a, (v, wi)| a + *v * (*wi / sum));
+                let d = (y - x).normalize();
+                let t = (centre - x).dot(d).max(0.0);
+                let gap = (x + d * t - centre).length();
+                assert!(gap > r, "a ray from x through the fragment passes {gap} from the centre of a sphere of radius {r}");
+            }
+        }
+        assert!(missed > tried / 10 && missed < tried, "{missed} of {tried} passed over");
     }
 
     /// A light part's side planes interpolated from the whole light's: whatever it decides,

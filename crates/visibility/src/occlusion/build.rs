@@ -2,7 +2,7 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Pending, Slot, TreeStats};
-use crate::polytope::{locate_in_chain, polytopes_for, Orientation, Polytope, SidePlanes};
+use crate::polytope::{locate_in_chain, polytopes_for, FragmentCone, Orientation, Polytope, SidePlanes};
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
@@ -241,12 +241,16 @@ impl OcclusionTree {
         if self.cover_first {
             let centre = frag.centroid();
             let dir = centre - x;
+            let cone = FragmentCone::new(x, frag, dir);
             let mut best = (f64::INFINITY, u32::MAX);
             let mut all_miss = true;
             for k in 0..list.len() {
                 let o = list[(start + k) % list.len()];
                 self.stats.cover_tests += 1;
                 let p = &self.polytopes[o as usize];
+                if cone.as_ref().is_some_and(|c| c.misses(p)) {
+                    continue;
+                }
                 let (whole, probe, misses) = p.cover_probe_miss(x, frag, centre, reach);
                 if whole {
                     return Some(o);
