@@ -352,6 +352,15 @@ pub const TILE_MIN_POINTS: usize = 64;
 /// every expansion locates them all.
 pub const TILE_HUGE_FACTOR: usize = 16;
 
+/// A split of a tile past the threshold is kept only when the halves' points times candidates
+/// add up to at most this fraction of the tile's (beyond the thesis). Under a large light
+/// whose shafts all hold the same occluders (Sponza's upper gallery over its floor: halves
+/// keep 0.98 of their tile's candidates at the median) splitting only multiplies the trees;
+/// under small occluders near the receiver (Conference's chairs: 0.57) it narrows the shafts.
+pub const TILE_NARROWING: f64 = 0.9;
+/// ... for tiles of at most this many times [`TILE_MIN_POINTS`] points (larger ones split on).
+pub const TILE_KEEP_MAX_FACTOR: usize = 16;
+
 /// The tiling thresholds, `LINESPACE_TILE_MAX_OCCLUDERS` / `LINESPACE_TILE_MIN_POINTS` in the
 /// environment overriding the defaults (a tuning knob for experiments).
 pub(crate) fn tile_limits() -> (usize, usize) {
@@ -643,13 +652,29 @@ pub(crate) fn tile_points(
             out.push(tile);
             continue;
         }
-        for half in [b, a] {
-            let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
-            let corner = |u: f64, v: f64| plane_point(plane, tri[0] + e1 * u + e2 * v);
-            let region = vec![corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
-            let (cands, scale) = select(&region);
-            stack.push(PointTile { points: half, cands, scale, region });
+        let halves: Vec<PointTile> = [b, a]
+            .into_iter()
+            .map(|half| {
+                let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
+                let corner = |u: f64, v: f64| plane_point(plane, tri[0] + e1 * u + e2 * v);
+                let region = vec![corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
+                let (cands, scale) = select(&region);
+                PointTile { points: half, cands, scale, region }
+            })
+            .collect();
+        // A split whose halves keep nearly every candidate does not pay: twice the trees over
+        // the same occluders, each with half the points to share its growth. Measured by the
+        // points times candidates of the halves against the tile's (a split that leaves most
+        // candidates to one half but few to the other does pay).
+        let work = |p: usize, c: usize| p as f64 * c as f64;
+        let split_work: f64 = halves.iter().map(|h| work(h.points.len(), h.cands.len())).sum();
+        let narrows = split_work <= TILE_NARROWING * work(tile.points.len(), tile.cands.len());
+        let kept = !wide && !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
+        if kept {
+            out.push(tile);
+            continue;
         }
+        stack.extend(halves);
     }
     out
 }

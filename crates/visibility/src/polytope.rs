@@ -38,12 +38,11 @@ pub struct Polytope {
     /// (first: the fields location reads most share a cache line).
     center: DVec3,
     radius: f64,
+    /// The part's vertices on the tree's source polygon (kept in the polytope, beside the
+    /// sphere: most location tests of a part read only these). See [`PartOnSource`].
+    part_on_source: PartOnSource,
     /// The light part when S was split by O's plane (Fig. 2.13); `None`: the whole light.
     pub part: Option<Box<[DVec3]>>,
-    /// The part's vertices on the tree's source polygon: `(a, b, t)` for `(1 − t)·s_a + t·s_b`
-    /// (a vertex, or a point of the edge `a → b`). Empty when the part is not expressed so
-    /// (then side planes are computed for its own vertices). See [`Polytope::orientation`].
-    part_on_source: Box<[(u8, u8, f64)]>,
     /// O's vertices after clipping.
     pub occ: SmallVec<[DVec3; 4]>,
     /// O's edge lines, oriented so that lines through S then O are positive on each.
@@ -53,6 +52,31 @@ pub struct Polytope {
     /// Which edges of O (bit k: `hrep[k]`) can be visual events for the tree's light: all of
     /// them unless the tree knows O's mesh neighbours (see `OcclusionTree::with_topology`).
     pub events: u8,
+}
+
+/// A light part's vertices on the tree's source polygon: vertex `k` is
+/// `(1 − t[k])·s_a + t[k]·s_b` for `(a, b) = ab[k]` (a vertex, or a point of the edge `a → b`).
+/// `n == 0` when the part is not expressed so (then side planes are computed for its own
+/// vertices). See [`Polytope::orientation`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PartOnSource {
+    t: [f64; PART_ON_SOURCE_MAX],
+    ab: [(u8, u8); PART_ON_SOURCE_MAX],
+    n: u8,
+}
+
+/// Parts of at most this many vertices are located from the source's side planes (a convex
+/// light of n vertices cut by a plane gives parts of at most n + 1).
+const PART_ON_SOURCE_MAX: usize = 6;
+
+impl PartOnSource {
+    fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    fn iter(&self) -> impl Iterator<Item = (u8, u8, f64)> + '_ {
+        (0..self.n as usize).map(|k| (self.ab[k].0, self.ab[k].1, self.t[k]))
+    }
 }
 
 /// The planes `(m_h + d_h × s, m_h · s)` of a hyperplane `h` for each vertex `s` of a light
@@ -97,7 +121,7 @@ impl Polytope {
         }
         let center = occluder.centroid();
         let radius = occluder.v.iter().map(|o| (*o - center).length()).fold(0.0, f64::max);
-        let part_on_source = if whole { Box::default() } else { on_polygon(&light_part.v, tree_source) };
+        let part_on_source = if whole { PartOnSource::default() } else { on_polygon(&light_part.v, tree_source) };
         Polytope {
             part: (!whole).then(|| light_part.v.to_vec().into_boxed_slice()),
             part_on_source,
@@ -118,7 +142,7 @@ impl Polytope {
         let center = (a + b) * 0.5;
         Polytope {
             part: self.part.clone(),
-            part_on_source: self.part_on_source.clone(),
+            part_on_source: self.part_on_source,
             occ: SmallVec::from_slice(&[a, b]),
             hrep: SmallVec::from_slice(&[self.hrep[e]]),
             source: self.source,
@@ -161,7 +185,7 @@ impl Polytope {
             // length bounds it), and the source's tolerance bounds the part's.
             Some(_) if !self.part_on_source.is_empty() => {
                 let p = &planes.planes;
-                for &(a, b, t) in &self.part_on_source {
+                for (a, b, t) in self.part_on_source.iter() {
                     let ((wa, ca, la), (wb, cb, lb)) = (p[a as usize], p[b as usize]);
                     let s = 1.0 - t;
                     sides |= self.sides_from(wa * s + wb * t, ca * s + cb * t, la * s + lb * t, planes.tol);
@@ -343,15 +367,15 @@ impl FragmentCone {
 /// The vertices of `part` as points of the boundary of the convex polygon `source` it was cut
 /// from (`(a, b, t)`: `(1 − t)·source[a] + t·source[b]`, `b` following `a`), or nothing when
 /// one of them is farther than 1e-12 of the source's size from that boundary (or the source
-/// has more vertices than the index holds).
-fn on_polygon(part: &[DVec3], source: &[DVec3]) -> Box<[(u8, u8, f64)]> {
+/// has more vertices than the index holds, or the part more than [`PART_ON_SOURCE_MAX`]).
+fn on_polygon(part: &[DVec3], source: &[DVec3]) -> PartOnSource {
     let n = source.len();
-    if n < 3 || n > u8::MAX as usize {
-        return Box::default();
+    if n < 3 || n > u8::MAX as usize || part.len() > PART_ON_SOURCE_MAX {
+        return PartOnSource::default();
     }
     let size = source.iter().map(|s| (*s - source[0]).length_squared()).fold(0.0, f64::max).sqrt();
     let tol2 = (1e-12 * size).powi(2);
-    let mut out = Vec::with_capacity(part.len());
+    let mut out = PartOnSource::default();
     for v in part {
         let mut best = (f64::INFINITY, 0u8, 0u8, 0.0);
         for a in 0..n {
@@ -376,11 +400,13 @@ fn on_polygon(part: &[DVec3], source: &[DVec3]) -> Box<[(u8, u8, f64)]> {
             }
         }
         if !(best.0 <= tol2) {
-            return Box::default();
+            return PartOnSource::default();
         }
-        out.push((best.1, best.2, best.3));
+        out.t[out.n as usize] = best.3;
+        out.ab[out.n as usize] = (best.1, best.2);
+        out.n += 1;
     }
-    out.into_boxed_slice()
+    out
 }
 
 /// Algorithms 4 and 8 for one new BSP(RO): locate each polytope of `list` (except `pick`) along
@@ -744,7 +770,7 @@ mod tests {
                     "a part of the light not found on its boundary"
                 );
                 let slow = Polytope {
-                    part_on_source: Box::default(),
+                    part_on_source: PartOnSource::default(),
                     ..p.clone()
                 };
                 let lines = p.vrep(&light.v);
