@@ -1124,3 +1124,37 @@ fn backfacing(t: &[DVec3; 3], light: &[DVec3]) -> bool {
     let n = tri_normal(t);
     light.iter().all(|y| n.dot(*y - t[0]) <= 0.0)
 }
+
+#[cfg(test)]
+mod tiling_tests {
+    use super::*;
+
+    /// A row of 512 points along x on the floor triangle, each its own query.
+    fn row() -> (Vec<Query>, [DVec3; 3], Plane, Vec<u32>, Vec<DVec3>) {
+        let tri = [DVec3::new(0.0, 0.0, 0.0), DVec3::new(100.0, 0.0, 0.0), DVec3::new(0.0, 0.0, 1.0)];
+        let queries: Vec<Query> = (0..512).map(|i| Query { triangle: 0, position: DVec3::new(0.1 + 0.19 * i as f64, 0.0, 0.5), normal: DVec3::Y }).collect();
+        let plane = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+        (queries, tri, plane, (0..512).collect(), tri.to_vec())
+    }
+
+    /// A split that leaves both halves every candidate is not made (the same occluders in every
+    /// shaft: twice the trees for nothing); one whose halves get half each is, down to the
+    /// minimum of points.
+    #[test]
+    fn tiles_split_only_where_the_shafts_narrow() {
+        let (queries, tri, plane, group, region) = row();
+        let x_range = |r: &[DVec3]| r.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p.x), hi.max(p.x)));
+        // Every region holds the same 4,000 candidates.
+        let same = |_: &[DVec3]| ((0..4000).collect::<Vec<u32>>(), 1.0);
+        let tiles = tile_points(&queries, &tri, &plane, false, &group, region.clone(), f64::INFINITY, Some(64), None, same);
+        assert_eq!(tiles.len(), 1, "a tile split though its halves keep every candidate");
+        // 4,000 candidates spread along x: a region holds those over its x range.
+        let spread = |r: &[DVec3]| {
+            let (lo, hi) = x_range(r);
+            ((0..4000u32).filter(|&k| (k as f64 * 0.025) >= lo - 0.5 && (k as f64 * 0.025) <= hi + 0.5).collect::<Vec<u32>>(), 1.0)
+        };
+        let tiles = tile_points(&queries, &tri, &plane, false, &group, region, f64::INFINITY, Some(64), None, spread);
+        assert!(tiles.len() >= 4, "{} tiles: the shafts narrow, the tile must split", tiles.len());
+        assert!(tiles.iter().all(|t| t.points.len() >= 32 && t.cands.len() < 4000));
+    }
+}

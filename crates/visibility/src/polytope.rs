@@ -425,52 +425,31 @@ pub fn locate_in_chain(
     pick: u32,
 ) -> (Vec<Vec<u32>>, Vec<u32>, u64) {
     let planes: SmallVec<[SidePlanes; 6]> = chain.iter().map(|h| SidePlanes::new(h, source, scale)).collect();
-    let k = chain.len();
-    let mut counts: SmallVec<[usize; 8]> = SmallVec::from_elem(0, k + 1);
+    let mut left: Vec<Vec<u32>> = vec![Vec::new(); chain.len()];
+    let mut right = Vec::new();
     let mut tests = 0u64;
-    // (polytope, list: a hyperplane's left leaf, or `k` for the right one) in one reused
-    // buffer, then the lists allocated to size (growing them as they fill was 6% of a
-    // soft-shadow render in reallocations).
-    LOCATED.with_borrow_mut(|pairs| {
-        pairs.clear();
-        for &o in list {
-            if o == pick {
-                continue;
+    for &o in list {
+        if o == pick {
+            continue;
+        }
+        let poly = &polytopes[o as usize];
+        let mut through = true;
+        for (i, l) in left.iter_mut().enumerate() {
+            tests += 1;
+            let orient = poly.orientation(&chain[i], &planes[i], scale);
+            if orient != Orientation::Positive {
+                l.push(o);
             }
-            let poly = &polytopes[o as usize];
-            let mut through = true;
-            for (i, (h, pl)) in chain.iter().zip(&planes).enumerate() {
-                tests += 1;
-                let orient = poly.orientation(h, pl, scale);
-                if orient != Orientation::Positive {
-                    pairs.push((o, i as u32));
-                    counts[i] += 1;
-                }
-                if orient == Orientation::Negative {
-                    through = false;
-                    break;
-                }
-            }
-            if through {
-                pairs.push((o, k as u32));
-                counts[k] += 1;
+            if orient == Orientation::Negative {
+                through = false;
+                break;
             }
         }
-        let mut left: Vec<Vec<u32>> = counts[..k].iter().map(|&c| Vec::with_capacity(c)).collect();
-        let mut right = Vec::with_capacity(counts[k]);
-        for &(o, i) in pairs.iter() {
-            match left.get_mut(i as usize) {
-                Some(l) => l.push(o),
-                None => right.push(o),
-            }
+        if through {
+            right.push(o);
         }
-        (left, right, tests)
-    })
-}
-
-thread_local! {
-    /// Scratch of [`locate_in_chain`].
-    static LOCATED: std::cell::RefCell<Vec<(u32, u32)>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    (left, right, tests)
 }
 
 /// The part of an occluder that can block a segment from the light to a receiver: O clipped
