@@ -744,8 +744,9 @@ mod tests {
             for part in [a, b] {
                 parts += 1;
                 let p = Polytope::new(&light.v, &part, false, &o, 0);
+                // Parts of more vertices than the inline record holds use their own planes.
                 assert!(
-                    !p.part_on_source.is_empty(),
+                    !p.part_on_source.is_empty() || part.len() > PART_ON_SOURCE_MAX,
                     "a part of the light not found on its boundary"
                 );
                 let slow = Polytope {
