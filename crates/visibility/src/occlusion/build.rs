@@ -500,10 +500,15 @@ impl OcclusionTree {
         let centre = frag.centroid();
         let mut probe_hit = false;
         {
+            let cone = FragmentCone::new(x, frag, centre - x);
             let list = &mut self.leaves[leaf];
             for j in 0..list.len() {
                 self.stats.cover_tests += 1;
-                let (whole, probe) = self.polytopes[list[j] as usize].covers_and_probe(x, frag, centre, reach);
+                let p = &self.polytopes[list[j] as usize];
+                if cone.as_ref().is_some_and(|c| c.misses(p)) {
+                    continue;
+                }
+                let (whole, probe) = p.covers_and_probe(x, frag, centre, reach);
                 if whole {
                     // Coherence: the next fragment of this leaf most likely meets it too.
                     list.swap(0, j);
