@@ -9,7 +9,9 @@ Levers: --no-merge-coplanar (every triangle its own occluder; exact soft shadows
 --no-settle-near (AO cells hidden within δ by an occluder near the whole tile are not settled) and
 --no-mesh-events (with settled cells, every edge of a near occluder is an event, as without mesh
 connectivity); --shaft-clip (soft shadows, off by default: occluders clipped to each tree's
-shaft, not only by the light's and the receiver's planes) is run as a variant too. "both off" is the engine before merging and settling
+shaft, not only by the light's and the receiver's planes) and --no-lazy-location (soft shadows: a new
+chain's occluders located all at once, as the thesis does) are run as variants too. "both off" is the
+engine before merging and settling
 (mesh events need settled cells).
 Writes results.json (every run's wall seconds and counters, and the largest difference of each
 variant from the default) and README.md (the tables).
@@ -50,6 +52,7 @@ VARIANTS = {
     "no settle": ["--no-settle-near"],
     "no mesh events": ["--no-mesh-events"],
     "shaft clip": ["--shaft-clip"],
+    "eager location": ["--no-lazy-location"],
     "both off": ["--no-merge-coplanar", "--no-settle-near"],
     "stochastic 1024": ["--method", "stochastic", "--samples", "1024"],
 }
@@ -107,7 +110,7 @@ def main() -> int:
             for v, flags in VARIANTS.items():
                 if mode == "shadows" and v in ("no settle", "no mesh events"):
                     continue
-                if mode == "ao" and v == "shaft clip":
+                if mode == "ao" and v in ("shaft clip", "eager location"):
                     continue
                 if v not in variants and v != "default":
                     continue
@@ -138,8 +141,8 @@ def write_report(a, rows) -> None:
         "carry their date). Ratios are against the engine with merging and settling off and against the "
         "stochastic baseline at 1024 rays.",
         "",
-        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | shaft clip s | default s | default vs both off | default vs no mesh events | default vs shaft clip | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
-        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | shaft clip s | eager location s | default s | default vs both off | default vs no mesh events | default vs shaft clip | default vs eager location | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         R = r["runs"]
@@ -149,11 +152,13 @@ def write_report(a, rows) -> None:
         ne_ratio = "" if ne is None else f"×{ne / d['seconds']:.2f}"
         nc = R.get("shaft clip", {}).get("seconds")
         nc_ratio = "" if nc is None else f"×{nc / d['seconds']:.2f}"
-        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "shaft clip") if v in R]
+        el = R.get("eager location", {}).get("seconds")
+        el_ratio = "" if el is None else f"×{el / d['seconds']:.2f}"
+        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "shaft clip", "eager location") if v in R]
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {r.get('measured', 'earlier')} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
-            f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {'' if nc is None else f'{nc:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
-            f"{ne_ratio} | {nc_ratio} | "
+            f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {'' if nc is None else f'{nc:.2f}'} | {'' if el is None else f'{el:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
+            f"{ne_ratio} | {nc_ratio} | {el_ratio} | "
             f"×{st['seconds'] / d['seconds']:.2f} | {st['seconds']:.2f} ({st['tracer']}) | {off['occluders_mean']:.0f} → {d['occluders_mean']:.0f} | "
             f"{off['fragments']} → {d['fragments']} | {max(diffs):.1e} |"
         )

@@ -180,6 +180,11 @@ struct EngineArgs {
     /// rounding).
     #[arg(long)]
     shaft_clip: bool,
+    /// Exact soft shadows: locate the occluders of a new chain's leaves all at once, as in the
+    /// thesis, not when a fragment first reaches each (to measure what lazy location buys; the
+    /// same values bit for bit).
+    #[arg(long)]
+    no_lazy_location: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -233,8 +238,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events and --shaft-clip measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip and --no-lazy-location measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -260,6 +265,7 @@ impl EngineArgs {
             settle_near: !self.no_settle_near,
             mesh_events: !self.no_mesh_events,
             clip_to_shaft: self.shaft_clip,
+            lazy_location: !self.no_lazy_location,
         })
     }
 

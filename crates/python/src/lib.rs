@@ -220,6 +220,7 @@ impl Engine {
             settle_near: true,
             mesh_events: true,
             clip_to_shaft: false,
+            lazy_location: true,
         }
     }
 }

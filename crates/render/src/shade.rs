@@ -97,6 +97,10 @@ pub struct ShadeOptions {
     /// paid before fragments that miss every occluder of their leaf stopped growing trees and
     /// no longer does (neutral at 640×360, ×0.89 on Conference at 320×180): kept to measure.
     pub clip_to_shaft: bool,
+    /// Exact soft shadows: the occluders of a new BSP(RO) chain's left leaves are located when
+    /// a fragment first reaches each (`OcclusionTree::set_lazy_location`). Off: all at once,
+    /// as in the thesis; the same trees and values bit for bit.
+    pub lazy_location: bool,
 }
 
 /// How the occlusion trees treat occluders.
@@ -128,6 +132,7 @@ impl Default for ShadeOptions {
             settle_near: true,
             mesh_events: true,
             clip_to_shaft: false,
+            lazy_location: true,
         }
     }
 }
@@ -787,6 +792,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         });
         let before = tree.stats();
         tree.set_reuse(opts.reuse);
+        tree.set_lazy_location(opts.lazy_location);
         tree.set_budget(opts.tree_budget_bytes);
         let origin = tree.origin();
         let slab: Option<Vec<Polygon>> = tile.slab.as_ref().map(|s| s.iter().map(|p| p.translated(-origin)).collect());
