@@ -215,6 +215,8 @@ def test_light_split_into_parts_for_huge_shafts(linespace, tmp_path, seed, monke
     linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "default.npy")
     monkeypatch.setenv("LINESPACE_TILE_MAX_OCCLUDERS", "2")
     monkeypatch.setenv("LINESPACE_TILE_MIN_POINTS", "2")
+    # Every split made, whether or not it narrows the shafts (down to single points).
+    monkeypatch.setenv("LINESPACE_TILE_NARROWING", "inf")
     linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "split.npy", "--stats", tmp_path / "s.json")
     got, base = np.load(tmp_path / "split.npy"), np.load(tmp_path / "default.npy")
     import json

@@ -366,6 +366,12 @@ pub const TILE_NARROWING: f64 = 0.9;
 /// ... for tiles of at most this many times [`TILE_MIN_POINTS`] points (larger ones split on).
 pub const TILE_KEEP_MAX_FACTOR: usize = 16;
 
+/// [`TILE_NARROWING`], `LINESPACE_TILE_NARROWING` in the environment overriding it (`inf`:
+/// every split is made, as before the rule; tests that force light splitting set it).
+pub(crate) fn tile_narrowing() -> f64 {
+    std::env::var("LINESPACE_TILE_NARROWING").ok().and_then(|v| v.parse().ok()).unwrap_or(TILE_NARROWING)
+}
+
 /// The tiling thresholds, `LINESPACE_TILE_MAX_OCCLUDERS` / `LINESPACE_TILE_MIN_POINTS` in the
 /// environment overriding the defaults (a tuning knob for experiments).
 pub(crate) fn tile_limits() -> (usize, usize) {
@@ -622,6 +628,7 @@ pub(crate) fn tile_points(
     let (cands, scale) = select(&region);
     let (max_occ, min_pts) = tile_limits();
     let min_pts = min_points.unwrap_or(min_pts);
+    let narrowing = tile_narrowing();
     let mut stack = vec![PointTile { points: group.to_vec(), cands, scale, region }];
     while let Some(tile) = stack.pop() {
         let points = &tile.points;
@@ -673,7 +680,7 @@ pub(crate) fn tile_points(
         // candidates to one half but few to the other does pay).
         let work = |p: usize, c: usize| p as f64 * c as f64;
         let split_work: f64 = halves.iter().map(|h| work(h.points.len(), h.cands.len())).sum();
-        let narrows = split_work <= TILE_NARROWING * work(tile.points.len(), tile.cands.len());
+        let narrows = split_work <= narrowing * work(tile.points.len(), tile.cands.len());
         let kept = !wide && !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
         if kept {
             out.push(tile);
