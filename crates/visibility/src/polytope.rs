@@ -8,7 +8,7 @@
 
 use linespace_geom::plane::Plane;
 use linespace_geom::plucker::PluckerLine;
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, Side};
 use linespace_geom::tolerance::{band_plane, SIDE_REL_EPS};
 use linespace_geom::DVec3;
 use smallvec::SmallVec;
@@ -504,13 +504,8 @@ pub fn polytopes_for(
     let o_plane = Plane::from_point_normal(o.centroid(), av / av.length());
     // The light on one side of O's plane (the common case): the whole light, without a copy.
     let tol = linespace_geom::tolerance::PLANE_REL_EPS * scale * o_plane.n.length();
-    let (mut any_pos, mut any_neg) = (false, false);
-    for p in &light.v {
-        let f = o_plane.eval(*p);
-        any_pos |= f > tol;
-        any_neg |= f < -tol;
-    }
-    if any_pos != any_neg {
+    // `side_affine` classifies by c − p · w, here d + n · p (what `split_plane` tests).
+    if matches!(light.side_affine(-o_plane.n, o_plane.d, tol), Some(Side::Positive | Side::Negative)) {
         out.push(Polytope::new(&light.v, light, true, &o, source));
         return;
     }
