@@ -185,6 +185,11 @@ struct EngineArgs {
     /// same values bit for bit).
     #[arg(long)]
     no_lazy_location: bool,
+    /// Exact soft shadows: keep the thesis's light parts, every line through the light and an
+    /// occluder, not only those that reach the tile (to measure what narrowing buys; the same
+    /// values to rounding).
+    #[arg(long)]
+    no_narrow_parts: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -238,8 +243,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip and --no-lazy-location measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location and --no-narrow-parts measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -266,6 +271,7 @@ impl EngineArgs {
             mesh_events: !self.no_mesh_events,
             clip_to_shaft: self.shaft_clip,
             lazy_location: !self.no_lazy_location,
+            narrow_parts: !self.no_narrow_parts,
         })
     }
 

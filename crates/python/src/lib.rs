@@ -221,6 +221,7 @@ impl Engine {
             mesh_events: true,
             clip_to_shaft: false,
             lazy_location: true,
+            narrow_parts: true,
         }
     }
 }

@@ -101,6 +101,11 @@ pub struct ShadeOptions {
     /// a fragment first reaches each (`OcclusionTree::set_lazy_location`). Off: all at once,
     /// as in the thesis; the same trees and values bit for bit.
     pub lazy_location: bool,
+    /// Exact soft shadows: each polytope's light part narrowed to the light an occluder can
+    /// hide from the tile's region (`OcclusionTree::narrow_to_region`; beyond the thesis,
+    /// whose poly(S→O) holds every line through S and O, most of which never reach the
+    /// tile). Off: the thesis's polytopes; the values agree to rounding.
+    pub narrow_parts: bool,
 }
 
 /// How the occlusion trees treat occluders.
@@ -133,6 +138,7 @@ impl Default for ShadeOptions {
             mesh_events: true,
             clip_to_shaft: false,
             lazy_location: true,
+            narrow_parts: true,
         }
     }
 }
@@ -795,7 +801,22 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                     total.lock().unwrap().shaft_clipped += cut as u64;
                 }
             }
-            make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref())
+            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref());
+            // Light parts narrowed to what each occluder can hide from the tile's region: only
+            // when the tree is asked about no other points (not warm), and the region holds
+            // them all; not for silhouette trees (their event lines keep the parts they had).
+            if let (Some(region), true) = (&tile.region, opts.narrow_parts && !kept_warm && topology.is_none()) {
+                let at = |qi: &u32| {
+                    let q = &queries[*qi as usize];
+                    let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
+                    plane_point(&p, q.position)
+                };
+                if region_holds(region, tile.points.iter().map(at), tile.scale) {
+                    let n = tree.narrow_to_region(region);
+                    total.lock().unwrap().parts_narrowed += n as u64;
+                }
+            }
+            tree
         });
         let before = tree.stats();
         tree.set_reuse(opts.reuse);
@@ -1031,6 +1052,36 @@ pub(crate) fn clip_to_shaft(occluders: &mut Vec<(u32, Vertices)>, light: &[DVec3
         true
     });
     Some(cut)
+}
+
+/// Whether every point lies in the convex hull of `region` (a convex polygon, or a cluster's
+/// box), within 1e-12 of `scale`: the condition for narrowing a tree's light parts to it
+/// ([`OcclusionTree::narrow_to_region`], whose bound absorbs that tolerance).
+pub(crate) fn region_holds(region: &[DVec3], mut points: impl Iterator<Item = DVec3>, scale: f64) -> bool {
+    if region.len() < 3 {
+        return false;
+    }
+    let tol = 1e-12 * scale;
+    let poly = Polygon { v: region.iter().copied().collect() };
+    let av = poly.area_vector();
+    let an = av.length();
+    let c = poly.centroid();
+    let planar = an > 0.0 && region.iter().all(|r| (av.dot(*r - c) / an).abs() <= tol);
+    if planar {
+        let n = av / an;
+        let k = region.len();
+        return points.all(|x| {
+            n.dot(x - c).abs() <= tol
+                && (0..k).all(|i| {
+                    let (a, b) = (region[i], region[(i + 1) % k]);
+                    let e = n.cross(b - a);
+                    let el = e.length();
+                    el == 0.0 || e.dot(x - a) >= -tol * el
+                })
+        });
+    }
+    let planes = linespace_geom::plane::hull_planes(region, scale);
+    planes.len() >= 4 && points.all(|x| planes.iter().all(|p| p.eval(x) >= -tol * p.n.length()))
 }
 
 /// The scene's mesh connectivity (for silhouette trees).

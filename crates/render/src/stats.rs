@@ -53,6 +53,9 @@ pub struct ShadeStats {
     /// Exact soft shadows: occluders cut or dropped by the clip to their tree's shaft
     /// (`ShadeOptions::clip_to_shaft`), summed over trees.
     pub shaft_clipped: u64,
+    /// Exact soft shadows: polytopes whose light part was narrowed to the tile's region
+    /// (`ShadeOptions::narrow_parts`), summed over trees.
+    pub parts_narrowed: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

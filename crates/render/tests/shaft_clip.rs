@@ -160,3 +160,27 @@ fn shaft_clipped_occluders_give_the_same_values() {
         assert!(sc.shaft_clipped > 0 && sp.shaft_clipped == 0, "seed {seed}: {} and {} occluders clipped", sc.shaft_clipped, sp.shaft_clipped);
     }
 }
+
+#[test]
+fn narrowed_light_parts_give_the_thesis_values() {
+    for seed in 0..4 {
+        let (s, bvh, n) = scene(seed);
+        let mut rng = SplitMix64::new(200 + seed);
+        let mut q = queries(&s, n, &mut rng);
+        // Points far off the triangle they are given with (the centroid of the floor triangle
+        // across the room), for every other triangle: their trees must keep the thesis's parts.
+        for t in (0..n).step_by(2) {
+            let v = s.triangle((t + n / 2) % n);
+            q.push(Query { triangle: t as u32, position: (v[0] + v[1] + v[2]) / 3.0, normal: DVec3::Y });
+        }
+        let (narrow, sn) = shade(&s, &bvh, &q, &ShadeOptions::default());
+        let (wide, sw) = shade(&s, &bvh, &q, &ShadeOptions { narrow_parts: false, ..Default::default() });
+        let scale = wide.iter().fold(0f32, |m, v| m.max(*v));
+        assert!(scale > 0.0);
+        for (i, (a, b)) in narrow.iter().zip(&wide).enumerate() {
+            assert!(a.is_finite() && (a - b).abs() <= 1e-6 * scale, "seed {seed}, query {i} at {:?}: narrowed {a}, wide {b}", q[i].position);
+        }
+        // Narrowing is in effect (occluders far above small tiles see little of the light), and only then.
+        assert!(sn.parts_narrowed > 0 && sw.parts_narrowed == 0, "seed {seed}: {} and {} parts narrowed", sn.parts_narrowed, sw.parts_narrowed);
+    }
+}

@@ -55,27 +55,33 @@ pub struct Polytope {
 }
 
 /// A light part's vertices on the tree's source polygon: vertex `k` is
-/// `(1 − t[k])·s_a + t[k]·s_b` for `(a, b) = ab[k]` (a vertex, or a point of the edge `a → b`).
-/// `n == 0` when the part is not expressed so (then side planes are computed for its own
-/// vertices). See [`Polytope::orientation`].
+/// `(1 − u − v)·s_a + u·s_b + v·s_c` for `(a, b, c) = abc[k]`, `(u, v) = uv[k]` (a vertex, a
+/// point of the edge `a → b` with `v = 0`, or a point inside the fan triangle `s_0 s_b s_c` for
+/// parts narrowed to a receiver region). `n == 0` when the part is not expressed so (then side
+/// planes are computed for its own vertices). See [`Polytope::orientation`].
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PartOnSource {
-    t: [f64; PART_ON_SOURCE_MAX],
-    ab: [(u8, u8); PART_ON_SOURCE_MAX],
+    uv: [(f64, f64); PART_ON_SOURCE_MAX],
+    abc: [(u8, u8, u8); PART_ON_SOURCE_MAX],
     n: u8,
 }
 
+/// A light part is narrowed to a receiver region only when the bound leaves out more than
+/// this fraction of the part's bounding box (smaller gains do not pay for the clip).
+const NARROW_MIN_GAIN: f64 = 0.75;
+
 /// Parts of at most this many vertices are located from the source's side planes (a convex
-/// light of n vertices cut by a plane gives parts of at most n + 1).
-const PART_ON_SOURCE_MAX: usize = 6;
+/// light of n vertices cut by a plane gives parts of at most n + 1; narrowed to a rectangle,
+/// at most n + 4).
+const PART_ON_SOURCE_MAX: usize = 8;
 
 impl PartOnSource {
     fn is_empty(&self) -> bool {
         self.n == 0
     }
 
-    fn iter(&self) -> impl Iterator<Item = (u8, u8, f64)> + '_ {
-        (0..self.n as usize).map(|k| (self.ab[k].0, self.ab[k].1, self.t[k]))
+    fn iter(&self) -> impl Iterator<Item = ((u8, u8, u8), (f64, f64))> + '_ {
+        (0..self.n as usize).map(|k| (self.abc[k], self.uv[k]))
     }
 }
 
@@ -152,6 +158,75 @@ impl Polytope {
         }
     }
 
+    /// Narrow the light part to the lines that also reach the receiver `region` (beyond the
+    /// thesis): a segment from a point r of the region through a point o of O meets the
+    /// light's plane inside the convex hull of the projections of O's vertices from the
+    /// region's vertices (central projection is affine along each factor), so only the light
+    /// inside that hull — here its bounding rectangle on the light's plane, grown by 1e-8 of
+    /// `scale` — can be seen through O from the region. Nothing changes when some vertex of O
+    /// is not at most 99.9% of the way from the light's plane to every vertex of the region
+    /// (the projection would be unbounded or too sensitive), or when the rectangle leaves too
+    /// little of the part. Returns whether the part shrank.
+    pub fn narrow_to_region(&mut self, light: &Polygon, light_plane: &Plane, region: &[DVec3], scale: f64) -> bool {
+        if region.is_empty() {
+            return false;
+        }
+        let sign = if region.iter().map(|r| light_plane.eval(*r)).sum::<f64>() >= 0.0 { 1.0 } else { -1.0 };
+        let h = |p: DVec3| sign * light_plane.eval(p);
+        let n = light_plane.n * sign;
+        let t = n.any_orthonormal_vector();
+        let b = n.cross(t);
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for r in region {
+            let hr = h(*r);
+            for o in &self.occ {
+                let ho = h(*o).max(0.0);
+                // At most 99.9% of the way from the light's plane to the region: the projection
+                // magnifies the region's tolerance (see `region_holds`) at most a thousandfold.
+                if !(ho <= hr * (1.0 - 1e-3)) {
+                    return false;
+                }
+                let p = *r + (*o - *r) * (hr / (hr - ho));
+                let (u, v) = (p.dot(t), p.dot(b));
+                lo = [lo[0].min(u), lo[1].min(v)];
+                hi = [hi[0].max(u), hi[1].max(v)];
+            }
+        }
+        let eps = 1e-8 * scale;
+        let (lo, hi) = ([lo[0] - eps, lo[1] - eps], [hi[0] + eps, hi[1] + eps]);
+        let part_v: &[DVec3] = self.part.as_deref().unwrap_or(&light.v);
+        // Worth it only when the rectangle leaves out much of the part's bounding box.
+        let (mut plo, mut phi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in part_v {
+            let (u, v) = (p.dot(t), p.dot(b));
+            plo = [plo[0].min(u), plo[1].min(v)];
+            phi = [phi[0].max(u), phi[1].max(v)];
+        }
+        let overlap = |k: usize| (phi[k].min(hi[k]) - plo[k].max(lo[k])).max(0.0);
+        let area = (phi[0] - plo[0]) * (phi[1] - plo[1]);
+        if !(overlap(0) * overlap(1) < NARROW_MIN_GAIN * area) {
+            return false;
+        }
+        let part = Polygon { v: part_v.iter().copied().collect() };
+        let mut q = part.clone();
+        for (dir, bound) in [(t, lo[0]), (-t, -hi[0]), (b, lo[1]), (-b, -hi[1])] {
+            let pl = Plane { n: dir, d: -bound };
+            if q.v.iter().all(|v| pl.eval(*v) >= 0.0) {
+                continue;
+            }
+            match q.clip_above_within(&pl, 0.0) {
+                Some(c) if c.len() >= 3 => q = c,
+                _ => return false,
+            }
+        }
+        if q.v.len() == part.v.len() && q.v.iter().zip(&part.v).all(|(a, b)| a == b) {
+            return false;
+        }
+        self.part_on_source = in_fans(&q.v, &light.v).unwrap_or_else(|| on_polygon(&q.v, &light.v));
+        self.part = Some(q.v.into_boxed_slice());
+        true
+    }
+
     /// A sphere holding O's (clipped) vertices: (centre, radius).
     #[inline]
     pub fn bounding_sphere(&self) -> (DVec3, f64) {
@@ -185,10 +260,10 @@ impl Polytope {
             // length bounds it), and the source's tolerance bounds the part's.
             Some(_) if !self.part_on_source.is_empty() => {
                 let p = &planes.planes;
-                for (a, b, t) in self.part_on_source.iter() {
-                    let ((wa, ca, la), (wb, cb, lb)) = (p[a as usize], p[b as usize]);
-                    let s = 1.0 - t;
-                    sides |= self.sides_from(wa * s + wb * t, ca * s + cb * t, la * s + lb * t, planes.tol);
+                for ((a, b, c), (u, v)) in self.part_on_source.iter() {
+                    let ((wa, ca, la), (wb, cb, lb), (wc, cc, lc)) = (p[a as usize], p[b as usize], p[c as usize]);
+                    let s = 1.0 - u - v;
+                    sides |= self.sides_from(wa * s + wb * u + wc * v, ca * s + cb * u + cc * v, la * s + lb * u + lc * v, planes.tol);
                     if sides == 3 {
                         return Orientation::Both;
                     }
@@ -399,14 +474,63 @@ fn on_polygon(part: &[DVec3], source: &[DVec3]) -> PartOnSource {
                 break;
             }
         }
-        if !(best.0 <= tol2) {
+        let k = out.n as usize;
+        if best.0 <= tol2 {
+            out.uv[k] = (best.3, 0.0);
+            out.abc[k] = (best.1, best.2, best.1);
+        } else if let Some((b, c, u, w)) = in_fan(*v, source, tol2) {
+            out.uv[k] = (u, w);
+            out.abc[k] = (0, b, c);
+        } else {
             return PartOnSource::default();
         }
-        out.t[out.n as usize] = best.3;
-        out.ab[out.n as usize] = (best.1, best.2);
         out.n += 1;
     }
     out
+}
+
+/// Every vertex of `part` (inside the convex polygon `source`) in a triangle of `source`'s fan
+/// (see [`in_fan`]), or `None`.
+fn in_fans(part: &[DVec3], source: &[DVec3]) -> Option<PartOnSource> {
+    if source.len() < 3 || source.len() > u8::MAX as usize || part.len() > PART_ON_SOURCE_MAX {
+        return None;
+    }
+    let size = source.iter().map(|s| (*s - source[0]).length_squared()).fold(0.0, f64::max).sqrt();
+    let tol2 = (1e-12 * size).powi(2);
+    let mut out = PartOnSource::default();
+    for v in part {
+        let (b, c, u, w) = in_fan(*v, source, tol2)?;
+        out.uv[out.n as usize] = (u, w);
+        out.abc[out.n as usize] = (0, b, c);
+        out.n += 1;
+    }
+    Some(out)
+}
+
+/// A point of the convex polygon `source` as `(1 − u − v)·s_0 + u·s_b + v·s_c` in a triangle
+/// `s_0 s_b s_c` of its fan (weights clamped to the triangle), when that reproduces it within
+/// `sqrt(tol2)`.
+fn in_fan(p: DVec3, source: &[DVec3], tol2: f64) -> Option<(u8, u8, f64, f64)> {
+    let s0 = source[0];
+    for b in 1..source.len() - 1 {
+        let (e0, e1, e2) = (source[b] - s0, source[b + 1] - s0, p - s0);
+        let (d00, d01, d11, d20, d21) = (e0.dot(e0), e0.dot(e1), e1.dot(e1), e2.dot(e0), e2.dot(e1));
+        let den = d00 * d11 - d01 * d01;
+        if !(den > 0.0) {
+            continue;
+        }
+        let u = (d11 * d20 - d01 * d21) / den;
+        let v = (d00 * d21 - d01 * d20) / den;
+        if u < -1e-9 || v < -1e-9 || u + v > 1.0 + 1e-9 {
+            continue;
+        }
+        let (u, v) = (u.max(0.0), v.max(0.0));
+        let (u, v) = if u + v > 1.0 { (u / (u + v), v / (u + v)) } else { (u, v) };
+        if (s0 + e0 * u + e1 * v - p).length_squared() <= tol2 {
+            return Some((b as u8, b as u8 + 1, u, v));
+        }
+    }
+    None
 }
 
 /// Algorithms 4 and 8 for one new BSP(RO): locate each polytope of `list` (except `pick`) along
@@ -787,5 +911,72 @@ mod tests {
             decided as f64 >= 0.98 * decided_own as f64 && decided > 1000,
             "interpolated decided {decided}, own {decided_own}"
         );
+    }
+
+    /// A light part narrowed to a receiver region keeps every line from the region through the
+    /// occluder to the light (sampled), is located from the light's side planes through its
+    /// fan weights, and never claims a side a V-rep line of the narrowed part is not on.
+    #[test]
+    fn narrowed_parts_keep_every_line_that_reaches_the_region() {
+        let mut rng = SplitMix64::new(11);
+        let (mut narrowed, mut decided) = (0, 0);
+        let inside = |p: DVec3, poly: &[DVec3], tol: f64| {
+            let n = Polygon { v: poly.iter().copied().collect() }.area_vector().normalize();
+            (0..poly.len()).all(|i| {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                n.cross(b - a).normalize().dot(p - a) >= -tol
+            })
+        };
+        for _ in 0..2000 {
+            let (sx, sz) = (0.5 + rng.next_f64() * 3.0, 0.5 + rng.next_f64());
+            let light = Polygon::from_slice(&[
+                DVec3::new(-sx, 2.0, -sz),
+                DVec3::new(-sx, 2.0, sz),
+                DVec3::new(sx, 2.0, sz),
+                DVec3::new(sx, 2.0, -sz),
+            ]);
+            let plane = Plane::from_point_normal(DVec3::new(0.0, 2.0, 0.0), light.area_vector().normalize());
+            let rc = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0);
+            let rs = 0.05 + 0.3 * rng.next_f64();
+            let region = [rc + DVec3::new(-rs, 0.0, -rs), rc + DVec3::new(rs, 0.0, -rs), rc + DVec3::new(rs, 0.0, rs), rc + DVec3::new(-rs, 0.0, rs)];
+            let c = DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.3 + 1.4 * rng.next_f64(), rng.next_f64() * 2.0 - 1.0);
+            let o = Polygon::from_slice(&[point(&mut rng, c, 0.25), point(&mut rng, c, 0.25), point(&mut rng, c, 0.25)]);
+            if o.area_vector().length() < 1e-4 || o.v.iter().any(|v| v.y <= 0.01 || v.y >= 1.99) {
+                continue;
+            }
+            let mut p = Polytope::new(&light.v, &light, true, &o, 0);
+            if !p.narrow_to_region(&light, &plane, &region, 4.0) {
+                continue;
+            }
+            narrowed += 1;
+            let part: Vec<DVec3> = p.part.as_deref().unwrap().to_vec();
+            assert!(!p.part_on_source.is_empty(), "a narrowed part without fan weights");
+            for _ in 0..200 {
+                // A segment from a random point of the region through a random point of O.
+                let (u, v) = (rng.next_f64(), rng.next_f64());
+                let r = region[0] + (region[1] - region[0]) * u + (region[3] - region[0]) * v;
+                let (a, b) = (rng.next_f64(), rng.next_f64());
+                let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
+                let q = o.v[0] + (o.v[1] - o.v[0]) * a + (o.v[2] - o.v[0]) * b;
+                let hit = r + (q - r) * ((2.0 - r.y) / (q.y - r.y));
+                if inside(hit, &light.v, 0.0) {
+                    assert!(inside(hit, &part, 1e-9), "a line from the region through O meets the light outside the narrowed part");
+                }
+            }
+            let lines = p.vrep(&light.v);
+            for _ in 0..4 {
+                let h = PluckerLine::through(point(&mut rng, c, 0.6), point(&mut rng, c, 0.6));
+                let planes = SidePlanes::new(&h, &light.v, 4.0);
+                let (lo, hi) = lines.iter().map(|l| h.side(l)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s), hi.max(s)));
+                let eps = 1e-12 * (h.d.length() + h.m.length()) * 16.0;
+                match p.orientation(&h, &planes, 4.0) {
+                    Orientation::Positive => assert!(lo > -eps, "positive, but a V-rep line at {lo}"),
+                    Orientation::Negative => assert!(hi < eps, "negative, but a V-rep line at {hi}"),
+                    Orientation::Both => continue,
+                }
+                decided += 1;
+            }
+        }
+        assert!(narrowed > 300 && decided > 300, "narrowed {narrowed}, decided {decided}");
     }
 }

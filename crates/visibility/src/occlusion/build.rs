@@ -158,6 +158,19 @@ impl OcclusionTree {
         tree
     }
 
+    /// Narrow every polytope's light part to the lines that also reach `region` (world
+    /// coordinates, a convex polygon holding every point the tree will be asked about; see
+    /// [`Polytope::narrow_to_region`]). Call before the first query. Returns how many shrank.
+    pub fn narrow_to_region(&mut self, region: &[DVec3]) -> usize {
+        assert!(self.nodes.is_empty(), "narrow_to_region before the first query");
+        let local: Vec<DVec3> = region.iter().map(|r| *r - self.origin).collect();
+        let mut n = 0;
+        for p in &mut self.polytopes {
+            n += p.narrow_to_region(&self.light, &self.light_plane, &local, self.scale) as usize;
+        }
+        n
+    }
+
     /// Back to the root (all occluders in one undefined leaf), keeping the polytopes, and
     /// releasing the memory of the grown tree. Queries stay exact: the tree regrows lazily.
     pub fn reset(&mut self) {
