@@ -266,7 +266,20 @@ pub fn shadows(data: &[u8]) {
     // occluder meeting the segment only at x does not hide it).
     let mut points = cfg.points.clone();
     points.extend(contact_points(&cfg.occluders, 4));
+    // Light parts narrowed to the points' rectangle on the floor (when they all lie on it).
+    let mut narrow = OcclusionTree::new(&cfg.light, receiver, scale, occ.iter().copied(), 5);
+    let on_floor = !points.is_empty() && points.iter().all(|p| p.y == 0.0);
+    if on_floor {
+        let (lo, hi) = points.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let region = [DVec3::new(lo.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, hi.z), DVec3::new(lo.x, 0.0, hi.z)];
+        narrow.narrow_to_region(&region);
+    }
     for &x in &points {
+        if on_floor {
+            let (ea, en) = (a.irradiance_factor(x, DVec3::Y), narrow.irradiance_factor(x, DVec3::Y));
+            let e0 = free.irradiance_factor(x, DVec3::Y);
+            assert!((ea - en).abs() <= 1e-6 * e0 + 1e-300, "narrowed tree disagrees at {x}: {en} against {ea} (unoccluded {e0})");
+        }
         let (ea, eb, ec) = (a.irradiance_factor(x, DVec3::Y), b.irradiance_factor(x, DVec3::Y), c.irradiance_factor(x, DVec3::Y));
         let e0 = free.irradiance_factor(x, DVec3::Y);
         assert!(ea.is_finite() && eb.is_finite() && ec.is_finite() && e0.is_finite(), "non-finite irradiance");
@@ -288,6 +301,7 @@ pub fn shadows(data: &[u8]) {
     a.validate().unwrap();
     b.validate().unwrap();
     sil.validate().unwrap();
+    narrow.validate().unwrap();
     // Through the renderer: the floor's vertices, edges and contact points.
     let (scene, bvh, queries) = boundary_scene(&cfg, &cfg.occluders, true);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
