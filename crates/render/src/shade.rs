@@ -790,13 +790,13 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // nor for a silhouette tree (it tells faces kept whole, whose edges need not be
             // events, by their vertices as given: a clipped triangle would pass for whole).
             let kept_warm = warm.is_some() && tile.warm_key.is_some();
+            // The points as the queries below will ask (on the tile's or their own plane).
+            let at = |qi: &u32| {
+                let q = &queries[*qi as usize];
+                let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
+                plane_point(&p, q.position)
+            };
             if let (Some(region), true) = (&tile.region, opts.clip_to_shaft && !kept_warm && topology.is_none()) {
-                // The points as the queries below will ask (on the tile's or their own plane).
-                let at = |qi: &u32| {
-                    let q = &queries[*qi as usize];
-                    let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
-                    plane_point(&p, q.position)
-                };
                 if let Some(cut) = clip_to_shaft(&mut occluders, &tile.light_part.v, region, tile.points.iter().map(at), tile.scale) {
                     total.lock().unwrap().shaft_clipped += cut as u64;
                 }
@@ -806,11 +806,6 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // when the tree is asked about no other points (not warm), and the region holds
             // them all; not for silhouette trees (their event lines keep the parts they had).
             if let (Some(region), true) = (&tile.region, opts.narrow_parts && !kept_warm && topology.is_none()) {
-                let at = |qi: &u32| {
-                    let q = &queries[*qi as usize];
-                    let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
-                    plane_point(&p, q.position)
-                };
                 if region_holds(region, tile.points.iter().map(at), tile.scale) {
                     let n = tree.narrow_to_region(region);
                     total.lock().unwrap().parts_narrowed += n as u64;

@@ -127,7 +127,7 @@ impl Polytope {
         }
         let center = occluder.centroid();
         let radius = occluder.v.iter().map(|o| (*o - center).length()).fold(0.0, f64::max);
-        let part_on_source = if whole { PartOnSource::default() } else { on_polygon(&light_part.v, tree_source) };
+        let part_on_source = if whole { PartOnSource::default() } else { on_polygon(&light_part.v, tree_source, false) };
         Polytope {
             part: (!whole).then(|| light_part.v.to_vec().into_boxed_slice()),
             part_on_source,
@@ -207,8 +207,8 @@ impl Polytope {
         if !(overlap(0) * overlap(1) < NARROW_MIN_GAIN * area) {
             return false;
         }
-        let part = Polygon { v: part_v.iter().copied().collect() };
-        let mut q = part.clone();
+        let mut q = Polygon { v: part_v.iter().copied().collect() };
+        let mut changed = false;
         for (dir, bound) in [(t, lo[0]), (-t, -hi[0]), (b, lo[1]), (-b, -hi[1])] {
             let pl = Plane { n: dir, d: -bound };
             if q.v.iter().all(|v| pl.eval(*v) >= 0.0) {
@@ -218,11 +218,12 @@ impl Polytope {
                 Some(c) if c.len() >= 3 => q = c,
                 _ => return false,
             }
+            changed = true;
         }
-        if q.v.len() == part.v.len() && q.v.iter().zip(&part.v).all(|(a, b)| a == b) {
+        if !changed {
             return false;
         }
-        self.part_on_source = in_fans(&q.v, &light.v).unwrap_or_else(|| on_polygon(&q.v, &light.v));
+        self.part_on_source = on_polygon(&q.v, &light.v, true);
         self.part = Some(q.v.into_boxed_slice());
         true
     }
@@ -439,11 +440,12 @@ impl FragmentCone {
     }
 }
 
-/// The vertices of `part` as points of the boundary of the convex polygon `source` it was cut
-/// from (`(a, b, t)`: `(1 − t)·source[a] + t·source[b]`, `b` following `a`), or nothing when
-/// one of them is farther than 1e-12 of the source's size from that boundary (or the source
-/// has more vertices than the index holds, or the part more than [`PART_ON_SOURCE_MAX`]).
-fn on_polygon(part: &[DVec3], source: &[DVec3]) -> PartOnSource {
+/// The vertices of `part` as points of the convex polygon `source` it was cut from: on its
+/// boundary (`(1 − t)·source[a] + t·source[b]`, `b` following `a`), else inside a triangle of
+/// its fan ([`in_fan`]; tried first with `fan_first`, for parts narrowed inside the source), or
+/// nothing when one of them is farther than 1e-12 of the source's size from both (or the
+/// source has more vertices than the index holds, or the part more than [`PART_ON_SOURCE_MAX`]).
+fn on_polygon(part: &[DVec3], source: &[DVec3], fan_first: bool) -> PartOnSource {
     let n = source.len();
     if n < 3 || n > u8::MAX as usize || part.len() > PART_ON_SOURCE_MAX {
         return PartOnSource::default();
@@ -452,6 +454,13 @@ fn on_polygon(part: &[DVec3], source: &[DVec3]) -> PartOnSource {
     let tol2 = (1e-12 * size).powi(2);
     let mut out = PartOnSource::default();
     for v in part {
+        // A narrowed part's vertices mostly lie inside the source: its fan first.
+        if let Some((b, c, u, w)) = fan_first.then(|| in_fan(*v, source, tol2)).flatten() {
+            out.uv[out.n as usize] = (u, w);
+            out.abc[out.n as usize] = (0, b, c);
+            out.n += 1;
+            continue;
+        }
         let mut best = (f64::INFINITY, 0u8, 0u8, 0.0);
         for a in 0..n {
             let b = if a + 1 == n { 0 } else { a + 1 };
@@ -487,24 +496,6 @@ fn on_polygon(part: &[DVec3], source: &[DVec3]) -> PartOnSource {
         out.n += 1;
     }
     out
-}
-
-/// Every vertex of `part` (inside the convex polygon `source`) in a triangle of `source`'s fan
-/// (see [`in_fan`]), or `None`.
-fn in_fans(part: &[DVec3], source: &[DVec3]) -> Option<PartOnSource> {
-    if source.len() < 3 || source.len() > u8::MAX as usize || part.len() > PART_ON_SOURCE_MAX {
-        return None;
-    }
-    let size = source.iter().map(|s| (*s - source[0]).length_squared()).fold(0.0, f64::max).sqrt();
-    let tol2 = (1e-12 * size).powi(2);
-    let mut out = PartOnSource::default();
-    for v in part {
-        let (b, c, u, w) = in_fan(*v, source, tol2)?;
-        out.uv[out.n as usize] = (u, w);
-        out.abc[out.n as usize] = (0, b, c);
-        out.n += 1;
-    }
-    Some(out)
 }
 
 /// A point of the convex polygon `source` as `(1 − u − v)·s_0 + u·s_b + v·s_c` in a triangle
