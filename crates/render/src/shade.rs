@@ -807,8 +807,10 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // them all; not for silhouette trees (their event lines keep the parts they had).
             if let (Some(region), true) = (&tile.region, opts.narrow_parts && !kept_warm && topology.is_none()) {
                 if region_holds(region, tile.points.iter().map(at), tile.scale) {
-                    let n = tree.narrow_to_region(region);
-                    total.lock().unwrap().parts_narrowed += n as u64;
+                    let (narrowed, unseen) = tree.narrow_to_region(region);
+                    let mut t = total.lock().unwrap();
+                    t.parts_narrowed += narrowed as u64;
+                    t.parts_unseen += unseen as u64;
                 }
             }
             tree
@@ -1075,6 +1077,20 @@ pub(crate) fn region_holds(region: &[DVec3], mut points: impl Iterator<Item = DV
                 })
         });
     }
+    // A region of one point, or on one segment (a tile of a single point, or of points in one
+    // row): every point within the tolerance of that segment.
+    let (a, b) = region.iter().flat_map(|p| region.iter().map(move |q| (*p, *q))).fold((region[0], region[0]), |best, (p, q)| {
+        if (q - p).length_squared() > (best.1 - best.0).length_squared() { (p, q) } else { best }
+    });
+    let near_segment = |x: DVec3| {
+        let e = b - a;
+        let el = e.length_squared();
+        let t = if el > 0.0 { ((x - a).dot(e) / el).clamp(0.0, 1.0) } else { 0.0 };
+        (a + e * t - x).length() <= tol
+    };
+    if region.iter().all(|r| near_segment(*r)) {
+        return points.all(near_segment);
+    }
     let planes = linespace_geom::plane::hull_planes(region, scale);
     planes.len() >= 4 && points.all(|x| planes.iter().all(|p| p.eval(x) >= -tol * p.n.length()))
 }
@@ -1215,5 +1231,31 @@ mod tiling_tests {
         let tiles = tile_points(&queries, &tri, &plane, false, &group, region, f64::INFINITY, Some(64), None, spread);
         assert!(tiles.len() >= 4, "{} tiles: the shafts narrow, the tile must split", tiles.len());
         assert!(tiles.iter().all(|t| t.points.len() >= 32 && t.cands.len() < 4000));
+    }
+}
+
+#[cfg(test)]
+mod region_tests {
+    use super::*;
+
+    /// The region of a single point (a tile split down to one point: four equal corners) or
+    /// of one row of points (a segment) holds exactly the points within the tolerance of it.
+    #[test]
+    fn degenerate_regions_hold_only_their_points() {
+        let p = DVec3::new(1.0, 0.0, 2.0);
+        let point = vec![p; 4];
+        assert!(region_holds(&point, [p].into_iter(), 10.0));
+        assert!(region_holds(&point, [p + DVec3::new(5e-12, 0.0, 0.0)].into_iter(), 10.0));
+        assert!(!region_holds(&point, [p + DVec3::new(1e-9, 0.0, 0.0)].into_iter(), 10.0));
+        assert!(!region_holds(&point, [p + DVec3::new(0.0, 1e-9, 0.0)].into_iter(), 10.0));
+        let q = p + DVec3::new(0.0, 0.0, 3.0);
+        let segment = vec![p, p, q, q];
+        assert!(region_holds(&segment, [p, q, (p + q) * 0.5].into_iter(), 10.0));
+        assert!(!region_holds(&segment, [(p + q) * 0.5 + DVec3::new(1e-9, 0.0, 0.0)].into_iter(), 10.0));
+        assert!(!region_holds(&segment, [q + DVec3::new(0.0, 0.0, 1e-9)].into_iter(), 10.0));
+        // A proper rectangle still holds its inside and nothing beyond it.
+        let rect = vec![p, p + DVec3::X, q + DVec3::X, q];
+        assert!(region_holds(&rect, [p + DVec3::new(0.5, 0.0, 1.0)].into_iter(), 10.0));
+        assert!(!region_holds(&rect, [p + DVec3::new(1.5, 0.0, 1.0)].into_iter(), 10.0));
     }
 }

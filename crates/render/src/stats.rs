@@ -56,6 +56,9 @@ pub struct ShadeStats {
     /// Exact soft shadows: polytopes whose light part was narrowed to the tile's region
     /// (`ShadeOptions::narrow_parts`), summed over trees.
     pub parts_narrowed: u64,
+    /// Exact soft shadows: polytopes dropped by that narrowing (no line from the tile's region
+    /// through the occluder meets their light part), summed over trees.
+    pub parts_unseen: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

@@ -163,6 +163,7 @@ fn shaft_clipped_occluders_give_the_same_values() {
 
 #[test]
 fn narrowed_light_parts_give_the_thesis_values() {
+    let mut dropped = 0;
     for seed in 0..4 {
         let (s, bvh, n) = scene(seed);
         let mut rng = SplitMix64::new(200 + seed);
@@ -182,5 +183,9 @@ fn narrowed_light_parts_give_the_thesis_values() {
         }
         // Narrowing is in effect (occluders far above small tiles see little of the light), and only then.
         assert!(sn.parts_narrowed > 0 && sw.parts_narrowed == 0, "seed {seed}: {} and {} parts narrowed", sn.parts_narrowed, sw.parts_narrowed);
+        assert_eq!(sw.parts_unseen, 0);
+        dropped += sn.parts_unseen;
     }
+    // Some polytopes hide nothing from their tile and are dropped.
+    assert!(dropped > 0, "no polytope dropped");
 }

@@ -31,6 +31,17 @@ pub enum Orientation {
 /// as the two vertex lists: against a hyperplane `h`, the side of the V-rep line `s → o` is
 /// `o · (m_h + d_h × s) − m_h · s`, so a node's per-light-vertex planes are computed once and
 /// each V-rep line costs one dot product (see [`SidePlanes`]).
+/// What [`Polytope::narrow_to_region`] did to a light part.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Narrowing {
+    /// Left as it was.
+    Kept,
+    /// Clipped to the lines that can reach the region.
+    Narrowed,
+    /// No line from the region through O meets the part: the polytope hides nothing there.
+    Unseen,
+}
+
 #[derive(Clone, Debug)]
 #[repr(C)]
 pub struct Polytope {
@@ -166,10 +177,11 @@ impl Polytope {
     /// `scale` — can be seen through O from the region. Nothing changes when some vertex of O
     /// is not at most 99.9% of the way from the light's plane to every vertex of the region
     /// (the projection would be unbounded or too sensitive), or when the rectangle leaves too
-    /// little of the part. Returns whether the part shrank.
-    pub fn narrow_to_region(&mut self, light: &Polygon, light_plane: &Plane, region: &[DVec3], scale: f64) -> bool {
+    /// little of the part. Returns whether the part shrank, or that no line from the region
+    /// through O meets it (the grown rectangle leaves nothing of the part).
+    pub fn narrow_to_region(&mut self, light: &Polygon, light_plane: &Plane, region: &[DVec3], scale: f64) -> Narrowing {
         if region.is_empty() {
-            return false;
+            return Narrowing::Kept;
         }
         let sign = if region.iter().map(|r| light_plane.eval(*r)).sum::<f64>() >= 0.0 { 1.0 } else { -1.0 };
         let h = |p: DVec3| sign * light_plane.eval(p);
@@ -184,7 +196,7 @@ impl Polytope {
                 // At most 99.9% of the way from the light's plane to the region: the projection
                 // magnifies the region's tolerance (see `region_holds`) at most a thousandfold.
                 if !(ho <= hr * (1.0 - 1e-3)) {
-                    return false;
+                    return Narrowing::Kept;
                 }
                 let p = *r + (*o - *r) * (hr / (hr - ho));
                 let (u, v) = (p.dot(t), p.dot(b));
@@ -205,7 +217,7 @@ impl Polytope {
         let overlap = |k: usize| (phi[k].min(hi[k]) - plo[k].max(lo[k])).max(0.0);
         let area = (phi[0] - plo[0]) * (phi[1] - plo[1]);
         if !(overlap(0) * overlap(1) < NARROW_MIN_GAIN * area) {
-            return false;
+            return Narrowing::Kept;
         }
         let mut q = Polygon { v: part_v.iter().copied().collect() };
         let mut changed = false;
@@ -216,16 +228,18 @@ impl Polytope {
             }
             match q.clip_above_within(&pl, 0.0) {
                 Some(c) if c.len() >= 3 => q = c,
-                _ => return false,
+                // The rectangle holds every line from the region through O with a margin:
+                // none of them meets the part.
+                _ => return Narrowing::Unseen,
             }
             changed = true;
         }
         if !changed {
-            return false;
+            return Narrowing::Kept;
         }
         self.part_on_source = on_polygon(&q.v, &light.v, true);
         self.part = Some(q.v.into_boxed_slice());
-        true
+        Narrowing::Narrowed
     }
 
     /// A sphere holding O's (clipped) vertices: (centre, radius).
@@ -905,12 +919,12 @@ mod tests {
     }
 
     /// A light part narrowed to a receiver region keeps every line from the region through the
-    /// occluder to the light (sampled), is located from the light's side planes through its
+    /// occluder to the light (sampled; a polytope found unseen has none), is located from the light's side planes through its
     /// fan weights, and never claims a side a V-rep line of the narrowed part is not on.
     #[test]
     fn narrowed_parts_keep_every_line_that_reaches_the_region() {
         let mut rng = SplitMix64::new(11);
-        let (mut narrowed, mut decided) = (0, 0);
+        let (mut narrowed, mut decided, mut unseen) = (0, 0, 0);
         let inside = |p: DVec3, poly: &[DVec3], tol: f64| {
             let n = Polygon { v: poly.iter().copied().collect() }.area_vector().normalize();
             (0..poly.len()).all(|i| {
@@ -936,20 +950,33 @@ mod tests {
                 continue;
             }
             let mut p = Polytope::new(&light.v, &light, true, &o, 0);
-            if !p.narrow_to_region(&light, &plane, &region, 4.0) {
-                continue;
-            }
-            narrowed += 1;
-            let part: Vec<DVec3> = p.part.as_deref().unwrap().to_vec();
-            assert!(!p.part_on_source.is_empty(), "a narrowed part without fan weights");
-            for _ in 0..200 {
-                // A segment from a random point of the region through a random point of O.
+            let sample = |rng: &mut SplitMix64| {
+                // A segment from a random point of the region through a random point of O, to
+                // the light's plane.
                 let (u, v) = (rng.next_f64(), rng.next_f64());
                 let r = region[0] + (region[1] - region[0]) * u + (region[3] - region[0]) * v;
                 let (a, b) = (rng.next_f64(), rng.next_f64());
                 let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
                 let q = o.v[0] + (o.v[1] - o.v[0]) * a + (o.v[2] - o.v[0]) * b;
-                let hit = r + (q - r) * ((2.0 - r.y) / (q.y - r.y));
+                r + (q - r) * ((2.0 - r.y) / (q.y - r.y))
+            };
+            match p.narrow_to_region(&light, &plane, &region, 4.0) {
+                Narrowing::Kept => continue,
+                Narrowing::Unseen => {
+                    unseen += 1;
+                    for _ in 0..200 {
+                        let hit = sample(&mut rng);
+                        assert!(!inside(hit, &light.v, -1e-9), "dropped, but a line from the region through O meets the light");
+                    }
+                    continue;
+                }
+                Narrowing::Narrowed => {}
+            }
+            narrowed += 1;
+            let part: Vec<DVec3> = p.part.as_deref().unwrap().to_vec();
+            assert!(!p.part_on_source.is_empty(), "a narrowed part without fan weights");
+            for _ in 0..200 {
+                let hit = sample(&mut rng);
                 if inside(hit, &light.v, 0.0) {
                     assert!(inside(hit, &part, 1e-9), "a line from the region through O meets the light outside the narrowed part");
                 }
@@ -968,6 +995,6 @@ mod tests {
                 decided += 1;
             }
         }
-        assert!(narrowed > 300 && decided > 300, "narrowed {narrowed}, decided {decided}");
+        assert!(narrowed > 300 && decided > 300 && unseen > 20, "narrowed {narrowed}, decided {decided}, unseen {unseen}");
     }
 }

@@ -2,7 +2,7 @@
 //! occluders located in it (Algorithm 4).
 
 use super::{Inner, NodeRef, OcclusionTree, Pending, Slot, TreeStats};
-use crate::polytope::{locate_in_chain, polytopes_for, FragmentCone, Orientation, Polytope, SidePlanes};
+use crate::polytope::{locate_in_chain, polytopes_for, FragmentCone, Narrowing, Polytope, Orientation, SidePlanes};
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
@@ -160,15 +160,32 @@ impl OcclusionTree {
 
     /// Narrow every polytope's light part to the lines that also reach `region` (world
     /// coordinates, a convex polygon holding every point the tree will be asked about; see
-    /// [`Polytope::narrow_to_region`]). Call before the first query. Returns how many shrank.
-    pub fn narrow_to_region(&mut self, region: &[DVec3]) -> usize {
+    /// [`Polytope::narrow_to_region`]), and drop the polytopes none of whose lines reaches it.
+    /// Call before the first query. Returns how many shrank and how many were dropped.
+    pub fn narrow_to_region(&mut self, region: &[DVec3]) -> (usize, usize) {
         assert!(self.nodes.is_empty(), "narrow_to_region before the first query");
         let local: Vec<DVec3> = region.iter().map(|r| *r - self.origin).collect();
-        let mut n = 0;
-        for p in &mut self.polytopes {
-            n += p.narrow_to_region(&self.light, &self.light_plane, &local, self.scale) as usize;
+        let (mut narrowed, mut unseen) = (0, 0);
+        // Silhouette trees' event lines refer to their polytopes by index: kept there.
+        let droppable = !self.events;
+        let (light, light_plane, scale) = (&self.light, &self.light_plane, self.scale);
+        self.polytopes.retain_mut(|p| match p.narrow_to_region(light, light_plane, &local, scale) {
+            Narrowing::Kept => true,
+            Narrowing::Narrowed => {
+                narrowed += 1;
+                true
+            }
+            Narrowing::Unseen => {
+                unseen += droppable as usize;
+                !droppable
+            }
+        });
+        if unseen > 0 {
+            self.stats.polytopes = self.polytopes.len();
+            self.static_bytes -= unseen * std::mem::size_of::<Polytope>();
+            self.reset();
         }
-        n
+        (narrowed, unseen)
     }
 
     /// Back to the root (all occluders in one undefined leaf), keeping the polytopes, and
