@@ -91,42 +91,60 @@ impl SceneBvh {
 
     /// Every triangle not entirely strictly below one of `planes` (a convex region given by
     /// half-spaces `n · x + d ≥ 0`), found through the BVH2: a node is skipped when its box is
-    /// below a plane by more than `tol`. Conservative: it may return triangles that miss the
-    /// region, never drops one that meets it.
+    /// below a plane by more than `tol`, and a plane its box lies wholly above is not tested
+    /// again below it (a node above every plane gives its triangles without tests). The boxes
+    /// are of the f32 triangles: each is grown by the f32 rounding of its coordinates first.
+    /// Conservative: it may return triangles that miss the region, never drops one that meets
+    /// it.
     pub fn query_convex(&self, planes: &[Plane], tol: f64, out: &mut Vec<u32>) {
         if self.tris.is_empty() {
             return;
         }
-        let box_outside = |min: DVec3, max: DVec3| {
-            planes.iter().any(|p| {
-                let corner = DVec3::new(
-                    if p.n.x > 0.0 { max.x } else { min.x },
-                    if p.n.y > 0.0 { max.y } else { min.y },
-                    if p.n.z > 0.0 { max.z } else { min.z },
-                );
-                p.eval(corner) < -tol
-            })
-        };
-        let mut stack: Vec<u32> = Vec::with_capacity(64);
-        stack.push(0);
-        while let Some(i) = stack.pop() {
+        // Planes past the 64th are always tested.
+        let all: u64 = if planes.len() >= 64 { u64::MAX } else { (1u64 << planes.len()) - 1 };
+        let mut stack: Vec<(u32, u64)> = Vec::with_capacity(64);
+        stack.push((0, all));
+        while let Some((i, mut active)) = stack.pop() {
             let node = &self.bvh2.nodes[i as usize];
             let a = node.aabb();
-            if box_outside(a.min.as_dvec3(), a.max.as_dvec3()) {
+            let (min, max) = (a.min.as_dvec3(), a.max.as_dvec3());
+            let grow = DVec3::splat(2.5e-7 * min.abs().max(max.abs()).max_element());
+            let (min, max) = (min - grow, max + grow);
+            let mut outside = false;
+            for (k, p) in planes.iter().enumerate() {
+                if k < 64 && active & (1u64 << k) == 0 {
+                    continue;
+                }
+                let pick = |far: bool| {
+                    DVec3::new(
+                        if (p.n.x > 0.0) == far { max.x } else { min.x },
+                        if (p.n.y > 0.0) == far { max.y } else { min.y },
+                        if (p.n.z > 0.0) == far { max.z } else { min.z },
+                    )
+                };
+                if p.eval(pick(true)) < -tol {
+                    outside = true;
+                    break;
+                }
+                if k < 64 && p.eval(pick(false)) >= -tol {
+                    active &= !(1u64 << k);
+                }
+            }
+            if outside {
                 continue;
             }
             if node.is_leaf() {
                 for k in node.first_index..node.first_index + node.prim_count {
                     let id = self.bvh2.primitive_indices[k as usize];
                     let t = &self.tris[id as usize];
-                    let outside = planes.iter().any(|p| t.iter().all(|v| p.eval(*v) < -tol));
-                    if !outside {
+                    let culled = planes.iter().enumerate().any(|(k, p)| (k >= 64 || active & (1u64 << k) != 0) && t.iter().all(|v| p.eval(*v) < -tol));
+                    if !culled {
                         out.push(id);
                     }
                 }
             } else {
-                stack.push(node.first_index);
-                stack.push(node.first_index + 1);
+                stack.push((node.first_index, active));
+                stack.push((node.first_index + 1, active));
             }
         }
     }
@@ -195,6 +213,54 @@ mod tests {
             .filter(|&i| !planes.iter().any(|p| tris[i as usize].iter().all(|v| p.eval(*v) < 0.0)))
             .collect();
         assert_eq!(got, want);
+    }
+
+    /// Random soups far from the origin (f64 vertices f32 cannot hold, so the boxes are of
+    /// rounded coordinates) and random convex regions, some holding whole subtrees: the query
+    /// gives exactly the triangles the brute-force test keeps.
+    #[test]
+    fn convex_query_matches_brute_force_on_random_soups() {
+        let mut rng = crate::rng::SplitMix64::new(7);
+        for round in 0..40 {
+            let base = DVec3::splat(1000.0 * (round % 4) as f64 + 0.123456789);
+            let tris: Vec<[DVec3; 3]> = (0..2000)
+                .map(|_| {
+                    let c = base + DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 10.0;
+                    let mut v = || c + DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 0.3;
+                    [v(), v(), v()]
+                })
+                .collect();
+            let bvh = SceneBvh::build(&tris);
+            // The half-space up to the soup's extreme vertex along each axis holds that
+            // vertex's triangle, though f32 may round the box of its leaf past the plane.
+            for axis in 0..3 {
+                let n = -DVec3::AXES[axis];
+                let v = tris.iter().flatten().copied().max_by(|a, b| n.dot(*a).total_cmp(&n.dot(*b))).unwrap();
+                let planes = [Plane { n, d: -n.dot(v) }];
+                let mut got = Vec::new();
+                bvh.query_convex(&planes, 0.0, &mut got);
+                assert!(got.iter().any(|&i| tris[i as usize].contains(&v)), "round {round}, axis {axis}: the extreme triangle missed");
+            }
+            for _ in 0..10 {
+                let k = 1 + (rng.next_f64() * 7.0) as usize;
+                let planes: Vec<Plane> = (0..k)
+                    .map(|_| {
+                        let n = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5).normalize();
+                        let at = base + DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 10.0;
+                        // Mostly regions that hold most of the soup, some cutting it finely.
+                        Plane::from_point_normal(at - n * (rng.next_f64() * 8.0), n)
+                    })
+                    .collect();
+                let tol = if round % 2 == 0 { 0.0 } else { 1e-9 };
+                let mut got = Vec::new();
+                bvh.query_convex(&planes, tol, &mut got);
+                got.sort();
+                let want: Vec<u32> = (0..tris.len() as u32)
+                    .filter(|&i| !planes.iter().any(|p| tris[i as usize].iter().all(|v| p.eval(*v) < -tol)))
+                    .collect();
+                assert_eq!(got, want, "round {round}: {} planes", planes.len());
+            }
+        }
     }
 
     #[test]
