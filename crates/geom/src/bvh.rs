@@ -101,6 +101,7 @@ impl SceneBvh {
             return;
         }
         // Planes past the 64th are always tested.
+        let tested = |active: u64, k: usize| k >= 64 || active & (1u64 << k) != 0;
         let all: u64 = if planes.len() >= 64 { u64::MAX } else { (1u64 << planes.len()) - 1 };
         let mut stack: Vec<(u32, u64)> = Vec::with_capacity(64);
         stack.push((0, all));
@@ -112,7 +113,7 @@ impl SceneBvh {
             let (min, max) = (min - grow, max + grow);
             let mut outside = false;
             for (k, p) in planes.iter().enumerate() {
-                if k < 64 && active & (1u64 << k) == 0 {
+                if !tested(active, k) {
                     continue;
                 }
                 let pick = |far: bool| {
@@ -137,7 +138,7 @@ impl SceneBvh {
                 for k in node.first_index..node.first_index + node.prim_count {
                     let id = self.bvh2.primitive_indices[k as usize];
                     let t = &self.tris[id as usize];
-                    let culled = planes.iter().enumerate().any(|(k, p)| (k >= 64 || active & (1u64 << k) != 0) && t.iter().all(|v| p.eval(*v) < -tol));
+                    let culled = planes.iter().enumerate().any(|(k, p)| tested(active, k) && t.iter().all(|v| p.eval(*v) < -tol));
                     if !culled {
                         out.push(id);
                     }

@@ -127,10 +127,9 @@ fn on_boundary(tri: &[DVec3; 3], n: DVec3, x: DVec3, tau: f64) -> bool {
 fn touched(scene: &Scene, bvh: &SceneBvh, own: usize, n: DVec3, x: DVec3, tau: f64) -> bool {
     let planes = [DVec3::X, DVec3::Y, DVec3::Z].map(|a| [Plane::from_point_normal(x - a * tau, a), Plane::from_point_normal(x + a * tau, -a)]);
     let planes = planes.as_flattened();
-    // The BVH's boxes are single precision: cull them with a margin of their rounding.
-    let margin = 1e-6 * (x.abs().max_element() + tau);
+    // Exact: the query grows the BVH's single-precision boxes by their rounding itself.
     let mut cands = Vec::new();
-    bvh.query_convex(planes, margin, &mut cands);
+    bvh.query_convex(planes, 0.0, &mut cands);
     cands.into_iter().any(|i| {
         let i = i as usize;
         if i == own {

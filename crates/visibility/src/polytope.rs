@@ -25,12 +25,6 @@ pub enum Orientation {
     Both,
 }
 
-/// poly(S→O) for one light part and one (clipped) occluder.
-///
-/// The V-rep (every line from a vertex of the light part to a vertex of O) is kept implicitly,
-/// as the two vertex lists: against a hyperplane `h`, the side of the V-rep line `s → o` is
-/// `o · (m_h + d_h × s) − m_h · s`, so a node's per-light-vertex planes are computed once and
-/// each V-rep line costs one dot product (see [`SidePlanes`]).
 /// What [`Polytope::narrow_to_region`] did to a light part.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Narrowing {
@@ -42,6 +36,12 @@ pub enum Narrowing {
     Unseen,
 }
 
+/// poly(S→O) for one light part and one (clipped) occluder.
+///
+/// The V-rep (every line from a vertex of the light part to a vertex of O) is kept implicitly,
+/// as the two vertex lists: against a hyperplane `h`, the side of the V-rep line `s → o` is
+/// `o · (m_h + d_h × s) − m_h · s`, so a node's per-light-vertex planes are computed once and
+/// each V-rep line costs one dot product (see [`SidePlanes`]).
 #[derive(Clone, Debug)]
 #[repr(C)]
 pub struct Polytope {
@@ -919,8 +919,9 @@ mod tests {
     }
 
     /// A light part narrowed to a receiver region keeps every line from the region through the
-    /// occluder to the light (sampled; a polytope found unseen has none), is located from the light's side planes through its
-    /// fan weights, and never claims a side a V-rep line of the narrowed part is not on.
+    /// occluder to the light (sampled; a polytope found unseen has none), is located from the
+    /// light's side planes through its fan weights, and never claims a side a V-rep line of
+    /// the narrowed part is not on.
     #[test]
     fn narrowed_parts_keep_every_line_that_reaches_the_region() {
         let mut rng = SplitMix64::new(11);
