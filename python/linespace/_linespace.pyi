@@ -98,7 +98,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[float] = None,
-        occluders: Literal["triangles", "silhouettes"] = "triangles",
+        occluders: Literal["triangles", "silhouettes", "auto"] = "triangles",
         units: Optional[ArrayLike] = None,
         warm: bool = False,
         frame: Optional[int] = None,
@@ -122,9 +122,10 @@ class Scene:
         seed : seed of the trees' random choices and of the samples.
         tree_budget_mb : memory budget per tree, within and between queries; past it the tree
             restarts (still exact).
-        occluders : "triangles" (every edge of every occluder is a hyperplane, the thesis) or
+        occluders : "triangles" (every edge of every occluder is a hyperplane, the thesis),
             "silhouettes" (occluders as meshes: only the edges that can be visual events for
-            the light; same values to rounding). Exact method only.
+            the light or the tree's points) or "auto" (per tree: silhouettes where few edges
+            can be events, else triangles); same values to rounding. Exact method only.
         units : indices into ``plan(...)["light"]``: shade only those work units (the other
             entries are 0; the units' entries are the whole call's, bit for bit).
         warm : keep the trees of whole receivers in the scene's cache for the next call (a
@@ -207,7 +208,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[float] = None,
-        occluders: Literal["triangles", "silhouettes"] = "triangles",
+        occluders: Literal["triangles", "silhouettes", "auto"] = "triangles",
         camera: Optional[Dict[str, Any]] = None,
         warm: bool = False,
         frame: Optional[int] = None,

@@ -39,8 +39,10 @@ enum MethodArg {
 enum OccludersArg {
     /// Every edge of every occluder triangle is a hyperplane (the thesis).
     Triangles,
-    /// Occluders as meshes: only the edges that can be visual events for the light.
+    /// Occluders as meshes: only the edges that can be visual events for the light or the points.
     Silhouettes,
+    /// Per tree: silhouettes where few edges can be events (dense meshes), else triangles.
+    Auto,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq)]
@@ -262,6 +264,7 @@ impl EngineArgs {
             occluders: match self.occluders {
                 OccludersArg::Triangles => linespace_render::Occluders::Triangles,
                 OccludersArg::Silhouettes => linespace_render::Occluders::Silhouettes,
+                OccludersArg::Auto => linespace_render::Occluders::Auto,
             },
             units: None,
             pieces: None,
@@ -303,7 +306,7 @@ impl EngineArgs {
                 m.insert("weighting".into(), format!("{:?}", a.weighting).to_lowercase().into());
             }
             None => {
-                m.insert("occluders".into(), (if opts.occluders == linespace_render::Occluders::Silhouettes { "silhouettes" } else { "triangles" }).into());
+                m.insert("occluders".into(), opts.occluders.name().into());
             }
         }
         o

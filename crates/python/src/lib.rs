@@ -192,12 +192,13 @@ struct Engine {
     warm: Option<linespace_render::warm::Warm>,
 }
 
-/// The occluder model of soft shadows: "triangles" (the thesis) or "silhouettes".
+/// The occluder model of soft shadows: "triangles" (the thesis), "silhouettes" or "auto".
 fn occluder_model(name: &str) -> PyResult<linespace_render::Occluders> {
     match name {
         "triangles" => Ok(linespace_render::Occluders::Triangles),
         "silhouettes" => Ok(linespace_render::Occluders::Silhouettes),
-        o => Err(value_err(format!("occluders must be \"triangles\" or \"silhouettes\", got \"{o}\""))),
+        "auto" => Ok(linespace_render::Occluders::Auto),
+        o => Err(value_err(format!("occluders must be \"triangles\", \"silhouettes\" or \"auto\", got \"{o}\""))),
     }
 }
 

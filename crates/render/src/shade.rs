@@ -114,9 +114,21 @@ pub enum Occluders {
     /// Every edge of every occluder triangle is a hyperplane (the thesis).
     Triangles,
     /// Occluders as meshes: only the edges that can be visual events for a tree's light
-    /// become hyperplanes (`OcclusionTree::with_topology`).
+    /// or its points become hyperplanes (`OcclusionTree::with_topology_from`).
     Silhouettes,
+    /// Per tree: a silhouette tree when at most [`AUTO_EVENT_FRACTION`] of its candidates'
+    /// edges can be events (estimated from the candidate triangles before the tree is built),
+    /// else a triangle tree (with coplanar neighbours merged). Dense meshes (a scan) take the
+    /// former, architecture modelled as separate pieces the latter.
+    Auto,
 }
+
+/// The fraction of a tile's candidate edges that may be events up to which
+/// [`Occluders::Auto`] builds a silhouette tree. Measured per tree (same points, 160×90 and
+/// the dragon 48×27): silhouette trees were faster below 0.1 (the dragon's single points, the
+/// Conference's chairs seen from under them), even to 0.2, slower above (Sponza's and
+/// Sibenik's trees of 0.2–0.5: chains of whole pieces beat single-edge splits there).
+pub const AUTO_EVENT_FRACTION: f64 = 0.15;
 
 impl Default for ShadeOptions {
     fn default() -> Self {
@@ -187,10 +199,10 @@ impl ShadeOptions {
         self.units.is_some() || self.pieces.is_some()
     }
 
-    /// Whether exact soft-shadow trees take merged coplanar polygons (the silhouette model
-    /// keeps triangles: its connectivity is theirs).
+    /// Whether exact soft-shadow triangle trees take merged coplanar polygons (silhouette
+    /// trees keep triangles: their connectivity is theirs).
     pub(crate) fn merges_coplanar(&self) -> bool {
-        self.merge_coplanar && self.occluders == Occluders::Triangles
+        self.merge_coplanar && self.occluders != Occluders::Silhouettes
     }
 
     /// A fingerprint of the options that shape a tree (a warm cache is emptied when it changes).
@@ -200,7 +212,7 @@ impl ShadeOptions {
             self.backface_culling as u64,
             self.reuse as u64,
             self.clusters as u64,
-            (self.occluders == Occluders::Silhouettes) as u64,
+            self.occluders as u64,
             self.merges_coplanar() as u64,
             self.clip_to_shaft as u64,
             self.tree_budget_bytes as u64,
@@ -451,8 +463,9 @@ impl<'a> Selector<'a> {
     /// Light splitting (thesis Section 2.5.3) for a single point whose shaft (`cands`, `scale`
     /// for the whole light) holds more than LIGHT_SPLIT_FACTOR × the tiling threshold: the light
     /// halved across its longer extent until each part's shaft holds at most that (or the part is
-    /// 1/4096 of the light). The parts tile the light, so their irradiances sum to the exact one.
-    /// Returns (part, candidates, scale) per tree.
+    /// 1/4096 of the light), or until a split would leave both halves nearly every candidate.
+    /// The parts tile the light, so their irradiances sum to the exact one. Returns (part,
+    /// candidates, scale) per tree.
     fn light_parts(&self, cands: Vec<u32>, scale: f64, recv: &[DVec3]) -> Vec<(Polygon, Vec<u32>, f64)> {
         let split_above = LIGHT_SPLIT_FACTOR * tile_limits().0;
         let min_area = self.light.area() / 4096.0;
@@ -464,10 +477,23 @@ impl<'a> Selector<'a> {
                 continue;
             }
             let (a, b) = halves(&part);
-            for h in [b, a].into_iter().flatten() {
-                let (cands, scale) = self.select(&h, recv);
-                stack.push((h, cands, scale));
+            let halves: Vec<(Polygon, Vec<u32>, f64)> = [b, a]
+                .into_iter()
+                .flatten()
+                .map(|h| {
+                    let (cands, scale) = self.select(&h, recv);
+                    (h, cands, scale)
+                })
+                .collect();
+            // A split whose halves keep nearly every candidate does not pay (occluders near
+            // the point are in every part's shaft): two trees as large as one, and halving on
+            // would make thousands (8 points of the Conference floor under its chairs took
+            // 18,311 trees of ~10^5 candidates each, 9 minutes). As for receiver tiles.
+            if halves.iter().map(|h| h.1.len()).sum::<usize>() as f64 > 2.0 * tile_narrowing() * cands.len() as f64 {
+                out.push((part, cands, scale));
+                continue;
             }
+            stack.extend(halves);
         }
         out
     }
@@ -769,7 +795,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     let trees_warm = AtomicUsize::new(0);
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
-    let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
+    let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
@@ -785,10 +811,6 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             trees_warm.fetch_add(1, Ordering::Relaxed);
         }
         let mut tree = cached.unwrap_or_else(|| {
-            let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
-            // Not for a tree kept in a warm cache (another frame's points may lie elsewhere),
-            // nor for a silhouette tree (it tells faces kept whole, whose edges need not be
-            // events, by their vertices as given: a clipped triangle would pass for whole).
             let kept_warm = warm.is_some() && tile.warm_key.is_some();
             // The points as the queries below will ask (on the tile's or their own plane).
             let at = |qi: &u32| {
@@ -796,23 +818,34 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                 let p = if tile.slab.is_some() { receiver_plane(&scene.triangle(q.triangle as usize), q).0 } else { tile.plane };
                 plane_point(&p, q.position)
             };
+            // The tile's region, when the tree is asked about no other points (not warm, where
+            // another frame's points may lie elsewhere) and the region holds them all.
+            let region = tile.region.as_deref().filter(|r| !kept_warm && region_holds(r, tile.points.iter().map(at), tile.scale));
+            let viewpoints = region.unwrap_or(&[]);
+            let topology = tree_topology(scene, topology.as_ref(), opts, &tile.cands, &tile.light_part.v, viewpoints, tile.scale);
+            let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
+            // Not for a tree kept in a warm cache, nor for a silhouette tree (it tells faces
+            // kept whole, whose edges need not be events, by their vertices as given: a clipped
+            // triangle would pass for whole).
             if let (Some(region), true) = (&tile.region, opts.clip_to_shaft && !kept_warm && topology.is_none()) {
                 if let Some(cut) = clip_to_shaft(&mut occluders, &tile.light_part.v, region, tile.points.iter().map(at), tile.scale) {
                     total.lock().unwrap().shaft_clipped += cut as u64;
                 }
             }
-            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology.as_ref());
-            // Light parts narrowed to what each occluder can hide from the tile's region: only
-            // when the tree is asked about no other points (not warm), and the region holds
-            // them all; not for silhouette trees (their event lines keep the parts they had).
-            if let (Some(region), true) = (&tile.region, opts.narrow_parts && !kept_warm && topology.is_none()) {
-                if region_holds(region, tile.points.iter().map(at), tile.scale) {
-                    let (narrowed, unseen) = tree.narrow_to_region(region);
-                    let mut t = total.lock().unwrap();
-                    t.parts_narrowed += narrowed as u64;
-                    t.parts_unseen += unseen as u64;
-                }
+            // A silhouette tree skips the edges its region's points see the same way too, and
+            // narrows its light parts while it is built (before its event lines are made).
+            let topology = topology.map(|t| (t, viewpoints, opts.narrow_parts));
+            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), seed, topology);
+            // Light parts narrowed to what each occluder can hide from the tile's region.
+            if let (Some(region), true) = (region, opts.narrow_parts && topology.is_none()) {
+                tree.narrow_to_region(region);
             }
+            let ts = tree.stats();
+            let mut t = total.lock().unwrap();
+            t.parts_narrowed += ts.parts_narrowed as u64;
+            t.parts_unseen += ts.parts_unseen as u64;
+            t.trees_silhouettes += topology.is_some() as usize;
+            drop(t);
             tree
         });
         let before = tree.stats();
@@ -964,13 +997,15 @@ pub fn visible_light(
         }
         let x = q.position;
         let queries = std::slice::from_ref(&q);
-        let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
+        let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
-            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar());
-            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.as_ref());
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
-            out.extend(tree.visible_fragments(plane_point(&p, x)));
+            let at = [plane_point(&p, x)];
+            let topology = tree_topology(scene, topology.as_ref(), opts, &tile.cands, &tile.light_part.v, &at, tile.scale);
+            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
+            let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.map(|t| (t, &at[..], opts.narrow_parts)));
+            out.extend(tree.visible_fragments(at[0]));
         }
         return out;
     }
@@ -978,19 +1013,29 @@ pub fn visible_light(
     // a query when its shaft is huge.
     let sel = Selector::new(scene, bvh, l, Plane::from_point_normal(x, n.normalize_or_zero()), None, opts);
     let (cands, scale) = sel.select(sel.light, &[x]);
-    let topology = (opts.occluders == Occluders::Silhouettes).then(|| topology(scene));
-    for (part, cands, scale) in sel.light_parts(cands, scale, &[x]) {
-        let occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar());
-        out.extend(make_tree(&part, sel.plane, scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.as_ref()).visible_fragments(x));
+    let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
+    let at = [x];
+    for (part, cands, scale) in sel.light_parts(cands, scale, &at) {
+        let topology = tree_topology(scene, topology.as_ref(), opts, &cands, &part.v, &at, scale);
+        let occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar() && topology.is_none());
+        out.extend(make_tree(&part, sel.plane, scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.map(|t| (t, &at[..], opts.narrow_parts))).visible_fragments(x));
     }
     out
 }
 
 /// The name of the occluder model a run uses (`--stats`).
 pub(crate) fn occluder_model(opts: &ShadeOptions) -> &'static str {
-    match opts.occluders {
-        Occluders::Triangles => "triangles",
-        Occluders::Silhouettes => "silhouettes",
+    opts.occluders.name()
+}
+
+impl Occluders {
+    /// The model's name, as the command line and the Python API spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Occluders::Triangles => "triangles",
+            Occluders::Silhouettes => "silhouettes",
+            Occluders::Auto => "auto",
+        }
     }
 }
 
@@ -1100,17 +1145,64 @@ pub(crate) fn topology(scene: &Scene) -> MeshTopology {
     MeshTopology::build(&scene.triangles(), has_plane)
 }
 
-/// A tree over the occluders: with the mesh connectivity, a silhouette tree.
+/// The mesh connectivity a tree over `cands` (for light part `light`, asked about points in
+/// the hull of `viewpoints`) is built with: none for a triangle tree. `topology` is the
+/// scene's, when the occluder model needs it.
+pub(crate) fn tree_topology<'t>(
+    scene: &Scene,
+    topology: Option<&'t MeshTopology>,
+    opts: &ShadeOptions,
+    cands: &[u32],
+    light: &[DVec3],
+    viewpoints: &[DVec3],
+    scale: f64,
+) -> Option<&'t MeshTopology> {
+    topology.filter(|t| opts.occluders == Occluders::Silhouettes || few_events(scene, t, cands, light, viewpoints, scale, AUTO_EVENT_FRACTION))
+}
+
+/// Whether at most `fraction` of the candidates' edges may be events of a silhouette tree
+/// over them: an estimate, counting the edges not between two candidates that the light, or
+/// the viewpoints, see the same way (the tree's own rule without its clipping, which only
+/// adds events). Stops as soon as the count passes the bound.
+pub(crate) fn few_events(scene: &Scene, topo: &MeshTopology, cands: &[u32], light: &[DVec3], viewpoints: &[DVec3], scale: f64, fraction: f64) -> bool {
+    use linespace_visibility::polytope::facing;
+    let mut sorted = cands.to_vec();
+    sorted.sort_unstable();
+    let sides = |i: u32| {
+        let t = scene.triangle(i as usize);
+        [facing(&t, light, scale), if viewpoints.is_empty() { None } else { facing(&t, viewpoints, scale) }]
+    };
+    let limit = (fraction * (3 * cands.len()) as f64).floor() as usize;
+    let mut events = 0;
+    for &i in cands {
+        let mine = sides(i);
+        for e in 0..3 {
+            let same = topo.neighbour(i, e).filter(|(nb, _)| sorted.binary_search(nb).is_ok()).is_some_and(|(nb, flipped)| {
+                let theirs = sides(nb);
+                (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(a), Some(b)) if a == b))
+            });
+            events += !same as usize;
+            if events > limit {
+                return false;
+            }
+        }
+    }
+    !cands.is_empty()
+}
+
+/// A tree over the occluders: with the mesh connectivity, a silhouette tree (asked only about
+/// points in the hull of the viewpoints given with it, or of none: any point; narrowed to
+/// that hull if asked).
 pub(crate) fn make_tree(
     light: &Polygon,
     plane: Plane,
     scale: f64,
     occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
     seed: u64,
-    topology: Option<&MeshTopology>,
+    topology: Option<(&MeshTopology, &[DVec3], bool)>,
 ) -> OcclusionTree {
     match topology {
-        Some(t) => OcclusionTree::with_topology(light, plane, scale, occluders, seed, t),
+        Some((t, viewpoints, narrow)) => OcclusionTree::with_topology_from(light, plane, scale, occluders, seed, t, viewpoints, narrow),
         None => OcclusionTree::new(light, plane, scale, occluders, seed),
     }
 }

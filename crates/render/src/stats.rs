@@ -59,6 +59,9 @@ pub struct ShadeStats {
     /// Exact soft shadows: polytopes dropped by that narrowing (no line from the tile's region
     /// through the occluder meets their light part), summed over trees.
     pub parts_unseen: u64,
+    /// Exact soft shadows: trees built as silhouette trees (all of them with
+    /// `--occluders silhouettes`, those with few event edges with `auto`).
+    pub trees_silhouettes: usize,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

@@ -3,7 +3,9 @@
 //! watertight subdivided blobs that interpenetrate, an open folded sheet with an unwelded seam,
 //! flipped windings and a T-junction, a fin (an edge of three faces), a mesh crossing the
 //! receiver's and the light's planes; random lights and points, the same values to 1e-9 of the
-//! unoccluded value, trees validated and probe lines classified conservatively.
+//! unoccluded value, trees validated and probe lines classified conservatively. Trees for one
+//! point or one tile (`OcclusionTree::with_topology_from`: edges the points see the same way
+//! are no events either; narrowed to the points or not) against the same triangle trees.
 
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
@@ -97,6 +99,7 @@ fn compare(tris: &[[DVec3; 3]], seed: u64) -> (usize, usize) {
     let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
     let occ = || tris.iter().enumerate().map(|(i, t)| (i as u32, *t));
     let (mut edges, mut events) = (0, 0);
+    let (mut point_events, mut light_events) = (0, 0);
     for round in 0..4 {
         let l = light(&mut rng, round % 2 == 1);
         let l = if l.area_vector().y > 0.0 { Polygon { v: l.v.iter().rev().copied().collect() } } else { l };
@@ -118,11 +121,40 @@ fn compare(tris: &[[DVec3; 3]], seed: u64) -> (usize, usize) {
             for y in lit.v.iter().map(|v| lit.centroid() * 0.3 + *v * 0.7) {
                 sil.check_line(y, x).unwrap();
             }
+            // A tree for this point alone: the edges x sees the same way are no events either
+            // (with and without narrowing to the point).
+            let mut one = OcclusionTree::with_topology_from(&l, receiver, 4.0, occ(), 4 + k, &topo, &[x], k % 2 == 0);
+            let d = one.irradiance_factor(x, DVec3::Y);
+            assert!((a - d).abs() <= 1e-9 * e0 + 1e-15, "seed {seed} point {k} {x}: triangles {a}, the point's own silhouette tree {d}");
+            one.validate().unwrap();
+            point_events += one.stats().event_edges;
+            light_events += OcclusionTree::with_topology(&l, receiver, 4.0, occ(), 1, &topo).stats().event_edges;
         }
         sil.validate().unwrap();
         edges += sil.stats().edges;
         events += sil.stats().event_edges;
+        // A tile: a rectangle of the receiver (corners as viewpoints) and points inside it and
+        // on its corners and sides, narrowed to it or not.
+        let (c, w) = (DVec3::new(rng.next_f64() * 2.0 - 1.0, 0.0, rng.next_f64() * 2.0 - 1.0), 0.05 + 0.4 * rng.next_f64());
+        let corners: Vec<DVec3> = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().map(|&(u, v)| c + DVec3::new(u * w, 0.0, v * w * 0.6)).collect();
+        for narrow in [true, false] {
+            let mut tile = OcclusionTree::with_topology_from(&l, receiver, 4.0, occ(), 9, &topo, &corners, narrow);
+            for k in 0..24 {
+                let (u, v) = match k {
+                    0..4 => ((k & 1) as f64, (k >> 1) as f64),
+                    4..8 => (0.5, (k - 4) as f64 / 3.0),
+                    _ => (rng.next_f64(), rng.next_f64()),
+                };
+                let x = corners[0] + (corners[1] - corners[0]) * u + (corners[3] - corners[0]) * v;
+                let (e0, a) = (free.irradiance_factor(x, DVec3::Y), plain.irradiance_factor(x, DVec3::Y));
+                let b = tile.irradiance_factor(x, DVec3::Y);
+                assert!((a - b).abs() <= 1e-9 * e0 + 1e-15, "seed {seed} tile point {k} {x} (narrowed {narrow}): triangles {a}, the tile's silhouette tree {b}");
+            }
+            tile.validate().unwrap();
+        }
     }
+    // The points see far fewer edges as events than the light does.
+    assert!(point_events < light_events, "seed {seed}: {point_events} events for points, {light_events} for the light");
     (edges, events)
 }
 

@@ -56,7 +56,36 @@ impl OcclusionTree {
         seed: u64,
         topology: &linespace_geom::topology::MeshTopology,
     ) -> OcclusionTree {
-        Self::build(light, receiver, scale, occluders, seed, Some(topology))
+        Self::build(light, receiver, scale, occluders, seed, Some((topology, &[], false)))
+    }
+
+    /// [`OcclusionTree::with_topology`] for a tree that will be asked only about points in the
+    /// convex hull of `viewpoints` (world coordinates; one point, a segment, a tile's
+    /// rectangle): an edge between two whole faces is also no event when every viewpoint lies
+    /// strictly in front of both faces' planes or strictly behind both. Every line of the tree
+    /// that passes through the edge runs from a point x of the hull to a point y of the light
+    /// through a point p of the edge between them, and the two faces see it the same way from
+    /// x exactly when they do from y (x − p and y − p point opposite ways, and both planes
+    /// hold p): it passes from one face into the other, as when the light's vertices decide.
+    /// The from-point silhouette of a mesh is much smaller than its silhouette from a whole
+    /// light, so trees of single points (or small tiles) keep far fewer events. With `narrow`
+    /// (and viewpoints forming a convex polygon, a segment or a point, as for
+    /// [`OcclusionTree::narrow_to_region`]) every polytope's light part is narrowed to the
+    /// lines that also reach the viewpoints' hull, and the polytopes none of whose lines does
+    /// are dropped, before the events are made (their event lines then have the narrowed
+    /// parts: each still holds every line of the tree through its edge).
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_topology_from(
+        light: &Polygon,
+        receiver: Plane,
+        scale: f64,
+        occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
+        seed: u64,
+        topology: &linespace_geom::topology::MeshTopology,
+        viewpoints: &[DVec3],
+        narrow: bool,
+    ) -> OcclusionTree {
+        Self::build(light, receiver, scale, occluders, seed, Some((topology, viewpoints, narrow)))
     }
 
     fn build(
@@ -65,7 +94,7 @@ impl OcclusionTree {
         scale: f64,
         occluders: impl Iterator<Item = (u32, impl AsRef<[DVec3]>)>,
         seed: u64,
-        topology: Option<&linespace_geom::topology::MeshTopology>,
+        topology: Option<(&linespace_geom::topology::MeshTopology, &[DVec3], bool)>,
     ) -> OcclusionTree {
         // Local frame centred on the light.
         let origin = light.centroid();
@@ -79,19 +108,40 @@ impl OcclusionTree {
 
         let mut polytopes = Vec::with_capacity(occluders.size_hint().0 + occluders.size_hint().0 / 8);
         let mut count = 0;
-        // Scene index → the polytope of an occluder kept whole (not clipped, not split).
-        let mut whole: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+        // Silhouette trees: the viewpoints (local frame), and whether to narrow to their hull.
+        let viewpoints: Vec<DVec3> = topology.map_or(Vec::new(), |(_, v, _)| v.iter().map(|p| *p - origin).collect());
+        let narrow = topology.is_some_and(|(_, _, n)| n) && !viewpoints.is_empty();
+        let (mut parts_narrowed, mut parts_unseen) = (0, 0);
+        // Scene index → the polytopes of an occluder kept whole (not clipped): one, or one per
+        // side of its plane when the plane crosses the light (each with its part of the light),
+        // and whether it was one polytope over the whole light before narrowing.
+        let mut whole: Whole = std::collections::HashMap::new();
         if light_c.len() >= 3 {
             for (id, t) in occluders {
                 count += 1;
                 let o = Polygon { v: t.as_ref().iter().map(|p| *p - origin).collect() };
                 let before = polytopes.len();
                 polytopes_for(&light_c, &light_plane, &receiver, &o, id, scale, &mut polytopes);
-                if topology.is_some() && polytopes.len() == before + 1 {
-                    let p: &Polytope = &polytopes[before];
-                    if p.part.is_none() && p.occ.len() == 3 && p.occ[..] == o.v[..] {
-                        whole.insert(id, before as u32);
+                let made = &polytopes[before..];
+                let kept_whole = (made.len() == 1 || made.len() == 2 && made.iter().all(|p| p.part.is_some())) && made.iter().all(|p| p.occ.len() == 3 && p.occ[..] == o.v[..]);
+                let single = made.len() == 1 && made[0].part.is_none();
+                if narrow {
+                    let mut k = before;
+                    while k < polytopes.len() {
+                        match polytopes[k].narrow_to_region(&light_c, &light_plane, &viewpoints, scale) {
+                            Narrowing::Unseen => {
+                                polytopes.remove(k);
+                                parts_unseen += 1;
+                                continue;
+                            }
+                            Narrowing::Narrowed => parts_narrowed += 1,
+                            Narrowing::Kept => {}
+                        }
+                        k += 1;
                     }
+                }
+                if topology.is_some() && kept_whole && polytopes.len() > before {
+                    whole.insert(id, ((before as u32..polytopes.len() as u32).collect(), single));
                 }
             }
         }
@@ -100,8 +150,8 @@ impl OcclusionTree {
         // Event edges between two whole faces are listed once (from the face of lower index).
         let mut shared = std::collections::HashSet::new();
         let mut twins = std::collections::HashMap::new();
-        if let Some(topo) = topology {
-            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, scale, &mut shared, &mut twins);
+        if let Some((topo, _, _)) = topology {
+            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, &viewpoints, scale, &mut shared, &mut twins);
         }
         // Silhouette trees: one line polytope per event edge (an edge shared by two faces is
         // listed from each; both split the same way).
@@ -132,7 +182,7 @@ impl OcclusionTree {
             light: light_c,
             light_plane,
             scale,
-            stats: TreeStats { occluders: count, polytopes: polytopes.len(), edges, event_edges, ..Default::default() },
+            stats: TreeStats { occluders: count, polytopes: polytopes.len(), edges, event_edges, parts_narrowed, parts_unseen, ..Default::default() },
             polytopes,
             nodes: Vec::new(),
             leaf_chain: vec![u32::MAX; leaves.len()],
@@ -180,6 +230,8 @@ impl OcclusionTree {
                 !droppable
             }
         });
+        self.stats.parts_narrowed += narrowed;
+        self.stats.parts_unseen += unseen;
         if unseen > 0 {
             self.stats.polytopes = self.polytopes.len();
             self.static_bytes -= unseen * std::mem::size_of::<Polytope>();
@@ -422,39 +474,58 @@ impl OcclusionTree {
     }
 }
 
-/// Clear the event bit of every edge between two whole faces that the light sees the same way
-/// (see [`OcclusionTree::with_topology`]); returns how many polytope edges were cleared.
+/// Scene index → the polytopes of an occluder kept whole, and whether it was one polytope
+/// over the whole light (see `OcclusionTree::build`).
+type Whole = std::collections::HashMap<u32, (SmallVec<[u32; 2]>, bool)>;
+
+/// Clear the event bit of every edge between two whole faces that the light, or the
+/// `viewpoints` (local coordinates; none: the light alone), see the same way (see
+/// [`OcclusionTree::with_topology`] and [`OcclusionTree::with_topology_from`]); returns how
+/// many polytope edges were cleared. A face whose plane crosses the light (two polytopes, one
+/// per part of the light) can only be seen the same way as its neighbour from the viewpoints;
+/// the edge is then cleared in both its polytopes (a line through the edge lands in one part
+/// or the other, and passes from the face into the neighbour either way).
+#[allow(clippy::too_many_arguments)]
 fn skip_non_events(
     polytopes: &mut [Polytope],
-    whole: &std::collections::HashMap<u32, u32>,
+    whole: &Whole,
     topo: &linespace_geom::topology::MeshTopology,
     light: &Polygon,
+    viewpoints: &[DVec3],
     scale: f64,
     shared: &mut std::collections::HashSet<(u32, u8)>,
     twins: &mut std::collections::HashMap<(u32, u8), u32>,
 ) -> usize {
     let mut cleared = 0;
-    let side = |occ: &[DVec3]| crate::polytope::facing(occ, &light.v, scale);
-    // Which side of each whole face the light is on, once per face (flipping a normal swaps it).
-    let facing: std::collections::HashMap<u32, Option<bool>> = whole.values().map(|&pi| (pi, side(&polytopes[pi as usize].occ))).collect();
-    for (&id, &pi) in whole {
+    let side = |occ: &[DVec3], source: &[DVec3]| if source.is_empty() { None } else { crate::polytope::facing(occ, source, scale) };
+    // Which side of each whole face the light and the viewpoints are on, once per face
+    // (flipping a normal swaps it), and whether it is one polytope over the whole light (the
+    // lines through its edges are then those of any other such face across the edge).
+    let facing: std::collections::HashMap<u32, ([Option<bool>; 2], bool)> = whole
+        .iter()
+        .map(|(&id, (ps, single))| {
+            let p = &polytopes[ps[0] as usize];
+            (id, ([side(&p.occ, &light.v), side(&p.occ, viewpoints)], *single))
+        })
+        .collect();
+    let agree = |a: u32, b: u32, flipped: bool| (0..2).any(|s| matches!((facing[&a].0[s], facing[&b].0[s].map(|f| f != flipped)), (Some(x), Some(y)) if x == y));
+    for (&id, (ps, _)) in whole {
         for k in 0..3 {
             let Some((nb, flipped)) = topo.neighbour(id, k) else { continue };
-            let Some(&qi) = whole.get(&nb) else { continue };
-            match (facing[&pi], facing[&qi].map(|b| b != flipped)) {
-                (Some(a), Some(b)) if a == b => {
+            let Some((qs, _)) = whole.get(&nb) else { continue };
+            if agree(id, nb, flipped) {
+                for &pi in ps {
                     polytopes[pi as usize].events &= !(1u8 << k);
                     cleared += 1;
                 }
+            } else if facing[&id].1 && facing[&nb].1 && qs[0] < ps[0] {
                 // An event shared by two whole faces: the same lines from either; one suffices.
-                _ if qi < pi => {
-                    shared.insert((pi, k as u8));
-                    // The edge is listed from the other face (qi), with this one as its twin.
-                    if let Some(j) = (0..3).find(|&j| topo.neighbour(nb, j).is_some_and(|(t, _)| t == id)) {
-                        twins.insert((qi, j as u8), pi);
-                    }
+                let (pi, qi) = (ps[0], qs[0]);
+                shared.insert((pi, k as u8));
+                // The edge is listed from the other face (qi), with this one as its twin.
+                if let Some(j) = (0..3).find(|&j| topo.neighbour(nb, j).is_some_and(|(t, _)| t == id)) {
+                    twins.insert((qi, j as u8), pi);
                 }
-                _ => {}
             }
         }
     }

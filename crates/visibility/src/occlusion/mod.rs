@@ -98,11 +98,15 @@ pub struct TreeStats {
     /// Fragments found to miss every occluder of their undefined leaf, answered free without
     /// growing it (`choose`).
     pub missed_all: u64,
+    /// Polytopes whose light part was narrowed to the lines that reach the tree's region, and
+    /// those dropped because none of their lines does (see `OcclusionTree::narrow_to_region`).
+    pub parts_narrowed: usize,
+    pub parts_unseen: usize,
 }
 
 impl TreeStats {
     /// The work counted since `before` (a snapshot of the same tree): the counters' differences;
-    /// sizes (occluders, polytopes, edges) and the peak memory as now.
+    /// sizes (occluders, polytopes, edges, narrowed parts) and the peak memory as now.
     pub fn since(&self, before: &TreeStats) -> TreeStats {
         TreeStats {
             queries: self.queries - before.queries,
