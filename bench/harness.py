@@ -327,7 +327,8 @@ def occluder_row(r, points):
             "event_fraction": st.get("event_edges_total", 0) / max(st.get("edges_total", 0), 1),
             "plane_tests_per_point": st["plane_tests"] / n, "locate_tests_per_point": st["locate_tests"] / n,
             "fragments_per_point": st["fragments"] / n, "expansions": st["expansions"],
-            "probes": st.get("probes", 0), "event_tests": st.get("event_tests", 0)}
+            "probes": st.get("probes", 0), "event_tests": st.get("event_tests", 0),
+            "trees_silhouettes": st.get("trees_silhouettes", 0)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -458,13 +459,18 @@ class Harness:
         if st.get("tree_trace"):
             res["tree_trace"] = st["tree_trace"]
         save_png(self.report / f"{name}_exact.png", exact)
-        # The occluder-model ablation: the same render with silhouette trees (the issue on
-        # silhouettes): time, memory, events, hyperplanes and fragments per point, max difference.
+        # The occluder-model ablation: the same render with triangle trees only and with
+        # silhouette trees only, against the default (auto: per tree); time, memory, events,
+        # hyperplanes and fragments per point, max difference from the triangle trees.
         if self.settings.get("ablation", True):
-            self.log(f"{name}: exact with --occluders silhouettes")
-            si = self.render(path, f"{name}_silhouettes", w, h, "--occluders", "silhouettes")
-            res["occluders"] = {m: occluder_row(r, fr.points) for m, r in (("triangles", ex), ("silhouettes", si))}
-            res["occluders"]["silhouettes"]["max_rel_diff"] = float(np.abs(si["image"] - ex["image"]).max() / max(float(ex["image"].max()), 1e-30))
+            runs = {"auto": ex}
+            for m in ("triangles", "silhouettes"):
+                self.log(f"{name}: exact with --occluders {m}")
+                runs[m] = self.render(path, f"{name}_{m}", w, h, "--occluders", m)
+            res["occluders"] = {m: occluder_row(r, fr.points) for m, r in runs.items()}
+            base = runs["triangles"]["image"]
+            for m in ("silhouettes", "auto"):
+                res["occluders"][m]["max_rel_diff"] = float(np.abs(runs[m]["image"] - base).max() / max(float(base.max()), 1e-30))
         self.log(f"{name}: exact {med(ex['seconds']):.2f} s; no-reuse")
         nr = self.noreuse(path, q, name)
         nr["coherence_factor"] = nr["per_point_seconds"] / (st["wall_seconds"] / max(st["queries"], 1))

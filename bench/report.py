@@ -151,17 +151,19 @@ def write(res, d: Path):
         if not x:
             continue
         t0 = med(x["triangles"]["render_seconds"])
-        for m in ("triangles", "silhouettes"):
+        for m in [m for m in ("triangles", "silhouettes", "auto") if m in x]:
             r = x[m]
-            tab.add(n, m, pm(r["seconds"]), f"{r['shade_seconds']:.2f}", f"{r['peak_tree_bytes'] / MIB:.1f}",
-                    f"{r['event_fraction']:.0%}" if m == "silhouettes" else "100%", f"{r['plane_tests_per_point']:.0f}",
+            label = f"auto ({r.get('trees_silhouettes', 0)} of {r['trees']} trees silhouettes)" if m == "auto" else m
+            tab.add(n, label, pm(r["seconds"]), f"{r['shade_seconds']:.2f}", f"{r['peak_tree_bytes'] / MIB:.1f}",
+                    f"{r['event_fraction']:.0%}" if m != "triangles" else "100%", f"{r['plane_tests_per_point']:.0f}",
                     f"{r['locate_tests_per_point']:.0f}", f"{r['fragments_per_point']:.1f}", f"×{med(r['render_seconds']) / t0:.2f}",
                     g(r.get("max_rel_diff", 0.0)))
     if tab.rows:
-        L.append("### Occluder models: triangles (the thesis) against silhouette trees\n")
+        L.append("### Occluder models: triangles (the thesis), silhouette trees, and auto (the default)\n")
         L.append(tab.md() + "\n")
-        L.append("The same render with `--occluders silhouettes`: only the edges that can be visual events for a tree's light "
-                 "become hyperplanes. Max diff: the largest pixel difference over the image's maximum (rounding).\n")
+        L.append("The same render with `--occluders triangles`, `silhouettes` (only the edges that can be visual events for a "
+                 "tree's light or its points become hyperplanes) and `auto` (per tree: silhouettes where few edges can be "
+                 "events). Max diff: the largest pixel difference from the triangle trees over the image's maximum (rounding).\n")
         tab.csv(d)
 
     # ---- Fig. 2.19 ----

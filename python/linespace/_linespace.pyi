@@ -98,7 +98,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[float] = None,
-        occluders: Literal["triangles", "silhouettes", "auto"] = "triangles",
+        occluders: Literal["triangles", "silhouettes", "auto"] = "auto",
         units: Optional[ArrayLike] = None,
         warm: bool = False,
         frame: Optional[int] = None,
@@ -125,7 +125,8 @@ class Scene:
         occluders : "triangles" (every edge of every occluder is a hyperplane, the thesis),
             "silhouettes" (occluders as meshes: only the edges that can be visual events for
             the light or the tree's points) or "auto" (per tree: silhouettes where few edges
-            can be events, else triangles); same values to rounding. Exact method only.
+            can be events, else triangles; the default); same values to rounding. Exact
+            method only.
         units : indices into ``plan(...)["light"]``: shade only those work units (the other
             entries are 0; the units' entries are the whole call's, bit for bit).
         warm : keep the trees of whole receivers in the scene's cache for the next call (a
@@ -208,7 +209,7 @@ class Scene:
         threads: Optional[int] = None,
         backface_culling: bool = False,
         tree_budget_mb: Optional[float] = None,
-        occluders: Literal["triangles", "silhouettes", "auto"] = "triangles",
+        occluders: Literal["triangles", "silhouettes", "auto"] = "auto",
         camera: Optional[Dict[str, Any]] = None,
         warm: bool = False,
         frame: Optional[int] = None,

@@ -212,7 +212,7 @@ struct EngineArgs {
     #[arg(long)]
     trace_tree: bool,
     /// Soft shadows, exact: the occluder model (same values to rounding).
-    #[arg(long, value_enum, default_value = "triangles")]
+    #[arg(long, value_enum, default_value = "auto")]
     occluders: OccludersArg,
     /// Run on a Ray cluster: "auto" (a running local Ray instance, else a new one), "local" (a
     /// new one) or the cluster's address. Same values bit for bit; --threads is then per

@@ -243,9 +243,9 @@ fn has_plane(t: &[DVec3; 3]) -> bool {
 
 /// Soft shadows: the occlusion tree of a fuzzed configuration, queried at its points by two
 /// trees grown with different random choices (and one without reuse, under a budget that
-/// restarts it within queries): results finite, at most
-/// the unoccluded value, equal across the trees; the trees validate and classify probe lines
-/// conservatively.
+/// restarts it within queries), a silhouette tree, one per point and one for the points'
+/// rectangle (`with_topology_from`, narrowed): results finite, at most the unoccluded value,
+/// equal across the trees; the trees validate and classify probe lines conservatively.
 pub fn shadows(data: &[u8]) {
     use linespace_visibility::occlusion::OcclusionTree;
     let Some(cfg) = config(data, 24) else { return };
@@ -274,6 +274,13 @@ pub fn shadows(data: &[u8]) {
         let region = [DVec3::new(lo.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, hi.z), DVec3::new(lo.x, 0.0, hi.z)];
         narrow.narrow_to_region(&region);
     }
+    // A silhouette tree for the points' rectangle (when on the floor): edges the rectangle
+    // sees the same way are no events either, and its parts are narrowed to it.
+    let mut sil_region = on_floor.then(|| {
+        let (lo, hi) = points.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let region = [DVec3::new(lo.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, hi.z), DVec3::new(lo.x, 0.0, hi.z)];
+        OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 6, &topo, &region, true)
+    });
     for &x in &points {
         if on_floor {
             let (ea, en) = (a.irradiance_factor(x, DVec3::Y), narrow.irradiance_factor(x, DVec3::Y));
@@ -288,6 +295,15 @@ pub fn shadows(data: &[u8]) {
         assert!((ea - eb).abs() <= tol && (ea - ec).abs() <= tol, "trees disagree at {x}: {ea} {eb} {ec} (unoccluded {e0})");
         let es = sil.irradiance_factor(x, DVec3::Y);
         assert!((ea - es).abs() <= tol, "silhouette tree disagrees at {x}: {es} against {ea} (unoccluded {e0})");
+        // The point's own silhouette tree (its silhouette edges only, narrowed to it).
+        let mut own = OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 7, &topo, &[x], true);
+        let eo = own.irradiance_factor(x, DVec3::Y);
+        assert!((ea - eo).abs() <= tol, "the point's own silhouette tree disagrees at {x}: {eo} against {ea} (unoccluded {e0})");
+        own.validate().unwrap();
+        if let Some(t) = sil_region.as_mut() {
+            let er = t.irradiance_factor(x, DVec3::Y);
+            assert!((ea - er).abs() <= tol, "the rectangle's silhouette tree disagrees at {x}: {er} against {ea} (unoccluded {e0})");
+        }
         // Probe lines from inside the light as clipped by the receiver's plane, to points in
         // front of the light (other lines are not light-to-receiver lines).
         let lit = a.clipped_light();
@@ -302,6 +318,9 @@ pub fn shadows(data: &[u8]) {
     b.validate().unwrap();
     sil.validate().unwrap();
     narrow.validate().unwrap();
+    if let Some(t) = &sil_region {
+        t.validate().unwrap();
+    }
     // Through the renderer: the floor's vertices, edges and contact points.
     let (scene, bvh, queries) = boundary_scene(&cfg, &cfg.occluders, true);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };

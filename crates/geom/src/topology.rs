@@ -9,7 +9,6 @@
 //! consistent across the edge ([`MeshTopology::neighbour`] says whether one must be flipped).
 
 use crate::DVec3;
-use std::collections::HashMap;
 
 /// No triangle across this edge.
 pub const NONE: u32 = u32::MAX;
@@ -35,18 +34,22 @@ fn key(p: DVec3) -> [u64; 3] {
 impl MeshTopology {
     /// `has_plane` says which triangles can occlude (the others link nothing).
     pub fn build(tris: &[[DVec3; 3]], has_plane: impl Fn(&[DVec3; 3]) -> bool) -> MeshTopology {
-        let mut ids: HashMap<[u64; 3], u32> = HashMap::with_capacity(tris.len());
-        let vid: Vec<[u32; 3]> = tris
-            .iter()
-            .map(|t| {
-                t.map(|p| {
-                    let n = ids.len() as u32;
-                    *ids.entry(key(p)).or_insert(n)
-                })
-            })
-            .collect();
-        // Undirected edge → the (triangle, edge, forward) that use it.
-        let mut edges: HashMap<(u32, u32), smallvec::SmallVec<[(u32, u8, bool); 2]>> = HashMap::with_capacity(tris.len() * 3 / 2);
+        // Vertices welded by sorting their positions' bits (faster than hashing them: the
+        // dragon's 2.6 M corners in a fraction of the time), ids in sorted order.
+        let mut corners: Vec<([u64; 3], u32)> = tris.iter().flatten().enumerate().map(|(c, p)| (key(*p), c as u32)).collect();
+        corners.sort_unstable();
+        let mut vid = vec![[0u32; 3]; tris.len()];
+        let mut id = 0u32;
+        for (j, (k, c)) in corners.iter().enumerate() {
+            if j > 0 && corners[j - 1].0 != *k {
+                id += 1;
+            }
+            vid[*c as usize / 3][*c as usize % 3] = id;
+        }
+        drop(corners);
+        // Undirected edges (lower vertex id, higher) with the (triangle, edge, forward) that
+        // use them, sorted so that the uses of each edge are adjacent.
+        let mut uses: Vec<(u64, u32, u8, bool)> = Vec::with_capacity(tris.len() * 3);
         for (i, v) in vid.iter().enumerate() {
             if !has_plane(&tris[i]) {
                 continue;
@@ -56,13 +59,14 @@ impl MeshTopology {
                 if a == b {
                     continue;
                 }
-                edges.entry((a.min(b), a.max(b))).or_default().push((i as u32, k as u8, a < b));
+                uses.push((((a.min(b) as u64) << 32) | a.max(b) as u64, i as u32, k as u8, a < b));
             }
         }
+        uses.sort_unstable();
         let mut neighbours = vec![[(NONE, false); 3]; tris.len()];
         let (mut interior, mut boundary) = (0, 0);
-        for uses in edges.values() {
-            if let [(t0, k0, f0), (t1, k1, f1)] = uses[..] {
+        for run in uses.chunk_by(|x, y| x.0 == y.0) {
+            if let [(_, t0, k0, f0), (_, t1, k1, f1)] = run[..] {
                 if t0 != t1 {
                     neighbours[t0 as usize][k0 as usize] = (t1, f0 == f1);
                     neighbours[t1 as usize][k1 as usize] = (t0, f0 == f1);
@@ -70,7 +74,7 @@ impl MeshTopology {
                     continue;
                 }
             }
-            boundary += uses.len();
+            boundary += run.len();
         }
         MeshTopology { neighbours, interior_edges: interior, boundary_edges: boundary }
     }

@@ -552,7 +552,7 @@ impl PyScene {
     /// `warm=True` keeps the trees of whole receivers in the scene's cache for the next call
     /// (`frame`, default the last + 1; see `Scene.warm_stats`): the values agree with a cold
     /// call to rounding.
-    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", units=None, warm=false, frame=None))]
+    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", units=None, warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn irradiance<'py>(
         &self,
@@ -683,7 +683,7 @@ impl PyScene {
     /// `camera` (a dict of eye, target and optional up, fov_y) renders from another view than
     /// the scene's; `warm=True` (soft shadows, exact) keeps trees for the next frame, as in
     /// `irradiance`.
-    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", camera=None, warm=false, frame=None))]
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", camera=None, warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -762,7 +762,7 @@ impl PyScene {
     /// receiver in other frames) per unit, and `unit_of`, the unit of each output entry (row-major
     /// (N, L) for shadows, (N,) for ao). Pass a subset of unit indices as `units=` to
     /// `irradiance` / `ambient_occlusion` with the same queries and options.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto"))]
     #[allow(clippy::too_many_arguments)]
     fn plan<'py>(
         &self,
@@ -817,7 +817,7 @@ impl PyScene {
     /// options. Returns `(entries, values)`: the flat indices into the call's (N, L) or (N,)
     /// output and their values, bit for bit the call's. The queries' preparation (boundary
     /// points, work units) is kept for the next part of the same call.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles", warm=false, frame=None))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", warm=false, frame=None))]
     #[allow(clippy::too_many_arguments)]
     fn shade_part<'py>(
         &self,
@@ -926,7 +926,7 @@ impl PyScene {
     /// `triangles` (indices) restricts the bake to those faces (per face), their vertices (per
     /// vertex, from those faces only) or their texels; everything else is 0 and the whole
     /// scene still occludes.
-    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, triangles=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="triangles"))]
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, triangles=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto"))]
     #[allow(clippy::too_many_arguments)]
     fn bake<'py>(
         &self,

@@ -141,7 +141,7 @@ impl Default for ShadeOptions {
             progress: None,
             trace_largest_tree: false,
             clusters: true,
-            occluders: Occluders::Triangles,
+            occluders: Occluders::Auto,
             units: None,
             pieces: None,
             warm: None,
@@ -1166,28 +1166,42 @@ pub(crate) fn tree_topology<'t>(
 /// adds events). Stops as soon as the count passes the bound.
 pub(crate) fn few_events(scene: &Scene, topo: &MeshTopology, cands: &[u32], light: &[DVec3], viewpoints: &[DVec3], scale: f64, fraction: f64) -> bool {
     use linespace_visibility::polytope::facing;
-    let mut sorted = cands.to_vec();
-    sorted.sort_unstable();
+    thread_local! {
+        /// A bit per scene triangle: the candidates of the tile being estimated (cleared after).
+        static MARK: std::cell::RefCell<Vec<u64>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    if cands.is_empty() {
+        return false;
+    }
     let sides = |i: u32| {
         let t = scene.triangle(i as usize);
         [facing(&t, light, scale), if viewpoints.is_empty() { None } else { facing(&t, viewpoints, scale) }]
     };
     let limit = (fraction * (3 * cands.len()) as f64).floor() as usize;
-    let mut events = 0;
-    for &i in cands {
-        let mine = sides(i);
-        for e in 0..3 {
-            let same = topo.neighbour(i, e).filter(|(nb, _)| sorted.binary_search(nb).is_ok()).is_some_and(|(nb, flipped)| {
-                let theirs = sides(nb);
-                (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(a), Some(b)) if a == b))
-            });
-            events += !same as usize;
-            if events > limit {
-                return false;
-            }
+    MARK.with_borrow_mut(|mark| {
+        mark.resize(mark.len().max(topo.triangle_count().div_ceil(64)), 0);
+        for &i in cands {
+            mark[i as usize / 64] |= 1 << (i % 64);
         }
-    }
-    !cands.is_empty()
+        let mut events = 0;
+        let few = cands.iter().all(|&i| {
+            let mine = sides(i);
+            (0..3).all(|e| {
+                let same = topo.neighbour(i, e).is_some_and(|(nb, flipped)| {
+                    mark[nb as usize / 64] & (1 << (nb % 64)) != 0 && {
+                        let theirs = sides(nb);
+                        (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(a), Some(b)) if a == b))
+                    }
+                });
+                events += !same as usize;
+                events <= limit
+            })
+        });
+        for &i in cands {
+            mark[i as usize / 64] = 0;
+        }
+        few
+    })
 }
 
 /// A tree over the occluders: with the mesh connectivity, a silhouette tree (asked only about

@@ -115,7 +115,7 @@ impl OcclusionTree {
         // Scene index → the polytopes of an occluder kept whole (not clipped): one, or one per
         // side of its plane when the plane crosses the light (each with its part of the light),
         // and whether it was one polytope over the whole light before narrowing.
-        let mut whole: Whole = std::collections::HashMap::new();
+        let mut whole: Vec<WholeFace> = Vec::new();
         if light_c.len() >= 3 {
             for (id, t) in occluders {
                 count += 1;
@@ -141,7 +141,7 @@ impl OcclusionTree {
                     }
                 }
                 if topology.is_some() && kept_whole && polytopes.len() > before {
-                    whole.insert(id, ((before as u32..polytopes.len() as u32).collect(), single));
+                    whole.push(WholeFace { id, first: before as u32, count: (polytopes.len() - before) as u8, single, sides: [None; 2] });
                 }
             }
         }
@@ -151,7 +151,7 @@ impl OcclusionTree {
         let mut shared = std::collections::HashSet::new();
         let mut twins = std::collections::HashMap::new();
         if let Some((topo, _, _)) = topology {
-            event_edges -= skip_non_events(&mut polytopes, &whole, topo, &light_c, &viewpoints, scale, &mut shared, &mut twins);
+            event_edges -= skip_non_events(&mut polytopes, &mut whole, topo, &light_c, &viewpoints, scale, &mut shared, &mut twins);
         }
         // Silhouette trees: one line polytope per event edge (an edge shared by two faces is
         // listed from each; both split the same way).
@@ -474,9 +474,17 @@ impl OcclusionTree {
     }
 }
 
-/// Scene index → the polytopes of an occluder kept whole, and whether it was one polytope
-/// over the whole light (see `OcclusionTree::build`).
-type Whole = std::collections::HashMap<u32, (SmallVec<[u32; 2]>, bool)>;
+/// An occluder kept whole (see `OcclusionTree::build`): its scene index, its polytopes
+/// (`first..first + count`: one, or one per part of the light), whether it was one polytope over
+/// the whole light before narrowing (the lines through its edges are then those of any other
+/// such face across the edge), and which side of it the light and the viewpoints lie on.
+struct WholeFace {
+    id: u32,
+    first: u32,
+    count: u8,
+    single: bool,
+    sides: [Option<bool>; 2],
+}
 
 /// Clear the event bit of every edge between two whole faces that the light, or the
 /// `viewpoints` (local coordinates; none: the light alone), see the same way (see
@@ -488,7 +496,7 @@ type Whole = std::collections::HashMap<u32, (SmallVec<[u32; 2]>, bool)>;
 #[allow(clippy::too_many_arguments)]
 fn skip_non_events(
     polytopes: &mut [Polytope],
-    whole: &Whole,
+    whole: &mut [WholeFace],
     topo: &linespace_geom::topology::MeshTopology,
     light: &Polygon,
     viewpoints: &[DVec3],
@@ -499,28 +507,28 @@ fn skip_non_events(
     let mut cleared = 0;
     let side = |occ: &[DVec3], source: &[DVec3]| if source.is_empty() { None } else { crate::polytope::facing(occ, source, scale) };
     // Which side of each whole face the light and the viewpoints are on, once per face
-    // (flipping a normal swaps it), and whether it is one polytope over the whole light (the
-    // lines through its edges are then those of any other such face across the edge).
-    let facing: std::collections::HashMap<u32, ([Option<bool>; 2], bool)> = whole
-        .iter()
-        .map(|(&id, (ps, single))| {
-            let p = &polytopes[ps[0] as usize];
-            (id, ([side(&p.occ, &light.v), side(&p.occ, viewpoints)], *single))
-        })
-        .collect();
-    let agree = |a: u32, b: u32, flipped: bool| (0..2).any(|s| matches!((facing[&a].0[s], facing[&b].0[s].map(|f| f != flipped)), (Some(x), Some(y)) if x == y));
-    for (&id, (ps, _)) in whole {
+    // (flipping a normal swaps it); the faces by scene index.
+    for w in whole.iter_mut() {
+        let occ = &polytopes[w.first as usize].occ;
+        w.sides = [side(occ, &light.v), side(occ, viewpoints)];
+    }
+    whole.sort_unstable_by_key(|w| w.id);
+    let find = |id: u32| whole.binary_search_by_key(&id, |w| w.id).ok();
+    for a in 0..whole.len() {
+        let (id, mine) = (whole[a].id, whole[a].sides);
         for k in 0..3 {
             let Some((nb, flipped)) = topo.neighbour(id, k) else { continue };
-            let Some((qs, _)) = whole.get(&nb) else { continue };
-            if agree(id, nb, flipped) {
-                for &pi in ps {
+            let Some(b) = find(nb) else { continue };
+            let theirs = whole[b].sides;
+            if (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(x), Some(y)) if x == y)) {
+                let w = &whole[a];
+                for pi in w.first..w.first + w.count as u32 {
                     polytopes[pi as usize].events &= !(1u8 << k);
                     cleared += 1;
                 }
-            } else if facing[&id].1 && facing[&nb].1 && qs[0] < ps[0] {
+            } else if whole[a].single && whole[b].single && whole[b].first < whole[a].first {
                 // An event shared by two whole faces: the same lines from either; one suffices.
-                let (pi, qi) = (ps[0], qs[0]);
+                let (pi, qi) = (whole[a].first, whole[b].first);
                 shared.insert((pi, k as u8));
                 // The edge is listed from the other face (qi), with this one as its twin.
                 if let Some(j) = (0..3).find(|&j| topo.neighbour(nb, j).is_some_and(|(t, _)| t == id)) {
