@@ -59,6 +59,7 @@ def main() -> int:
     ap.add_argument("--height", type=int, default=360)
     ap.add_argument("--out", type=Path, default=ROOT / "docs/results/builds")
     ap.add_argument("--only", default="", help="comma-separated scene names")
+    ap.add_argument("--mode", choices=["shadows", "ao"], help="only the rows of this mode")
     ap.add_argument("--no-rays", action="store_true", help="skip the 1024-ray stochastic runs")
     ap.add_argument("--label", default="", help="what the baseline is (for the report)")
     a = ap.parse_args()
@@ -67,7 +68,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as t:
         tmp = Path(t)
         for name, scene, mode, delta, w, h in CASES:
-            if (only and name.lower() not in only) or not (ROOT / scene).exists():
+            if (only and name.lower() not in only) or (a.mode and mode != a.mode) or not (ROOT / scene).exists():
                 continue
             w, h = w or a.width, h or a.height
             row = {"scene": name, "mode": mode, "delta": delta, "width": w, "height": h, "measured": time.strftime("%Y-%m-%d")}
