@@ -795,7 +795,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     let trees_warm = AtomicUsize::new(0);
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
-    let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
+    let topology = (opts.occluders != Occluders::Triangles).then(|| bvh.topology(has_plane));
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
@@ -822,7 +822,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // another frame's points may lie elsewhere) and the region holds them all.
             let region = tile.region.as_deref().filter(|r| !kept_warm && region_holds(r, tile.points.iter().map(at), tile.scale));
             let viewpoints = region.unwrap_or(&[]);
-            let topology = tree_topology(scene, topology.as_ref(), opts, &tile.cands, &tile.light_part.v, viewpoints, tile.scale);
+            let topology = tree_topology(scene, topology, opts, &tile.cands, &tile.light_part.v, viewpoints, tile.scale);
             let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
             // Not for a tree kept in a warm cache, nor for a silhouette tree (it tells faces
             // kept whole, whose edges need not be events, by their vertices as given: a clipped
@@ -997,12 +997,12 @@ pub fn visible_light(
         }
         let x = q.position;
         let queries = std::slice::from_ref(&q);
-        let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
+        let topology = (opts.occluders != Occluders::Triangles).then(|| bvh.topology(has_plane));
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
             let at = [plane_point(&p, x)];
-            let topology = tree_topology(scene, topology.as_ref(), opts, &tile.cands, &tile.light_part.v, &at, tile.scale);
+            let topology = tree_topology(scene, topology, opts, &tile.cands, &tile.light_part.v, &at, tile.scale);
             let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
             let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.map(|t| (t, &at[..], opts.narrow_parts)));
             out.extend(tree.visible_fragments(at[0]));
@@ -1013,10 +1013,10 @@ pub fn visible_light(
     // a query when its shaft is huge.
     let sel = Selector::new(scene, bvh, l, Plane::from_point_normal(x, n.normalize_or_zero()), None, opts);
     let (cands, scale) = sel.select(sel.light, &[x]);
-    let topology = (opts.occluders != Occluders::Triangles).then(|| topology(scene));
+    let topology = (opts.occluders != Occluders::Triangles).then(|| bvh.topology(has_plane));
     let at = [x];
     for (part, cands, scale) in sel.light_parts(cands, scale, &at) {
-        let topology = tree_topology(scene, topology.as_ref(), opts, &cands, &part.v, &at, scale);
+        let topology = tree_topology(scene, topology, opts, &cands, &part.v, &at, scale);
         let occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar() && topology.is_none());
         out.extend(make_tree(&part, sel.plane, scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.map(|t| (t, &at[..], opts.narrow_parts))).visible_fragments(x));
     }
@@ -1140,10 +1140,6 @@ pub(crate) fn region_holds(region: &[DVec3], mut points: impl Iterator<Item = DV
     planes.len() >= 4 && points.all(|x| planes.iter().all(|p| p.eval(x) >= -tol * p.n.length()))
 }
 
-/// The scene's mesh connectivity (for silhouette trees).
-pub(crate) fn topology(scene: &Scene) -> MeshTopology {
-    MeshTopology::build(&scene.triangles(), has_plane)
-}
 
 /// The mesh connectivity a tree over `cands` (for light part `light`, asked about points in
 /// the hull of `viewpoints`) is built with: none for a triangle tree. `topology` is the
