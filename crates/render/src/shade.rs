@@ -125,9 +125,9 @@ pub enum Occluders {
 
 /// The fraction of a tile's candidate edges that may be events up to which
 /// [`Occluders::Auto`] builds a silhouette tree. Measured per tree (same points, 160×90 and
-/// the dragon 48×27): silhouette trees were faster below 0.1 (the dragon's single points, the
-/// Conference's chairs seen from under them), even to 0.2, slower above (Sponza's and
-/// Sibenik's trees of 0.2–0.5: chains of whole pieces beat single-edge splits there).
+/// the dragon 48×27): silhouette trees were faster below 0.1 (the dragon's single points),
+/// even to 0.2, slower above (Sponza's and Sibenik's trees of 0.2–0.5: chains of whole pieces
+/// beat single-edge splits there).
 pub const AUTO_EVENT_FRACTION: f64 = 0.15;
 
 impl Default for ShadeOptions {
