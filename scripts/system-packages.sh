@@ -10,8 +10,10 @@ if [ "${LINESPACE_SYSTEM_PACKAGES:-1}" = "0" ]; then
   echo "system packages: skipped (LINESPACE_SYSTEM_PACKAGES=0)"
   exit 0
 fi
-have_embree() { ls /usr/lib/*/libembree3.so /usr/lib/libembree3.so /usr/local/lib/libembree3.so >/dev/null 2>&1; }
-have_llvm16() { ls /usr/lib/*/libLLVM-1[6-9]*.so* /usr/lib/*/libLLVM-2[0-9]*.so* /usr/lib/*/libLLVM.so.1[6-9]* /usr/lib/*/libLLVM.so.2[0-9]* /usr/lib/llvm-1[6-9]/lib/libLLVM*.so* /usr/lib/llvm-2[0-9]/lib/libLLVM*.so* >/dev/null 2>&1; }
+# Whether any of the paths (globs expanded) exists: `ls a b c` fails when one of them is missing.
+any_exists() { local f; for f in "$@"; do [ -e "$f" ] && return 0; done; return 1; }
+have_embree() { any_exists /usr/lib/*/libembree3.so /usr/lib/libembree3.so /usr/local/lib/libembree3.so; }
+have_llvm16() { any_exists /usr/lib/*/libLLVM-1[6-9]*.so* /usr/lib/*/libLLVM-2[0-9]*.so* /usr/lib/*/libLLVM.so.1[6-9]* /usr/lib/*/libLLVM.so.2[0-9]* /usr/lib/llvm-1[6-9]/lib/libLLVM*.so* /usr/lib/llvm-2[0-9]/lib/libLLVM*.so*; }
 want=()
 have_embree && echo "system packages: Embree 3 found" || want+=(libembree-dev)
 have_llvm16 && echo "system packages: libLLVM >= 16 found" || want+=(libllvm19)
