@@ -1186,7 +1186,7 @@ pub(crate) fn few_events(scene: &Scene, topo: &MeshTopology, cands: &[u32], ligh
                 let same = topo.neighbour(i, e).is_some_and(|(nb, flipped)| {
                     mark[nb as usize / 64] & (1 << (nb % 64)) != 0 && {
                         let theirs = sides(nb);
-                        (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(a), Some(b)) if a == b))
+                        linespace_visibility::polytope::same_side(mine, theirs, flipped)
                     }
                 });
                 events += !same as usize;

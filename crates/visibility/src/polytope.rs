@@ -671,6 +671,13 @@ pub fn facing(occ: &[DVec3], source: &[DVec3], scale: f64) -> Option<bool> {
     }
 }
 
+/// Whether two faces across an edge bound no visual event: `mine` and `theirs` are their
+/// [`facing`] sides from the light and from the viewpoints, `flipped` whether their windings
+/// disagree across the edge. Either source seeing both faces from the same side suffices.
+pub fn same_side(mine: [Option<bool>; 2], theirs: [Option<bool>; 2], flipped: bool) -> bool {
+    (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(a), Some(b)) if a == b))
+}
+
 /// Whether some line from `x` through the convex fragment `frag` passes through the interior of
 /// the segment `a`–`b` (on line `h`), for the event tests of both trees. `frag` lies on
 /// `plane`, with `x` strictly on its positive side; `reach` is the query's scale for the

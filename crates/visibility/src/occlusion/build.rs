@@ -520,7 +520,7 @@ fn skip_non_events(
             let Some((nb, flipped)) = topo.neighbour(id, k) else { continue };
             let Some(b) = find(nb) else { continue };
             let theirs = whole[b].sides;
-            if (0..2).any(|s| matches!((mine[s], theirs[s].map(|f| f != flipped)), (Some(x), Some(y)) if x == y)) {
+            if crate::polytope::same_side(mine, theirs, flipped) {
                 let w = &whole[a];
                 for pi in w.first..w.first + w.count as u32 {
                     polytopes[pi as usize].events &= !(1u8 << k);
