@@ -26,7 +26,7 @@ from linespace import distributed  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
 sys.path.insert(0, str(ROOT / "tests" / "reference"))
-from conftest import process_stacks, runner  # noqa: E402
+from conftest import default_sigint, process_stacks, runner  # noqa: E402
 
 # Three nearby views of the Cornell box (a short dolly).
 PATH = [
@@ -253,7 +253,7 @@ def test_cli_ray_interrupt_writes_nothing(tmp_path):
     out = tmp_path / "x.exr"
     p = subprocess.Popen(
         [exe, "render", str(CORNELL), "--out", str(out), "--width", "256", "--height", "256", "--method", "stochastic", "--samples", "65536", "--ray", "local", "--ray-workers", "2"],
-        stderr=subprocess.PIPE, text=True, start_new_session=True,
+        stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=default_sigint,
     )
     line = ""
     deadline = time.time() + 120

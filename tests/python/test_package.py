@@ -29,7 +29,7 @@ import exact_reference as ref  # noqa: E402
 CORNELL = ROOT / "scenes" / "cornell" / "cornell.toml"
 
 
-from conftest import runner, wait_or_report  # noqa: E402  (the reference tests' CLI runner)
+from conftest import default_sigint, runner, wait_or_report  # noqa: E402  (the reference tests' CLI runner)
 
 
 @pytest.fixture(scope="module")
@@ -257,7 +257,7 @@ def test_ctrl_c_interrupts_a_long_call():
             sys.exit(3)
         print("finished", flush=True)
     """)
-    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     assert p.stdout.readline().strip() == "start"
     time.sleep(1.0)
     t0 = time.time()

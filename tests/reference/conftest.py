@@ -39,6 +39,15 @@ def runner():
     return run
 
 
+def default_sigint() -> None:
+    """`preexec_fn` for a child that a test interrupts as Ctrl-C in a terminal would: SIGINT
+    back to its default action. A test run started as a background job (`cmd &` in a
+    non-interactive shell, `nohup`) has SIGINT ignored, and children inherit that: Python then
+    installs no KeyboardInterrupt handler and the child never sees the signal."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def process_stacks(pid: int) -> str:
     """What a process that will not exit is doing: each thread's name, state and kernel wait
     channel (from /proc), and its native stacks when gdb is installed. For the failure message
