@@ -455,7 +455,7 @@ class Harness:
                         "nodes_max": st["nodes_max"], "peak_tree_bytes": st["peak_tree_bytes"],
                         "peak_tree_bytes_per_thread": st["peak_tree_bytes_per_thread"], "tree_resets": st["tree_resets"],
                         "lights": st["lights"]}
-        res["trees"] = [[t["occluders"], t["peak_bytes"], t["points"]] for t in st["per_tree"]]
+        res["trees"] = [[t["occluders"], t["peak_bytes"], t["points"]] for t in st["per_tree"] if not t.get("direct")]
         if st.get("tree_trace"):
             res["tree_trace"] = st["tree_trace"]
         save_png(self.report / f"{name}_exact.png", exact)

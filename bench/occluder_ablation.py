@@ -11,7 +11,8 @@ Levers: --no-merge-coplanar (every triangle its own occluder; exact soft shadows
 connectivity); --shaft-clip (soft shadows, off by default: occluders clipped to each tree's
 shaft, not only by the light's and the receiver's planes) and --no-lazy-location (soft shadows: a new
 chain's occluders located all at once, as the thesis does) and --no-narrow-parts (soft shadows: every
-polytope holds all lines through the light and its occluder, not only those that reach the tile) are
+polytope holds all lines through the light and its occluder, not only those that reach the tile) and
+--direct-points 0 (soft shadows: every tile grows a tree, none of a few points is answered directly) are
 run as variants too. "both off" is the
 engine before merging and settling
 (mesh events need settled cells).
@@ -56,6 +57,7 @@ VARIANTS = {
     "shaft clip": ["--shaft-clip"],
     "eager location": ["--no-lazy-location"],
     "wide parts": ["--no-narrow-parts"],
+    "no direct": ["--direct-points", "0"],
     "both off": ["--no-merge-coplanar", "--no-settle-near"],
     "stochastic 1024": ["--method", "stochastic", "--samples", "1024"],
 }
@@ -113,7 +115,7 @@ def main() -> int:
             for v, flags in VARIANTS.items():
                 if mode == "shadows" and v in ("no settle", "no mesh events"):
                     continue
-                if mode == "ao" and v in ("shaft clip", "eager location", "wide parts"):
+                if mode == "ao" and v in ("shaft clip", "eager location", "wide parts", "no direct"):
                     continue
                 if v not in variants and v != "default":
                     continue
@@ -144,8 +146,8 @@ def write_report(a, rows) -> None:
         "carry their date). Ratios are against the engine with merging and settling off and against the "
         "stochastic baseline at 1024 rays.",
         "",
-        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | shaft clip s | eager location s | wide parts s | default s | default vs both off | default vs no mesh events | default vs shaft clip | default vs eager location | default vs wide parts | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
-        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | mode | δ | measured | both off s | no merge s | no settle s | no mesh events s | shaft clip s | eager location s | wide parts s | no direct s | default s | default vs both off | default vs no mesh events | default vs shaft clip | default vs eager location | default vs wide parts | default vs no direct | default vs 1024 rays | 1024 rays s (tracer) | occluders/tree off → on | fragments off → on | max diff |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         R = r["runs"]
@@ -159,11 +161,13 @@ def write_report(a, rows) -> None:
         el_ratio = "" if el is None else f"×{el / d['seconds']:.2f}"
         wp = R.get("wide parts", {}).get("seconds")
         wp_ratio = "" if wp is None else f"×{wp / d['seconds']:.2f}"
-        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "shaft clip", "eager location", "wide parts") if v in R]
+        nd = R.get("no direct", {}).get("seconds")
+        nd_ratio = "" if nd is None else f"×{nd / d['seconds']:.2f}"
+        diffs = [R[v]["max_rel_diff"] for v in ("both off", "no merge", "no settle", "no mesh events", "shaft clip", "eager location", "wide parts", "no direct") if v in R]
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {r.get('measured', 'earlier')} | {off['seconds']:.2f} | {R['no merge']['seconds']:.2f} | "
-            f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {'' if nc is None else f'{nc:.2f}'} | {'' if el is None else f'{el:.2f}'} | {'' if wp is None else f'{wp:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
-            f"{ne_ratio} | {nc_ratio} | {el_ratio} | {wp_ratio} | "
+            f"{'' if ns is None else f'{ns:.2f}'} | {'' if ne is None else f'{ne:.2f}'} | {'' if nc is None else f'{nc:.2f}'} | {'' if el is None else f'{el:.2f}'} | {'' if wp is None else f'{wp:.2f}'} | {'' if nd is None else f'{nd:.2f}'} | {d['seconds']:.2f} | ×{off['seconds'] / d['seconds']:.2f} | "
+            f"{ne_ratio} | {nc_ratio} | {el_ratio} | {wp_ratio} | {nd_ratio} | "
             f"×{st['seconds'] / d['seconds']:.2f} | {st['seconds']:.2f} ({st['tracer']}) | {off['occluders_mean']:.0f} → {d['occluders_mean']:.0f} | "
             f"{off['fragments']} → {d['fragments']} | {max(diffs):.1e} |"
         )

@@ -93,9 +93,10 @@ def test_trace_tree_records_the_largest_tree(tmp_path):
     tr = s["tree_trace"]
     n = len(tr["seconds"])
     assert n > 0 and len(tr["bytes"]) == n and len(tr["nodes"]) == n
-    rows = [t for t in s["per_tree"] if t["triangle"] == tr["triangle"] and t["light"] == tr["light"]]
+    trees = [t for t in s["per_tree"] if not t["direct"]]  # tiles answered without a tree have no trace
+    rows = [t for t in trees if t["triangle"] == tr["triangle"] and t["light"] == tr["light"]]
     assert any(t["points"] == n for t in rows)
-    best = max(t["points"] * max(t["occluders"], 1) for t in s["per_tree"])
+    best = max(t["points"] * max(t["occluders"], 1) for t in trees)
     assert any(t["points"] * max(t["occluders"], 1) == best and t["points"] == n for t in rows)
     assert max(tr["bytes"]) <= s["peak_tree_bytes"] and sum(tr["seconds"]) <= s["time_query_seconds"] + 1e-9
     # Without the flag there is no trace.

@@ -217,7 +217,8 @@ def test_light_split_into_parts_for_huge_shafts(linespace, tmp_path, seed, monke
     monkeypatch.setenv("LINESPACE_TILE_MIN_POINTS", "2")
     # Every split made, whether or not it narrows the shafts (down to single points).
     monkeypatch.setenv("LINESPACE_TILE_NARROWING", "inf")
-    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "split.npy", "--stats", tmp_path / "s.json")
+    # Trees for every tile (a single point is otherwise answered without one, on the whole light).
+    linespace("shade", scene, "--queries", tmp_path / "q.npz", "--out", tmp_path / "split.npy", "--stats", tmp_path / "s.json", "--direct-points", 0)
     got, base = np.load(tmp_path / "split.npy"), np.load(tmp_path / "default.npy")
     import json
     st = json.load(open(tmp_path / "s.json"))

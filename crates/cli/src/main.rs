@@ -192,6 +192,16 @@ struct EngineArgs {
     /// values to rounding).
     #[arg(long)]
     no_narrow_parts: bool,
+    /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
+    /// light minus the cone through each candidate); 0: every tile grows a tree, as in the
+    /// thesis (the same values to rounding).
+    #[arg(long, default_value_t = linespace_render::shade::DIRECT_MAX_POINTS)]
+    direct_points: usize,
+    /// Exact soft shadows, points answered without a tree: subtract every candidate, not only
+    /// the triangles a point sees from the front on closed surfaces (to measure what the
+    /// culling buys; the same values to rounding).
+    #[arg(long)]
+    no_cull_closed: bool,
     #[arg(long, value_enum, default_value = "exact")]
     method: MethodArg,
     /// Shadow rays per point and light, for --method stochastic.
@@ -245,8 +255,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location and --no-narrow-parts measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts || self.direct_points != linespace_render::shade::DIRECT_MAX_POINTS || self.no_cull_closed) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location, --no-narrow-parts, --direct-points and --no-cull-closed measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -275,6 +285,8 @@ impl EngineArgs {
             clip_to_shaft: self.shaft_clip,
             lazy_location: !self.no_lazy_location,
             narrow_parts: !self.no_narrow_parts,
+            direct_points: self.direct_points,
+            cull_closed: !self.no_cull_closed,
         })
     }
 

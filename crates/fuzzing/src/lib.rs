@@ -244,8 +244,10 @@ fn has_plane(t: &[DVec3; 3]) -> bool {
 /// Soft shadows: the occlusion tree of a fuzzed configuration, queried at its points by two
 /// trees grown with different random choices (and one without reuse, under a budget that
 /// restarts it within queries), a silhouette tree, one per point and one for the points'
-/// rectangle (`with_topology_from`, narrowed): results finite, at most the unoccluded value,
-/// equal across the trees; the trees validate and classify probe lines conservatively.
+/// rectangle (`with_topology_from`, narrowed), and the direct answer without a tree
+/// (`linespace_render::direct`): results finite, at most the unoccluded value, equal across
+/// them (and, through the renderer, with each occluder made a closed tetrahedron: the direct
+/// answers with and without skipping back faces against the trees); the trees validate and classify probe lines conservatively.
 pub fn shadows(data: &[u8]) {
     use linespace_visibility::occlusion::OcclusionTree;
     let Some(cfg) = config(data, 24) else { return };
@@ -281,6 +283,10 @@ pub fn shadows(data: &[u8]) {
         let region = [DVec3::new(lo.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, lo.z), DVec3::new(hi.x, 0.0, hi.z), DVec3::new(lo.x, 0.0, hi.z)];
         OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 6, &topo, &region, true)
     });
+    // The direct answer (no tree: the light minus the cone through each occluder).
+    let light_plane = Plane::from_point_normal(cfg.light.v[0], cfg.light.area_vector().normalize_or_zero());
+    let occ_v: Vec<(u32, linespace_geom::polygon::Vertices)> = occ.iter().map(|(i, t)| (*i, linespace_geom::polygon::Vertices::from_slice(t))).collect();
+    let mut scratch = linespace_render::direct::Scratch::default();
     for &x in &points {
         if on_floor {
             let (ea, en) = (a.irradiance_factor(x, DVec3::Y), narrow.irradiance_factor(x, DVec3::Y));
@@ -295,6 +301,8 @@ pub fn shadows(data: &[u8]) {
         assert!((ea - eb).abs() <= tol && (ea - ec).abs() <= tol, "trees disagree at {x}: {ea} {eb} {ec} (unoccluded {e0})");
         let es = sil.irradiance_factor(x, DVec3::Y);
         assert!((ea - es).abs() <= tol, "silhouette tree disagrees at {x}: {es} against {ea} (unoccluded {e0})");
+        let ed = linespace_render::direct::irradiance(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, &mut scratch);
+        assert!((ea - ed).abs() <= tol, "the direct answer disagrees at {x}: {ed} against {ea} (unoccluded {e0})");
         // The point's own silhouette tree (its silhouette edges only, narrowed to it).
         let mut own = OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 7, &topo, &[x], true);
         let eo = own.irradiance_factor(x, DVec3::Y);
@@ -325,6 +333,34 @@ pub fn shadows(data: &[u8]) {
     let (scene, bvh, queries) = boundary_scene(&cfg, &cfg.occluders, true);
     let opts = linespace_render::shade::ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
     let (e, _) = linespace_render::shade::shade(&scene, &bvh, &queries, &opts);
+    // Closed surfaces: each occluder made a tetrahedron (consistently wound; they may cross
+    // the floor, the light's plane and each other), every tile answered without a tree, with
+    // and without skipping back faces, against the trees.
+    let tets: Vec<[DVec3; 3]> = cfg
+        .occluders
+        .iter()
+        .filter(|t| has_plane(t))
+        .flat_map(|&[a, b, c]| {
+            let n = (b - a).cross(c - a);
+            let d = (a + b + c) / 3.0 - n.normalize() * (b - a).length().max((c - a).length()) * 0.5;
+            [[a, b, c], [b, a, d], [c, b, d], [a, c, d]]
+        })
+        .collect();
+    if !tets.is_empty() {
+        let (scene, bvh, queries) = boundary_scene(&cfg, &tets, true);
+        let direct = linespace_render::shade::ShadeOptions { direct_points: usize::MAX, ..opts.clone() };
+        let (x, sx) = linespace_render::shade::shade(&scene, &bvh, &queries, &direct);
+        let (y, _) = linespace_render::shade::shade(&scene, &bvh, &queries, &linespace_render::shade::ShadeOptions { cull_closed: false, ..direct.clone() });
+        let (z, _) = linespace_render::shade::shade(&scene, &bvh, &queries, &linespace_render::shade::ShadeOptions { direct_points: 0, ..opts.clone() });
+        assert_eq!(sx.trees, 0);
+        for (k, q) in queries.iter().enumerate() {
+            let at = linespace_render::limit::moved(&scene, &bvh, q, linespace_render::limit::shadow_scale(&scene, q.position)).unwrap_or(q.position);
+            let e0 = free.irradiance_factor(at, DVec3::Y);
+            let tol = (1e-5 * e0 + 1e-30) as f32;
+            assert!((x[k] - y[k]).abs() <= tol, "closed surfaces at {}: culled {} against all {} (unoccluded {e0})", q.position, x[k], y[k]);
+            assert!((x[k] - z[k]).abs() <= tol, "closed surfaces at {}: direct {} against the trees {} (unoccluded {e0})", q.position, x[k], z[k]);
+        }
+    }
     for (q, v) in queries.iter().zip(&e) {
         // Unoccluded at the point the query is answered for (moved inside when on a boundary).
         let at = linespace_render::limit::moved(&scene, &bvh, q, linespace_render::limit::shadow_scale(&scene, q.position)).unwrap_or(q.position);
@@ -393,7 +429,8 @@ pub fn ao(data: &[u8]) {
 /// Receiver clusters: a small bumpy heightfield of receivers (heights from the bytes, cells
 /// of 0.4% of the light's height, so that they cluster) at the first point, under the fuzzed
 /// light and occluders, shaded through `render::shade` with clusters and without: values
-/// finite, non-negative, and equal to float32 rounding.
+/// finite, non-negative, and equal to float32 rounding; and with small tiles answered without a
+/// tree (`ShadeOptions::direct_points`), the default.
 pub fn clusters(data: &[u8]) {
     use linespace_render::shade::{shade, Query, ShadeOptions};
     let Some(cfg) = config(data, 12) else { return };
@@ -437,13 +474,17 @@ pub fn clusters(data: &[u8]) {
             queries.push(Query { triangle: t as u32, position: v[0] * w.x + v[1] * w.y + v[2] * w.z, normal: ng });
         }
     }
-    let on = ShadeOptions { tree_budget_bytes: usize::MAX, ..Default::default() };
+    // Trees everywhere (no tile answered directly) for the clusters and the baseline.
+    let on = ShadeOptions { tree_budget_bytes: usize::MAX, direct_points: 0, ..Default::default() };
     let off = ShadeOptions { clusters: false, ..on.clone() };
+    // Small tiles answered without a tree (the default).
+    let direct = ShadeOptions { clusters: false, direct_points: linespace_render::shade::DIRECT_MAX_POINTS, ..on.clone() };
     // Silhouette trees in the clusters (the heightfield is one welded mesh).
     let sil = ShadeOptions { occluders: linespace_render::Occluders::Silhouettes, ..on.clone() };
     let (a, _) = shade(&scene, &bvh, &queries, &on);
     let (b, _) = shade(&scene, &bvh, &queries, &off);
     let (c, _) = shade(&scene, &bvh, &queries, &sil);
+    let (d, _) = shade(&scene, &bvh, &queries, &direct);
     let top = b.iter().copied().fold(0f32, f32::max) as f64;
     // The unoccluded value at each query, for a floor of tolerance: where the whole image is
     // at rounding level (a light grazing the receivers), the largest value is no scale.
@@ -453,7 +494,7 @@ pub fn clusters(data: &[u8]) {
         let mut t = linespace_visibility::occlusion::OcclusionTree::new(&cfg.light, Plane::from_point_normal(q.position, n), scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
         t.irradiance_factor(q.position, n)
     };
-    for (k, ((x, y), z)) in a.iter().zip(&b).zip(&c).enumerate() {
+    for (k, (((x, y), z), w)) in a.iter().zip(&b).zip(&c).zip(&d).enumerate() {
         assert!(x.is_finite() && *x >= 0.0, "query {k}: {x}");
         // And rounding of the light's own size: a light whose plane nearly holds the receiver
         // is clipped to a sliver of 1e-16 of its irradiance, whose class is rounding.
@@ -461,6 +502,7 @@ pub fn clusters(data: &[u8]) {
         let tol = 1e-5 * top + 1e-6 * unoccluded(&queries[k]) + 1e-12 * nominal + 1e-30;
         assert!(((*x - *y) as f64).abs() <= tol, "query {k}: clusters {x}, alone {y} (largest {top})");
         assert!(((*z - *y) as f64).abs() <= tol, "query {k}: silhouettes {z}, triangles alone {y} (largest {top}, unoccluded {})", unoccluded(&queries[k]));
+        assert!(((*w - *y) as f64).abs() <= tol, "query {k}: direct {w}, trees alone {y} (largest {top}, unoccluded {})", unoccluded(&queries[k]));
     }
 }
 

@@ -23,6 +23,13 @@ pub struct MeshTopology {
     pub interior_edges: usize,
     /// Edges that link nothing (boundary, non-manifold, next to a degenerate triangle).
     pub boundary_edges: usize,
+    /// Per triangle, the closed component it belongs to (`NONE`: none): a set of triangles
+    /// connected across edges in which every edge links two of them, wound the same way
+    /// across it. Such a surface is a closed oriented 2-cycle (a solid's boundary, possibly
+    /// self-intersecting): its winding number is defined off it, 0 outside its box.
+    closed: Vec<u32>,
+    /// The bounding box of each closed component.
+    closed_boxes: Vec<[DVec3; 2]>,
 }
 
 fn key(p: DVec3) -> [u64; 3] {
@@ -76,7 +83,24 @@ impl MeshTopology {
             }
             boundary += run.len();
         }
-        MeshTopology { neighbours, interior_edges: interior, boundary_edges: boundary }
+        let (closed, closed_boxes) = closed_components(tris, &neighbours);
+        MeshTopology { neighbours, interior_edges: interior, boundary_edges: boundary, closed, closed_boxes }
+    }
+
+    /// The closed component of triangle `t` (see [`MeshTopology`]), if it is in one.
+    #[inline]
+    pub fn closed_component(&self, t: u32) -> Option<u32> {
+        self.closed.get(t as usize).copied().filter(|&c| c != NONE)
+    }
+
+    /// The bounding box `[lo, hi]` of closed component `c`.
+    pub fn closed_box(&self, c: u32) -> [DVec3; 2] {
+        self.closed_boxes[c as usize]
+    }
+
+    /// How many closed components there are.
+    pub fn closed_count(&self) -> usize {
+        self.closed_boxes.len()
     }
 
     /// The triangle across edge `k` of triangle `t` (vertex `k` to `k + 1`), and whether it
@@ -90,6 +114,53 @@ impl MeshTopology {
     pub fn triangle_count(&self) -> usize {
         self.neighbours.len()
     }
+}
+
+/// The closed components of the triangles (see [`MeshTopology`]) by a walk across linked
+/// edges: a component is closed when every edge of every triangle in it links a neighbour
+/// wound the same way.
+fn closed_components(tris: &[[DVec3; 3]], neighbours: &[[(u32, bool); 3]]) -> (Vec<u32>, Vec<[DVec3; 2]>) {
+    let n = neighbours.len();
+    let mut comp = vec![NONE; n];
+    let mut boxes = Vec::new();
+    let mut members = Vec::new();
+    let mut stack = Vec::new();
+    let mut seen = vec![false; n];
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        seen[s] = true;
+        members.clear();
+        stack.push(s as u32);
+        let mut closed = true;
+        while let Some(t) = stack.pop() {
+            members.push(t);
+            for &(m, same) in &neighbours[t as usize] {
+                if m == NONE || same {
+                    closed = false;
+                    continue;
+                }
+                if !seen[m as usize] {
+                    seen[m as usize] = true;
+                    stack.push(m);
+                }
+            }
+        }
+        if closed {
+            let id = boxes.len() as u32;
+            let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
+            for &t in &members {
+                comp[t as usize] = id;
+                for v in &tris[t as usize] {
+                    lo = lo.min(*v);
+                    hi = hi.max(*v);
+                }
+            }
+            boxes.push([lo, hi]);
+        }
+    }
+    (comp, boxes)
 }
 
 #[cfg(test)]
@@ -115,5 +186,28 @@ mod tests {
         let flipped = [[a, b, c], [b, c, d]];
         let t = MeshTopology::build(&flipped, |_| true);
         assert_eq!(t.neighbour(0, 1), Some((1, true)), "same direction: one face is flipped");
+        assert_eq!(t.closed_count(), 0);
+    }
+
+    #[test]
+    fn closed_components_are_whole_consistently_wound_surfaces() {
+        // A tetrahedron wound consistently (outward), a second one shifted, with one face
+        // flipped, and an open one (a face missing).
+        let tet = |o: DVec3| {
+            let (p0, p1, p2, p3) = (o, o + DVec3::X, o + DVec3::Y, o + DVec3::Z);
+            vec![[p0, p2, p1], [p0, p1, p3], [p0, p3, p2], [p1, p2, p3]]
+        };
+        let mut tris = tet(DVec3::ZERO);
+        let mut bad = tet(DVec3::splat(5.0));
+        bad[2] = [bad[2][0], bad[2][2], bad[2][1]];
+        tris.extend(bad);
+        let mut open = tet(DVec3::splat(-5.0));
+        open.pop();
+        tris.extend(open);
+        let t = MeshTopology::build(&tris, |_| true);
+        assert_eq!(t.closed_count(), 1);
+        assert!((0..4).all(|i| t.closed_component(i) == Some(0)));
+        assert!((4..11).all(|i| t.closed_component(i).is_none()));
+        assert_eq!(t.closed_box(0), [DVec3::ZERO, DVec3::ONE]);
     }
 }

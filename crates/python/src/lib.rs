@@ -223,6 +223,8 @@ impl Engine {
             clip_to_shaft: false,
             lazy_location: true,
             narrow_parts: true,
+            direct_points: linespace_render::shade::DIRECT_MAX_POINTS,
+            cull_closed: true,
         }
     }
 }

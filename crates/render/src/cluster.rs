@@ -20,7 +20,7 @@
 use crate::shade::{has_plane, receiver_plane, Query};
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Side};
-use linespace_geom::tolerance::{COPLANAR_REL_EPS, PLANE_REL_EPS, SIDE_REL_EPS};
+use linespace_geom::tolerance::{COPLANAR_REL_EPS, SIDE_REL_EPS};
 use linespace_geom::DVec3;
 use linespace_scene::Scene;
 use linespace_visibility::polytope::clip_occluder;
@@ -177,7 +177,9 @@ pub(crate) fn slab_cones(x: DVec3, xplane: &Plane, light_plane: &Plane, slab: &[
     let reach = scale + x.abs().max_element();
     for s in slab {
         let Some(o) = clip_occluder(light_plane, xplane, s, scale) else { continue };
-        if o.area_vector().normalize_or_zero().dot(x - o.v[0]).abs() <= PLANE_REL_EPS * reach {
+        // Within the trees' tolerance of a point on a line, as `direct` (a looser one skipped
+        // a steep face just off a point moved from its contact: see `direct::irradiance`).
+        if o.area_vector().normalize_or_zero().dot(x - o.v[0]).abs() <= linespace_visibility::polytope::ON_LINE_REL_EPS * reach {
             continue;
         }
         let g = o.centroid();
@@ -219,7 +221,7 @@ pub(crate) fn irradiance_past_slab(frag: &Polygon, x: DVec3, xplane: &Plane, con
 
 /// The parts of convex `p` outside the convex cone given by its planes (inside positive), as
 /// convex pieces pushed to `out`.
-fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>) {
+pub(crate) fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>) {
     let mut rest = p;
     for &(w, c, tol) in cone {
         match rest.split_affine(w, c, tol) {

@@ -10,6 +10,7 @@ pub mod bake;
 pub use linespace_visibility::ao::DepthLimit;
 pub mod camera;
 mod cluster;
+pub mod direct;
 #[cfg(linespace_embree)]
 pub mod embree;
 pub mod image;

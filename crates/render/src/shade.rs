@@ -106,7 +106,18 @@ pub struct ShadeOptions {
     /// whose poly(S→O) holds every line through S and O, most of which never reach the
     /// tile). Off: the thesis's polytopes; the values agree to rounding.
     pub narrow_parts: bool,
+    /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
+    /// light minus the cone through each candidate; see the `direct` module). 0: every tile
+    /// grows a tree, as in the thesis; the values agree to rounding.
+    pub direct_points: usize,
+    /// Exact soft shadows, tiles answered without a tree: a point skips the triangles it sees
+    /// from behind on closed, consistently wound surfaces when it and the light lie outside
+    /// (or on) their box and it is not on them (see `direct::irradiance`). Off: every
+    /// candidate is subtracted; the values agree to rounding.
+    pub cull_closed: bool,
 }
+
+pub use crate::direct::DIRECT_MAX_POINTS;
 
 /// How the occlusion trees treat occluders.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,6 +162,8 @@ impl Default for ShadeOptions {
             clip_to_shaft: false,
             lazy_location: true,
             narrow_parts: true,
+            direct_points: DIRECT_MAX_POINTS,
+            cull_closed: true,
         }
     }
 }
@@ -424,6 +437,22 @@ struct Tile {
     /// or the triangle), when there is one: occluders are clipped to the shaft from the light
     /// part to it (see [`clip_to_shaft`]).
     region: Option<Vec<DVec3>>,
+    /// Answered without a tree ([`answers_directly`]; the whole light).
+    direct: bool,
+}
+
+impl Tile {
+    /// The receiver plane a point of the tile is answered on: its own for a cluster's point
+    /// (the tile's plane is the separating one) or on a degenerate triangle, else the tile's.
+    fn point_plane(&self, scene: &Scene, q: &Query) -> Plane {
+        if self.slab.is_some() {
+            receiver_plane(&scene.triangle(q.triangle as usize), q).0
+        } else if self.degenerate {
+            receiver_plane(&scene.triangle(self.triangle as usize), q).0
+        } else {
+            self.plane
+        }
+    }
 }
 
 /// Split a group of queries (one light, one triangle side) into tiles with their occluders.
@@ -499,6 +528,14 @@ impl<'a> Selector<'a> {
     }
 }
 
+/// Whether a tile of `points` points whose shaft holds `cands` candidates is answered without
+/// a tree: at most `direct_points` points, or (`LINESPACE_DIRECT_SPLIT_POINTS`) a few more
+/// where its tree's light would be split into parts.
+fn answers_directly(points: usize, cands: usize, opts: &ShadeOptions) -> bool {
+    let split = std::env::var("LINESPACE_DIRECT_SPLIT_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(0usize);
+    points <= opts.direct_points || (points <= split && cands > LIGHT_SPLIT_FACTOR * tile_limits().0)
+}
+
 fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {
     let t0 = Instant::now();
     let q0 = &queries[group[0] as usize];
@@ -510,8 +547,11 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let compact = Some((sel.light.centroid(), crate::cluster::CLUSTER_REL_EXTENT));
     for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, compact, |r| sel.select(sel.light, r)) {
         // Single points, and compact tiles past the huge threshold, may have the light split
-        // for them; other tiles see the whole light.
-        let parts = if t.points.len() == 1 || t.cands.len() > TILE_HUGE_FACTOR * tile_limits().0 {
+        // for them (trees of fewer occluders); other tiles, and those answered without a tree
+        // (whose cost splitting would not cut: every part's candidates are subtracted for
+        // every point, and each part is a shaft query more), see the whole light.
+        let direct = answers_directly(t.points.len(), t.cands.len(), opts);
+        let parts = if !direct && (t.points.len() == 1 || t.cands.len() > TILE_HUGE_FACTOR * tile_limits().0) {
             sel.light_parts(t.cands, t.scale, &t.region)
         } else {
             vec![(sel.light.clone(), t.cands, t.scale)]
@@ -520,7 +560,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
             let index = out.len() as u32;
             let first_part = k == 0;
             let region = (!degenerate).then(|| t.region.clone());
-            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None, warm_key: None, region });
+            out.push(Tile { light: l, light_part: part, triangle: q0.triangle, index, first_part, points: t.points.clone(), cands, plane, degenerate, scale, select_seconds: 0.0, slab: None, warm_key: None, region, direct });
         }
     }
     // One tile of all the group's points with the whole light: its tree is the receiver's own.
@@ -570,7 +610,10 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
     let (cands, scale) = sel.select(sel.light, &corners);
     let first = queries[points[0] as usize].triangle;
     let mut out = Vec::new();
-    for (k, (part, cands, scale)) in sel.light_parts(cands, scale, &corners).into_iter().enumerate() {
+    // A cluster answered without a tree sees the whole light (as a group's tile does).
+    let direct = answers_directly(points.len(), cands.len(), opts);
+    let parts = if direct { vec![(sel.light.clone(), cands, scale)] } else { sel.light_parts(cands, scale, &corners) };
+    for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
         let slab = cands.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect();
         out.push(Tile {
             light: l,
@@ -587,6 +630,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             slab: Some(slab),
             warm_key: None,
             region: Some(corners.clone()),
+            direct,
         });
     }
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -806,6 +850,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let t1 = Instant::now();
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
+        if tile.direct && !(warm.is_some() && tile.warm_key.is_some()) {
+            return run_direct(scene, bvh, queries, tile, opts, &total, t1);
+        }
         let cached = warm.zip(tile.warm_key).and_then(|(w, k)| w.cache.take(k));
         if cached.is_some() {
             trees_warm.fetch_add(1, Ordering::Relaxed);
@@ -879,7 +926,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                 tree.visit_local(x, |f| e += crate::cluster::irradiance_past_slab(f, xl, &xplane, &cones, sc, &mut work));
                 light.radiance * e
             } else {
-                let (p, _) = if tile.degenerate { receiver_plane(&tri, q) } else { (tile.plane, false) };
+                let p = tile.point_plane(scene, q);
                 let x = plane_point(&p, q.position);
                 light.radiance * tree.irradiance_factor(x, p.n)
             };
@@ -966,6 +1013,80 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     stats.covered = covered;
     stats.warm = warm.map(|w| w.cache.stats());
     stats
+}
+
+/// A tile answered without a tree (see the `direct` module): its points' values, as
+/// `run_tile` returns them.
+fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opts: &ShadeOptions, total: &Mutex<ShadeStats>, t1: Instant) -> Vec<(u32, f32)> {
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<crate::direct::Scratch> = Default::default();
+    }
+    let light = &scene.lights[tile.light];
+    let nl = scene.lights.len() as u32;
+    // Candidates on closed surfaces whose box the light part lies strictly outside of (the
+    // winding number is 0 on it) stay whole triangles, in the scene's winding, so that each
+    // point can skip those it sees from behind; the others as the trees take them.
+    let topo = opts.cull_closed.then(|| bvh.topology(has_plane)).filter(|t| t.closed_count() > 0);
+    let outside = |b: [DVec3; 2], p: DVec3| (0..3).any(|i| p[i] <= b[0][i] || p[i] >= b[1][i]);
+    let light_out = |c: u32, t: &MeshTopology| {
+        let b = t.closed_box(c);
+        (0..3).any(|i| tile.light_part.v.iter().all(|y| y[i] < b[0][i]) || tile.light_part.v.iter().all(|y| y[i] > b[1][i]))
+    };
+    let (mut whole, mut rest) = (Vec::new(), Vec::new());
+    for &i in &tile.cands {
+        match topo.and_then(|t| t.closed_component(i).filter(|&c| light_out(c, t))) {
+            Some(c) => whole.push((i, c)),
+            None => rest.push(i),
+        }
+    }
+    let mut occluders = occluder_polygons(scene, bvh, &rest, opts.merges_coplanar());
+    let mut closed: Vec<Option<u32>> = vec![None; occluders.len()];
+    occluders.extend(whole.iter().map(|&(i, _)| (i, Vertices::from_slice(&scene.triangle(i as usize)))));
+    closed.extend(whole.iter().map(|&(_, c)| Some(c)));
+    let light_plane = Plane::from_point_normal(light.polygon.v[0], light.polygon.area_vector().normalize_or_zero());
+    let mut culled = 0;
+    let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
+        s.culled = 0;
+        let r = tile.points
+            .iter()
+            .map(|&qi| {
+                let q = &queries[qi as usize];
+                // A cluster's point (its candidates are all that lies between the light and
+                // the cluster's box, its slab's triangles included) on its own plane.
+                let p = tile.point_plane(scene, q);
+                let x = plane_point(&p, q.position);
+                // Not the point's own surface (a point on it is not off it), and only where the
+                // point is on or outside the surface's box (winding number 0 just off it).
+                let own = topo.and_then(|t| t.closed_component(q.triangle));
+                let cull = |c: u32| Some(c) != own && topo.is_some_and(|t| outside(t.closed_box(c), x));
+                let e = light.radiance * crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s);
+                (qi * nl + tile.light as u32, e as f32)
+            })
+            .collect();
+        culled = s.culled;
+        r
+    });
+    if let Some(p) = opts.progress.as_deref() {
+        p.points.fetch_add(if tile.first_part { tile.points.len() as u64 } else { 0 }, Ordering::Relaxed);
+    }
+    let seconds = t1.elapsed().as_secs_f64();
+    let mut t = total.lock().expect("stats lock");
+    t.time_select_seconds += tile.select_seconds;
+    t.time_query_seconds += seconds;
+    t.direct_points += tile.points.len() as u64;
+    t.direct_tiles += 1;
+    t.direct_culled += culled;
+    t.per_tree.push(TreeRow {
+        light: tile.light as u32,
+        triangle: tile.triangle,
+        points: tile.points.len() as u32,
+        occluders: occluders.len() as u32,
+        seconds: tile.select_seconds + seconds,
+        seconds_split: [tile.select_seconds, 0.0, seconds],
+        direct: true,
+        ..Default::default()
+    });
+    res
 }
 
 /// The cost estimate of a work unit: its points times (1 + the candidate occluders of its
@@ -1276,6 +1397,8 @@ pub(crate) fn record_tree(
         fragments: ts.fragments,
         peak_bytes: ts.peak_bytes as u64,
         seconds: times.iter().sum(),
+        seconds_split: times,
+        direct: false,
         edges: ts.edges as u32,
         event_edges: ts.event_edges as u32,
     });

@@ -62,6 +62,13 @@ pub struct ShadeStats {
     /// Exact soft shadows: trees built as silhouette trees (all of them with
     /// `--occluders silhouettes`, those with few event edges with `auto`).
     pub trees_silhouettes: usize,
+    /// Exact soft shadows: points answered without a tree (tiles of at most
+    /// `ShadeOptions::direct_points` points; see the `direct` module), and their tiles.
+    pub direct_points: u64,
+    pub direct_tiles: u64,
+    /// Of their candidates, the triangles skipped as seen from behind on closed surfaces
+    /// (summed over points; `ShadeOptions::cull_closed`).
+    pub direct_culled: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,
@@ -137,6 +144,10 @@ pub struct TreeRow {
     pub fragments: u64,
     pub peak_bytes: u64,
     pub seconds: f64,
+    /// Of `seconds`: occluder selection (the tile's share of its unit's), initialisation, queries.
+    pub seconds_split: [f64; 3],
+    /// Answered without a tree (see `ShadeOptions::direct_points`): no nodes, no polytopes.
+    pub direct: bool,
     /// Edges of the occluders, and those that are events (equal with `triangles`).
     pub edges: u32,
     pub event_edges: u32,

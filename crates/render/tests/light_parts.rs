@@ -38,7 +38,8 @@ fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
     let rect = |z0: f64, z1: f64| Polygon::from_slice(&[DVec3::new(-0.5, 1.0, z0), DVec3::new(0.5, 1.0, z0), DVec3::new(0.5, 1.0, z1), DVec3::new(-0.5, 1.0, z1)]);
     let expected = irradiance_factor(&rect(-0.5, -s), DVec3::ZERO, DVec3::Y) + irradiance_factor(&rect(s, 0.5), DVec3::ZERO, DVec3::Y);
     for occluders in [Occluders::Triangles, Occluders::Auto] {
-        let opts = ShadeOptions { occluders, ..Default::default() };
+        // Trees (a tile of one point is otherwise answered without one).
+        let opts = ShadeOptions { occluders, direct_points: 0, ..Default::default() };
         let (v, stats) = shade(&scene, &bvh, &q, &opts);
         // 4,200 candidate triangles (the slats merged in pairs by the triangle trees): more
         // than LIGHT_SPLIT_FACTOR times the tiling threshold, so the light is split once.
@@ -46,4 +47,8 @@ fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
         assert!(stats.trees <= 4, "{occluders:?}: {} trees for one point", stats.trees);
         assert!((v[0] as f64 - expected).abs() <= 2e-6 * expected, "{occluders:?}: {} against {expected}", v[0]);
     }
+    // Without a tree (the default for a single point): the same value, from as few parts.
+    let (v, stats) = shade(&scene, &bvh, &q, &ShadeOptions::default());
+    assert!(stats.trees == 0 && stats.direct_points >= 1 && stats.direct_tiles <= 4, "{} trees, {} direct tiles", stats.trees, stats.direct_tiles);
+    assert!((v[0] as f64 - expected).abs() <= 2e-6 * expected, "direct: {} against {expected}", v[0]);
 }

@@ -1,0 +1,391 @@
+//! Points answered without a tree (beyond the thesis). A tree pays for itself through the
+//! points that share it: its polytopes, their location and its nodes serve every later query.
+//! A tile of one or two points has no later queries, and building poly(S→O) for each of its
+//! hundreds of candidates costs more than answering the point directly: the light part, clipped
+//! to the point's upper side, minus the cone from the point through each candidate occluder
+//! (clipped to the point's upper side and the light's emitting side with the coplanar band, as
+//! the trees clip them; occluders in a plane through the point skipped, as the trees' lines
+//! through the point are). What is left is the exact visible part, as convex pieces, and
+//! Lambert's formula integrates it.
+//!
+//! The subtraction follows the trees' way of choosing, without their polytopes: each piece of
+//! the light keeps the list of cones that can still meet it; a cone covering the whole piece
+//! hides it, else the piece is cut by a cone through its centroid (or else by the first that
+//! meets it), and the parts outside go on with the rest of the list. A cone is tested against
+//! a piece by circular cones around both before any plane is evaluated. Same values as the
+//! trees to rounding (checked by the `shadows` fuzz target and the tests of this module).
+
+use linespace_geom::plane::Plane;
+use linespace_geom::polygon::{Polygon, Side, Vertices};
+use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS, SIDE_REL_EPS};
+use linespace_geom::DVec3;
+use linespace_visibility::polytope::{clip_occluder, ON_LINE_REL_EPS};
+
+/// Tiles of at most this many points are answered directly, not by a tree. Measured on the
+/// harness's scenes at 640×360 (same points, one run): see ARCHITECTURE.md.
+pub const DIRECT_MAX_POINTS: usize = 8;
+
+/// A circular cone from the origin: its axis and the cosine and sine of its half-angle
+/// (cosine −1: the whole sphere, for what is not inside a convex circular cone).
+#[derive(Clone, Copy)]
+struct Round {
+    axis: DVec3,
+    cos: f64,
+    sin: f64,
+}
+
+impl Round {
+    /// The whole sphere (what is not inside a convex circular cone).
+    const WHOLE: Round = Round { axis: DVec3::Z, cos: -1.0, sin: 0.0 };
+
+    /// A circular cone from the origin holding the points `v` (none at the origin), widened by
+    /// a margin well above rounding (its cosine lowered by 1e-9): a miss must be certain.
+    /// Half-angles of 90° or more (no longer a convex cone) stand for the whole sphere.
+    #[inline]
+    fn around(v: &[DVec3]) -> Round {
+        let mut dirs = [DVec3::ZERO; 16];
+        let n = v.len().min(16);
+        if n < v.len() {
+            return Round::WHOLE;
+        }
+        let mut axis = DVec3::ZERO;
+        for (d, p) in dirs.iter_mut().zip(v) {
+            *d = p.normalize_or_zero();
+            axis += *d;
+        }
+        let axis = axis.normalize_or_zero();
+        if axis == DVec3::ZERO {
+            return Round::WHOLE;
+        }
+        let cos = dirs[..n].iter().map(|d| axis.dot(*d)).fold(1.0, f64::min) - 1e-9;
+        if cos <= 0.0 {
+            return Round::WHOLE;
+        }
+        Round { axis, cos, sin: (1.0 - cos * cos).max(0.0).sqrt() }
+    }
+
+    /// Whether the two cones are certainly apart: the angle between the axes exceeds the sum
+    /// of the half-angles (both below 90°).
+    #[inline]
+    fn apart(&self, o: &Round) -> bool {
+        if self.cos <= -1.0 || o.cos <= -1.0 {
+            return false;
+        }
+        // cos(a + b), a + b < 180°.
+        let sum = self.cos * o.cos - self.sin * o.sin;
+        self.axis.dot(o.axis) < sum
+    }
+}
+
+/// A cone from the point through one occluder: its planes (`start..start + len` in the
+/// scratch's list: one per edge, inside positive, `g(y) = −y · w` with the point at the
+/// origin, with its tolerance) and a circular cone around it.
+struct Cone {
+    start: u32,
+    len: u32,
+    round: Round,
+}
+
+type Planes = [(DVec3, f64)];
+
+/// Whether the direction `d` is strictly inside the cone (beyond the tolerances).
+#[inline]
+fn holds(planes: &Planes, d: DVec3) -> bool {
+    planes.iter().all(|&(w, tol)| -d.dot(w) > tol)
+}
+
+/// Whether the whole piece is inside the cone (every vertex on the inner side of every plane or
+/// on it, as [`Polygon::split_affine`] snaps).
+#[inline]
+fn covers(planes: &Planes, p: &Polygon) -> bool {
+    planes.iter().all(|&(w, tol)| matches!(p.side_affine(w, 0.0, tol), Some(Side::Positive) | None))
+}
+
+/// Cut the piece by the cone: its parts outside are pushed to `out` and true returned when the
+/// cone meets its interior; else the piece itself is pushed, whole, and false returned.
+fn cut(planes: &Planes, p: Polygon, out: &mut Vec<Polygon>) -> bool {
+    let mark = out.len();
+    let mut rest: Option<Polygon> = None;
+    for &(w, tol) in planes {
+        let cur = rest.as_ref().unwrap_or(&p);
+        match cur.split_affine(w, 0.0, tol) {
+            (Side::Positive, _) => {}
+            (Side::Negative, _) => {
+                // Disjoint after all: the piece whole, not cut in parts.
+                out.truncate(mark);
+                out.push(p);
+                return false;
+            }
+            (Side::Straddling, parts) => {
+                let (pos, neg) = parts.expect("split parts");
+                if neg.len() >= 3 {
+                    out.push(neg);
+                }
+                if pos.len() < 3 {
+                    // What was left inside has no area: nothing was hidden.
+                    out.truncate(mark);
+                    out.push(p);
+                    return false;
+                }
+                rest = Some(pos);
+            }
+        }
+    }
+    true
+}
+
+/// Scratch buffers of [`irradiance`], kept across the points of a run's thread.
+#[derive(Default)]
+pub struct Scratch {
+    /// Triangles skipped as seen from behind on closed surfaces, since the counter was reset.
+    pub culled: u64,
+    cones: Vec<Cone>,
+    planes: Vec<(DVec3, f64)>,
+    stack: Vec<(Polygon, Vec<u32>)>,
+    parts: Vec<Polygon>,
+}
+
+/// The Lambert integral (normal `xplane.n`) of the part of `light` (a convex polygon with
+/// emitting side `light_plane`'s upper side) that `x` sees past `occluders`, all in world
+/// coordinates; `scale` bounds the distances of the tile (its tolerances).
+///
+/// `closed[i]` (empty: none) names the closed component (`MeshTopology::closed_component`)
+/// occluder `i` is a whole triangle of, in the scene's winding; when `cull` says that the
+/// component's winding number is 0 at x (just off it, towards the light) and on the light,
+/// its triangles that x sees from behind are skipped. A segment from x to the light that
+/// crosses such a surface crosses it both ways (the winding numbers at its ends agree), so it
+/// also crosses a triangle whose front faces x: the kept ones hide what all of them hide
+/// (up to segments that only graze, a set of no measure).
+#[allow(clippy::too_many_arguments)]
+pub fn irradiance(
+    light: &Polygon,
+    light_plane: &Plane,
+    xplane: &Plane,
+    x: DVec3,
+    occluders: &[(u32, Vertices)],
+    closed: &[Option<u32>],
+    cull: impl Fn(u32) -> bool,
+    scale: f64,
+    s: &mut Scratch,
+) -> f64 {
+    // A frame at x: the point at the origin.
+    let local = |p: &Plane| Plane { n: p.n, d: p.d + p.n.dot(x) };
+    let (lp, xp) = (local(light_plane), local(xplane));
+    // Nothing of the light reaches a point on or behind its plane.
+    if !(lp.eval(DVec3::ZERO) > 0.0) {
+        return 0.0;
+    }
+    let Some(light) = light.translated(-x).clip_above(&xp, scale) else { return 0.0 };
+    s.cones.clear();
+    s.planes.clear();
+    let light_round = Round::around(&light.v);
+    // Occluders well above both planes are kept whole by `clip_occluder` (its own test,
+    // repeated here without building the polygon twice).
+    let band = COPLANAR_REL_EPS * scale;
+    let margin = |p: &Plane| 2.0 * (band + PLANE_REL_EPS * scale) * p.n.length();
+    let (ml, mx) = (margin(&lp), margin(&xp));
+    for (i, (_, v)) in occluders.iter().enumerate() {
+        let o = Polygon { v: v.iter().map(|p| *p - x).collect() };
+        if let Some(c) = closed.get(i).copied().flatten() {
+            // Seen from behind (strictly, beyond rounding) on a closed surface: skipped.
+            let n = (o.v[1] - o.v[0]).cross(o.v[2] - o.v[0]);
+            if n.dot(-o.v[0]) < -PLANE_REL_EPS * scale * n.length() && cull(c) {
+                s.culled += 1;
+                continue;
+            }
+        }
+        // Around the whole occluder (its clipped part lies within): apart from the light's
+        // cone, it hides nothing.
+        let round = Round::around(&o.v);
+        if round.apart(&light_round) {
+            continue;
+        }
+        let o = if o.v.iter().all(|p| lp.eval(*p) > ml && xp.eval(*p) > mx) {
+            if !(o.area_vector().length() > AREA_REL_EPS * scale * scale) {
+                continue;
+            }
+            o
+        } else {
+            let Some(o) = clip_occluder(&lp, &xp, &o, scale) else { continue };
+            o
+        };
+        // An occluder in a plane through x meets the segments to x at x at most. Within the
+        // trees' tolerance of a point on a line (x nearer would make the cone's sides
+        // undefined); a looser one skipped a steep face 6e-10 from a point moved off its
+        // contact with the floor, which hides all the light beyond its plane (fuzzed).
+        if o.area_vector().normalize_or_zero().dot(-o.v[0]).abs() <= ON_LINE_REL_EPS * scale {
+            continue;
+        }
+        let g = o.centroid();
+        let k = o.v.len();
+        let start = s.planes.len() as u32;
+        s.planes.extend((0..k).map(|i| {
+            let w0 = o.v[i].cross(o.v[(i + 1) % k]);
+            let w = if w0.dot(g) > 0.0 { -w0 } else { w0 };
+            (w, SIDE_REL_EPS * w.length() * scale)
+        }));
+        s.cones.push(Cone { start, len: k as u32, round });
+    }
+    // Widest first: they hide whole pieces or cut the largest parts off early.
+    s.cones.sort_unstable_by(|a, b| a.round.cos.total_cmp(&b.round.cos));
+    let mut e = 0.0;
+    let all: Vec<u32> = (0..s.cones.len() as u32).collect();
+    s.stack.clear();
+    s.stack.push((light, all));
+    let Scratch { cones, planes, stack, parts, .. } = s;
+    let planes_of = |c: u32| {
+        let c = &cones[c as usize];
+        &planes[c.start as usize..(c.start + c.len) as usize]
+    };
+    'pieces: while let Some((piece, list)) = stack.pop() {
+        let round = Round::around(&piece.v);
+        let list: Vec<u32> = list.into_iter().filter(|&c| !cones[c as usize].round.apart(&round)).collect();
+        // One pass: a cone hiding the whole piece settles it; else the first through its
+        // centroid cuts it.
+        let centre = piece.centroid();
+        let mut pick = None;
+        for (j, &c) in list.iter().enumerate() {
+            let pl = planes_of(c);
+            // A cone with the centroid outside it neither covers the piece nor holds its
+            // centroid (one dot product for most).
+            if !pl.iter().all(|&(w, tol)| -centre.dot(w) >= -tol) {
+                continue;
+            }
+            if covers(pl, &piece) {
+                continue 'pieces;
+            }
+            if pick.is_none() && holds(pl, centre) {
+                pick = Some(j);
+            }
+        }
+        // Else the first that meets it (those before it miss the piece, so its parts too).
+        let mut rest = piece;
+        let mut start = 0;
+        let order = pick.into_iter().chain(0..list.len());
+        for j in order {
+            parts.clear();
+            if cut(planes_of(list[j]), rest, parts) {
+                let others: Vec<u32> = list[start..].iter().copied().filter(|&c| c != list[j]).collect();
+                for part in parts.drain(..) {
+                    stack.push((part, others.clone()));
+                }
+                continue 'pieces;
+            }
+            rest = parts.pop().expect("the piece back");
+            if Some(j) != pick {
+                start = j + 1;
+            }
+        }
+        // No cone meets it: visible.
+        e += linespace_geom::lambert::irradiance_factor(&rest, DVec3::ZERO, xplane.n);
+    }
+    e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use linespace_visibility::occlusion::OcclusionTree;
+
+    /// A small deterministic generator (the tests need no crate for it).
+    struct Lcg(u64);
+    impl Lcg {
+        fn f(&mut self) -> f64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn v(&mut self, lo: DVec3, hi: DVec3) -> DVec3 {
+            lo + (hi - lo) * DVec3::new(self.f(), self.f(), self.f())
+        }
+    }
+
+    fn light() -> Polygon {
+        // 2 × 1 at y = 3, emitting down.
+        Polygon::from_slice(&[DVec3::new(-1.0, 3.0, -0.5), DVec3::new(1.0, 3.0, -0.5), DVec3::new(1.0, 3.0, 0.5), DVec3::new(-1.0, 3.0, 0.5)])
+    }
+
+    /// The direct answer and the tree's at `x` on the floor y = 0, for triangles `occ`.
+    fn both(occ: &[[DVec3; 3]], x: DVec3) -> (f64, f64, f64) {
+        let l = light();
+        let receiver = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+        let lp = Plane::from_point_normal(l.v[0], l.area_vector().normalize());
+        let scale = 8.0;
+        let ids: Vec<(u32, [DVec3; 3])> = occ.iter().copied().enumerate().map(|(i, t)| (i as u32, t)).collect();
+        let mut tree = OcclusionTree::new(&l, receiver, scale, ids.iter().copied(), 1);
+        let mut free = OcclusionTree::new(&l, receiver, scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
+        let v: Vec<(u32, Vertices)> = ids.iter().map(|(i, t)| (*i, Vertices::from_slice(t))).collect();
+        let d = irradiance(&l, &lp, &receiver, x, &v, &[], |_| false, scale, &mut Scratch::default());
+        (d, tree.irradiance_factor(x, DVec3::Y), free.irradiance_factor(x, DVec3::Y))
+    }
+
+    #[test]
+    fn agrees_with_the_tree_on_random_overlapping_triangles() {
+        let mut r = Lcg(7);
+        let mut partial = 0;
+        for case in 0..60 {
+            let n = 1 + case % 40;
+            let occ: Vec<[DVec3; 3]> = (0..n)
+                .map(|_| {
+                    let c = r.v(DVec3::new(-1.5, 0.2, -1.0), DVec3::new(1.5, 2.8, 1.0));
+                    let s = 0.1 + 0.6 * r.f();
+                    [c + r.v(DVec3::splat(-s), DVec3::splat(s)), c + r.v(DVec3::splat(-s), DVec3::splat(s)), c + r.v(DVec3::splat(-s), DVec3::splat(s))]
+                })
+                .collect();
+            for _ in 0..5 {
+                let x = DVec3::new(2.0 * r.f() - 1.0, 0.0, 2.0 * r.f() - 1.0);
+                let (d, t, e0) = both(&occ, x);
+                assert!((d - t).abs() <= 1e-9 * e0, "case {case} at {x}: direct {d}, tree {t} (unoccluded {e0})");
+                partial += (t > 1e-3 * e0 && t < 0.999 * e0) as usize;
+            }
+        }
+        assert!(partial > 100, "the cases must be penumbrae mostly ({partial} of 300)");
+    }
+
+    #[test]
+    fn agrees_where_occluders_touch_cross_or_pass_the_point() {
+        let x = DVec3::new(0.1, 0.0, 0.05);
+        let cases: Vec<Vec<[DVec3; 3]>> = vec![
+            // A wall standing on the floor through x (in a plane through x: hides nothing).
+            vec![[DVec3::new(0.1, 0.0, -1.0), DVec3::new(0.1, 0.0, 1.0), DVec3::new(0.1, 2.0, 0.0)]],
+            // A wall whose base passes x a little off, leaning over it.
+            vec![[DVec3::new(0.15, 0.0, -1.0), DVec3::new(0.15, 0.0, 1.0), DVec3::new(-0.3, 2.0, 0.0)]],
+            // A triangle crossing the floor under x's light.
+            vec![[DVec3::new(-0.5, -0.5, -0.5), DVec3::new(0.6, 1.0, -0.4), DVec3::new(0.0, 1.2, 0.6)]],
+            // Beyond the light's plane and below the floor: nothing.
+            vec![[DVec3::new(-1.0, 3.5, -1.0), DVec3::new(1.0, 3.5, -1.0), DVec3::new(0.0, 3.5, 1.0)], [DVec3::new(-1.0, -0.5, -1.0), DVec3::new(1.0, -0.5, -1.0), DVec3::new(0.0, -0.5, 1.0)]],
+            // Above the floor but on the far side of x from the light (x's plane up to y = 0.3).
+            vec![[DVec3::new(3.0, 0.2, -1.0), DVec3::new(4.0, 0.3, 1.0), DVec3::new(5.0, 0.1, 0.0)]],
+            // Two triangles sharing an edge over x (a fold), and a sliver along the shared edge.
+            vec![
+                [DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.0, 1.5, 0.5)],
+                [DVec3::new(0.5, 1.0, -0.5), DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.0, 0.8, -1.2)],
+                [DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.0, 1.0 + 1e-9, -0.5)],
+            ],
+            // A light-sized sheet in the light's plane band (coplanar with it: no occluder).
+            vec![[DVec3::new(-1.0, 3.0 - 1e-13, -0.5), DVec3::new(1.0, 3.0 - 1e-13, -0.5), DVec3::new(0.0, 3.0 - 1e-13, 0.5)]],
+        ];
+        for (k, occ) in cases.iter().enumerate() {
+            let (d, t, e0) = both(occ, x);
+            assert!((d - t).abs() <= 1e-9 * e0, "case {k}: direct {d}, tree {t} (unoccluded {e0})");
+        }
+        // The wall through x hides nothing; the leaning wall hides part; the sheet in the
+        // light's band nothing.
+        let (d0, _, e0) = both(&cases[0], x);
+        assert!((d0 - e0).abs() <= 1e-12 * e0);
+        let (d1, _, _) = both(&cases[1], x);
+        assert!(d1 < 0.9 * e0 && d1 > 0.05 * e0, "{d1} of {e0}");
+        let (d6, _, _) = both(&cases[6], x);
+        assert!((d6 - e0).abs() <= 1e-12 * e0);
+    }
+
+    #[test]
+    fn a_point_behind_the_light_or_under_a_cover_gets_nothing() {
+        let cover = [[DVec3::new(-5.0, 1.0, -5.0), DVec3::new(5.0, 1.0, -5.0), DVec3::new(0.0, 1.0, 5.0)]];
+        let (d, t, e0) = both(&cover, DVec3::new(0.0, 0.0, 0.0));
+        assert!(e0 > 0.0 && d == 0.0 && t == 0.0);
+        let l = light();
+        let lp = Plane::from_point_normal(l.v[0], l.area_vector().normalize());
+        let above = Plane::from_point_normal(DVec3::new(0.0, 4.0, 0.0), DVec3::NEG_Y);
+        assert_eq!(irradiance(&l, &lp, &above, DVec3::new(0.0, 4.0, 0.0), &[], &[], |_| false, 8.0, &mut Scratch::default()), 0.0);
+    }
+}
