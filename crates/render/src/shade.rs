@@ -528,12 +528,24 @@ impl<'a> Selector<'a> {
     }
 }
 
+/// Tiles of up to this many points whose shaft holds more than [`DIRECT_HUGE_FACTOR`] times
+/// the tiling threshold's candidates are answered without a tree too (with `direct_points`
+/// above 0; `LINESPACE_DIRECT_SPLIT_POINTS` overrides it, 0 turns it off). Such a tree pays for
+/// a polytope per candidate (per light part, past the huge threshold) and shares it among
+/// few points. Measured at 640×360 (320×180 for the dragon), 2 threads, same points, one run
+/// each against 0: the dragon 61.1 → 54.6 s (peak RSS 743 → 568 MB); Sponza, Sibenik,
+/// Conference unchanged (no tile of theirs, or two, qualify). 128 points: the dragon 57.3 s;
+/// a factor of 4: the dragon 57.0 s but Sponza 8.9 → 10.3 s (its gallery's tiles of 4–8 k
+/// candidates are cheap trees).
+pub const DIRECT_HUGE_POINTS: usize = 64;
+/// See [`DIRECT_HUGE_POINTS`].
+pub const DIRECT_HUGE_FACTOR: usize = 8;
+
 /// Whether a tile of `points` points whose shaft holds `cands` candidates is answered without
-/// a tree: at most `direct_points` points, or (`LINESPACE_DIRECT_SPLIT_POINTS`) a few more
-/// where its tree's light would be split into parts.
+/// a tree: at most `direct_points` points, or up to [`DIRECT_HUGE_POINTS`] with a huge shaft.
 fn answers_directly(points: usize, cands: usize, opts: &ShadeOptions) -> bool {
-    let split = std::env::var("LINESPACE_DIRECT_SPLIT_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(0usize);
-    points <= opts.direct_points || (points <= split && cands > LIGHT_SPLIT_FACTOR * tile_limits().0)
+    let huge = std::env::var("LINESPACE_DIRECT_SPLIT_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(DIRECT_HUGE_POINTS);
+    points <= opts.direct_points || (opts.direct_points > 0 && points <= huge && cands > DIRECT_HUGE_FACTOR * tile_limits().0)
 }
 
 fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {

@@ -52,3 +52,38 @@ fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
     assert!(stats.trees == 0 && stats.direct_points >= 1 && stats.direct_tiles <= 4, "{} trees, {} direct tiles", stats.trees, stats.direct_tiles);
     assert!((v[0] as f64 - expected).abs() <= 2e-6 * expected, "direct: {} against {expected}", v[0]);
 }
+
+#[test]
+fn a_few_points_under_a_huge_shaft_are_answered_without_a_tree() {
+    // 4,700 thin slats (9,400 triangles, more than DIRECT_HUGE_FACTOR times the tiling
+    // threshold) stacked over a patch of 20 floor points, each slat spanning the light as seen
+    // from there: one tile of 20 points (halving it keeps every candidate), past 8 points but
+    // within DIRECT_HUGE_POINTS, so it is answered directly; the same values as its tree.
+    let (w, h0) = (2e-4, 0.01);
+    let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 0.0)]];
+    for k in 0..4700 {
+        let h = h0 + k as f64 * 1e-6;
+        let z = 1e-3 * ((k % 7) as f64 - 3.0);
+        let (a, b, c, d) = (DVec3::new(-1.0, h, z - w / 2.0), DVec3::new(1.0, h, z - w / 2.0), DVec3::new(1.0, h, z + w / 2.0), DVec3::new(-1.0, h, z + w / 2.0));
+        tris.push([a, b, c]);
+        tris.push([a, c, d]);
+    }
+    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
+    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
+    let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
+    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let bvh = SceneBvh::build(&scene.triangles());
+    let q: Vec<Query> = (0..20).map(|i| Query { triangle: 0, position: DVec3::new(1e-3 * (i % 5) as f64, 0.0, 1e-3 * (i / 5) as f64), normal: DVec3::Y }).collect();
+    let (direct, ds) = shade(&scene, &bvh, &q, &ShadeOptions::default());
+    let (tree, ts) = shade(&scene, &bvh, &q, &ShadeOptions { direct_points: 0, ..Default::default() });
+    assert!(ds.trees == 0 && ds.direct_points == 20 && ds.direct_tiles == 1, "{} trees, {} direct points in {} tiles", ds.trees, ds.direct_points, ds.direct_tiles);
+    assert!(ts.trees >= 1 && ts.direct_points == 0);
+    let e0 = irradiance_factor(&scene.lights[0].polygon, DVec3::ZERO, DVec3::Y);
+    let mut partial = 0;
+    for (k, (a, b)) in direct.iter().zip(&tree).enumerate() {
+        assert!((*a as f64 - *b as f64).abs() <= 1e-6 * e0, "point {k}: direct {a}, tree {b}");
+        partial += (*b as f64 > 0.05 * e0 && (*b as f64) < 0.95 * e0) as usize;
+    }
+    assert!(partial >= 10, "the slats must shade most points in part ({partial} of 20)");
+}
