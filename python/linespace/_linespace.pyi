@@ -102,6 +102,8 @@ class Scene:
         units: Optional[ArrayLike] = None,
         warm: bool = False,
         frame: Optional[int] = None,
+        direct_points: Optional[int] = None,
+        cull_closed: bool = True,
     ) -> npt.NDArray[np.float32]:
         """Irradiance from each light at query points.
 
@@ -133,6 +135,12 @@ class Scene:
             camera path's next frame); values agree with a cold call to rounding.
         frame : the frame number of a warm call (default: the last + 1); trees unused for
             more than ``keep_frames`` frames are dropped (``warm_trees``).
+        direct_points : tiles of at most this many points (default 8) are answered without
+            a tree: the light minus the cone through each candidate occluder, exact to
+            rounding (0: every tile grows a tree, as in the thesis). Also in ``render``,
+            ``plan``, ``shade_part`` and ``bake`` (soft shadows).
+        cull_closed : such points skip the back faces of closed surfaces they and the light
+            lie outside of (False: every candidate is subtracted); same values.
 
         Returns
         -------
@@ -213,6 +221,8 @@ class Scene:
         camera: Optional[Dict[str, Any]] = None,
         warm: bool = False,
         frame: Optional[int] = None,
+        direct_points: Optional[int] = None,
+        cull_closed: bool = True,
     ) -> npt.NDArray[np.float32]:
         """Render the camera's view with one primary ray per pixel centre: float32 (H, W).
 
@@ -242,6 +252,8 @@ class Scene:
         *,
         mode: Literal["shadows", "ao"] = "shadows",
         **options: Any,
+        direct_points: Optional[int] = None,
+        cull_closed: bool = True,
     ) -> Dict[str, npt.NDArray[Any]]:
         """The work units of the call ``irradiance`` (mode "shadows") or ``ambient_occlusion``
         (mode "ao") would make with these queries and options: per unit ``light``, ``points``
@@ -259,6 +271,8 @@ class Scene:
         units: Optional[ArrayLike] = None,
         pieces: Optional[ArrayLike] = None,
         **options: Any,
+        direct_points: Optional[int] = None,
+        cull_closed: bool = True,
     ) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]:
         """A part of a call: the entries (flat indices into its (N, L) or (N,) output) and
         values of work units ``units`` and unit parts ``pieces`` (rows (unit, j, m): the
@@ -276,6 +290,8 @@ class Scene:
         uv: Optional[npt.ArrayLike] = None,
         triangles: Optional[npt.ArrayLike] = None,
         **options: Any,
+        direct_points: Optional[int] = None,
+        cull_closed: bool = True,
     ) -> npt.NDArray[np.float32]:
         """Exact values on the mesh: float32 (V,) per vertex, (F,) per face or (H, W) per
         texel. "ao": the occlusion (``complement``: the accessibility 1 - AO); "shadows": sum

@@ -45,7 +45,7 @@ CHUNKS_PER_WORKER = 8
 MAX_PARTS = 64
 
 #: Option names the engine takes (everything else is the driver's).
-SHADOW_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "occluders")
+SHADOW_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "occluders", "direct_points", "cull_closed")
 AO_OPTIONS = ("method", "samples", "reuse", "seed", "backface_culling", "tree_budget_mb", "delta", "falloff", "hemisphere", "depth_limit", "weighting")
 
 _SUMMED = (

@@ -95,6 +95,30 @@ def test_render_matches_cli_raw(cli, cornell, tmp_path, mode):
     assert cornell.stats["width"] == 40
 
 
+def test_direct_points_and_cull_closed(cli, cornell, tmp_path):
+    """Tiles of a few points are answered without a tree by default; `direct_points=0` grows a
+    tree for every tile, `cull_closed=False` subtracts every candidate: the same values (to
+    rounding), and the CLI's flags give the same arrays."""
+    cli("queries", CORNELL, "--out", tmp_path / "q.npz", "--width", 6, "--height", 6)
+    q = dict(np.load(tmp_path / "q.npz"))
+    args = (q["triangle"], q["position"], q["normal"])
+    a = cornell.irradiance(*args)
+    assert cornell.stats["direct_points"] > 0
+    b = cornell.irradiance(*args, direct_points=0)
+    assert cornell.stats["direct_points"] == 0 and cornell.stats["trees"] > 0
+    c = cornell.irradiance(*args, cull_closed=False)
+    assert cornell.stats["direct_culled"] == 0
+    top = float(a.max())
+    assert top > 0 and np.allclose(a, b, rtol=0, atol=1e-6 * top) and np.allclose(a, c, rtol=0, atol=1e-6 * top)
+    for flags, want in ((["--direct-points", 0], b), (["--no-cull-closed"], c), ([], a)):
+        cli("shade", CORNELL, "--queries", tmp_path / "q.npz", "--out", tmp_path / "e.npy", *flags)
+        assert np.array_equal(np.load(tmp_path / "e.npy"), want), flags
+    img = cornell.render(width=6, height=6, direct_points=0)
+    assert img.shape[:2] == (6, 6) and cornell.stats["direct_points"] == 0
+    with pytest.raises((OverflowError, TypeError, ValueError)):
+        cornell.irradiance(*args, direct_points=-1)
+
+
 def test_results_do_not_depend_on_threads(cornell, cornell_queries):
     _, q = cornell_queries
     a = cornell.irradiance(q["triangle"], q["position"], q["normal"], threads=1)

@@ -190,6 +190,10 @@ struct Engine {
     units: Option<Arc<Vec<u32>>>,
     /// The scene's warm tree cache and the frame, when asked.
     warm: Option<linespace_render::warm::Warm>,
+    /// Soft shadows: tiles of at most this many points answered without a tree (0: none), and
+    /// whether such points skip back faces of closed surfaces (`ShadeOptions`).
+    direct_points: usize,
+    cull_closed: bool,
 }
 
 /// The occluder model of soft shadows: "triangles" (the thesis), "silhouettes" or "auto".
@@ -223,8 +227,8 @@ impl Engine {
             clip_to_shaft: false,
             lazy_location: true,
             narrow_parts: true,
-            direct_points: linespace_render::shade::DIRECT_MAX_POINTS,
-            cull_closed: true,
+            direct_points: self.direct_points,
+            cull_closed: self.cull_closed,
         }
     }
 }
@@ -554,7 +558,12 @@ impl PyScene {
     /// `warm=True` keeps the trees of whole receivers in the scene's cache for the next call
     /// (`frame`, default the last + 1; see `Scene.warm_stats`): the values agree with a cold
     /// call to rounding.
-    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", units=None, warm=false, frame=None))]
+    /// `direct_points` (default 8): tiles of at most this many points are answered without a
+    /// tree (the light minus the cone through each candidate, exact to rounding; 0: every tile
+    /// grows a tree, as in the thesis); `cull_closed=False` makes such points subtract every
+    /// candidate (else back faces of closed surfaces they lie outside of are skipped). The
+    /// same two arguments in `render`, `plan`, `shade_part` and `bake` (soft shadows).
+    #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", units=None, warm=false, frame=None, direct_points=None, cull_closed=true))]
     #[allow(clippy::too_many_arguments)]
     fn irradiance<'py>(
         &self,
@@ -574,6 +583,8 @@ impl PyScene {
         units: Option<&Bound<'py, PyAny>>,
         warm: bool,
         frame: Option<u64>,
+        direct_points: Option<usize>,
+        cull_closed: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.need_lights()?;
         let m = self::method(method, samples, false)?;
@@ -583,7 +594,7 @@ impl PyScene {
         }
         let scene = self.one_light(light)?;
         let qs = queries(py, &scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: unit_list(py, units)?, warm: self.warm_use(warm, frame)? };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: unit_list(py, units)?, warm: self.warm_use(warm, frame)?, direct_points: direct_points.unwrap_or(linespace_render::shade::DIRECT_MAX_POINTS), cull_closed };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let bvh = self.bvh.clone();
@@ -625,7 +636,7 @@ impl PyScene {
         let m = self::method(method, samples, true)?;
         let a = ao_options(&self.scene, delta, falloff, hemisphere, depth_limit, weighting)?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: linespace_render::Occluders::Triangles, units: unit_list(py, units)?, warm: None };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: linespace_render::Occluders::Triangles, units: unit_list(py, units)?, warm: None, direct_points: linespace_render::shade::DIRECT_MAX_POINTS, cull_closed: true };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -685,7 +696,7 @@ impl PyScene {
     /// `camera` (a dict of eye, target and optional up, fov_y) renders from another view than
     /// the scene's; `warm=True` (soft shadows, exact) keeps trees for the next frame, as in
     /// `irradiance`.
-    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", camera=None, warm=false, frame=None))]
+    #[pyo3(signature = (mode="shadows", *, width=None, height=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", camera=None, warm=false, frame=None, direct_points=None, cull_closed=true))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -709,6 +720,8 @@ impl PyScene {
         camera: Option<&Bound<'py, PyAny>>,
         warm: bool,
         frame: Option<u64>,
+        direct_points: Option<usize>,
+        cull_closed: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
         let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
@@ -718,7 +731,7 @@ impl PyScene {
         }
         let warm = self.warm_use(warm, frame)?;
         let frame = self.frame_for(py, camera, width, height)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm, direct_points: direct_points.unwrap_or(linespace_render::shade::DIRECT_MAX_POINTS), cull_closed };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -764,7 +777,7 @@ impl PyScene {
     /// receiver in other frames) per unit, and `unit_of`, the unit of each output entry (row-major
     /// (N, L) for shadows, (N,) for ao). Pass a subset of unit indices as `units=` to
     /// `irradiance` / `ambient_occlusion` with the same queries and options.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto"))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", direct_points=None, cull_closed=true))]
     #[allow(clippy::too_many_arguments)]
     fn plan<'py>(
         &self,
@@ -786,12 +799,14 @@ impl PyScene {
         backface_culling: bool,
         tree_budget_mb: Option<f64>,
         occluders: &str,
+        direct_points: Option<usize>,
+        cull_closed: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let silhouettes = occluder_model(occluders)?;
         let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
         let m = self::method(method, samples, ao.is_some())?;
         let qs = queries(py, &self.scene, triangle, position, normal)?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None, direct_points: direct_points.unwrap_or(linespace_render::shade::DIRECT_MAX_POINTS), cull_closed };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
@@ -819,7 +834,7 @@ impl PyScene {
     /// options. Returns `(entries, values)`: the flat indices into the call's (N, L) or (N,)
     /// output and their values, bit for bit the call's. The queries' preparation (boundary
     /// points, work units) is kept for the next part of the same call.
-    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", warm=false, frame=None))]
+    #[pyo3(signature = (triangle, position, normal, *, mode="shadows", units=None, pieces=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", warm=false, frame=None, direct_points=None, cull_closed=true))]
     #[allow(clippy::too_many_arguments)]
     fn shade_part<'py>(
         &self,
@@ -845,6 +860,8 @@ impl PyScene {
         occluders: &str,
         warm: bool,
         frame: Option<u64>,
+        direct_points: Option<usize>,
+        cull_closed: bool,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let silhouettes = occluder_model(occluders)?;
         let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
@@ -872,7 +889,7 @@ impl PyScene {
                 Some(Arc::new(rows))
             }
         };
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units, warm: self.warm_use(warm, frame)? };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units, warm: self.warm_use(warm, frame)?, direct_points: direct_points.unwrap_or(linespace_render::shade::DIRECT_MAX_POINTS), cull_closed };
         let progress = Arc::new(Progress::default());
         let mut opts = engine.options(&progress);
         opts.pieces = pieces;
@@ -928,7 +945,7 @@ impl PyScene {
     /// `triangles` (indices) restricts the bake to those faces (per face), their vertices (per
     /// vertex, from those faces only) or their texels; everything else is 0 and the whole
     /// scene still occludes.
-    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, triangles=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto"))]
+    #[pyo3(signature = (mode="ao", *, per="vertex", complement=false, resolution=None, padding=4, uv=None, triangles=None, method="exact", samples=None, delta=None, falloff=None, hemisphere=None, depth_limit=None, weighting=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", direct_points=None, cull_closed=true))]
     #[allow(clippy::too_many_arguments)]
     fn bake<'py>(
         &self,
@@ -953,6 +970,8 @@ impl PyScene {
         backface_culling: bool,
         tree_budget_mb: Option<f64>,
         occluders: &str,
+        direct_points: Option<usize>,
+        cull_closed: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         let silhouettes = occluder_model(occluders)?;
         let ao = self.mode_options(mode, delta, falloff, hemisphere, depth_limit, weighting)?;
@@ -969,7 +988,7 @@ impl PyScene {
             return Err(value_err("resolution and uv are for per=\"texel\""));
         }
         let m = self::method(method, samples, ao.is_some())?;
-        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None };
+        let engine = Engine { method: m, reuse, seed, backface_culling, tree_budget_mb: budget(tree_budget_mb)?, occluders: silhouettes, units: None, warm: None, direct_points: direct_points.unwrap_or(linespace_render::shade::DIRECT_MAX_POINTS), cull_closed };
         let progress = Arc::new(Progress::default());
         let opts = engine.options(&progress);
         let (scene, bvh) = (self.scene.clone(), self.bvh.clone());
