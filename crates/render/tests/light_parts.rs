@@ -12,17 +12,13 @@ use linespace_scene::mesh::Mesh;
 use linespace_scene::scene::Light;
 use linespace_scene::Scene;
 
-#[test]
-fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
-    // A floor, and 2,100 thin slats (two triangles each) stacked right above the origin, each
-    // spanning far past the light's extent as seen from there: every part of the light has
-    // them all in its shaft. Seen from the origin they project to nested stripes |z| ≤ w/2h on
-    // the light's plane (y = 1), the widest that of the lowest slat.
-    let (w, h0) = (1e-4, 0.01);
+/// A floor (triangle 0), a 1 × 1 light at y = 1 over the origin, and `n` slats (two triangles
+/// each) of width `w` spanning x ∈ [−1, 1], slat `k` at height and centre z `at(k)`.
+fn slats(n: usize, w: f64, at: impl Fn(usize) -> (f64, f64)) -> Scene {
     let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 0.0)]];
-    for k in 0..2100 {
-        let h = h0 + k as f64 * 2e-6;
-        let (a, b, c, d) = (DVec3::new(-1.0, h, -w / 2.0), DVec3::new(1.0, h, -w / 2.0), DVec3::new(1.0, h, w / 2.0), DVec3::new(-1.0, h, w / 2.0));
+    for k in 0..n {
+        let (h, z) = at(k);
+        let (a, b, c, d) = (DVec3::new(-1.0, h, z - w / 2.0), DVec3::new(1.0, h, z - w / 2.0), DVec3::new(1.0, h, z + w / 2.0), DVec3::new(-1.0, h, z + w / 2.0));
         tris.push([a, b, c]);
         tris.push([a, c, d]);
     }
@@ -30,7 +26,17 @@ fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
     let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
     let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
     let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
-    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None)
+}
+
+#[test]
+fn occluders_above_the_point_do_not_split_the_light_into_thousands() {
+    // A floor, and 2,100 thin slats (two triangles each) stacked right above the origin, each
+    // spanning far past the light's extent as seen from there: every part of the light has
+    // them all in its shaft. Seen from the origin they project to nested stripes |z| ≤ w/2h on
+    // the light's plane (y = 1), the widest that of the lowest slat.
+    let (w, h0) = (1e-4, 0.01);
+    let scene = slats(2100, w, |k| (h0 + k as f64 * 2e-6, 0.0));
     let bvh = SceneBvh::build(&scene.triangles());
     let q = [Query { triangle: 0, position: DVec3::ZERO, normal: DVec3::Y }];
     // The light minus the lowest slat's stripe, by Lambert's formula on the two rectangles.
@@ -59,20 +65,7 @@ fn a_few_points_under_a_huge_shaft_are_answered_without_a_tree() {
     // threshold) stacked over a patch of 20 floor points, each slat spanning the light as seen
     // from there: one tile of 20 points (halving it keeps every candidate), past 8 points but
     // within DIRECT_HUGE_POINTS, so it is answered directly; the same values as its tree.
-    let (w, h0) = (2e-4, 0.01);
-    let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 0.0)]];
-    for k in 0..4700 {
-        let h = h0 + k as f64 * 1e-6;
-        let z = 1e-3 * ((k % 7) as f64 - 3.0);
-        let (a, b, c, d) = (DVec3::new(-1.0, h, z - w / 2.0), DVec3::new(1.0, h, z - w / 2.0), DVec3::new(1.0, h, z + w / 2.0), DVec3::new(-1.0, h, z + w / 2.0));
-        tris.push([a, b, c]);
-        tris.push([a, c, d]);
-    }
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
-    let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
-    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let scene = slats(4700, 2e-4, |k| (0.01 + k as f64 * 1e-6, 1e-3 * ((k % 7) as f64 - 3.0)));
     let bvh = SceneBvh::build(&scene.triangles());
     let q: Vec<Query> = (0..20).map(|i| Query { triangle: 0, position: DVec3::new(1e-3 * (i % 5) as f64, 0.0, 1e-3 * (i / 5) as f64), normal: DVec3::Y }).collect();
     let (direct, ds) = shade(&scene, &bvh, &q, &ShadeOptions::default());
