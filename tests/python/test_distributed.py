@@ -230,12 +230,16 @@ def test_cli_ray_matches_local(tmp_path, two_nodes):
     assert same_bits(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
     st = json.loads((tmp_path / "b.json").read_text())
     assert st["ray_workers"] == 2 and len(st["per_unit"]) == st["units_total"]
-    # Point queries, ambient occlusion.
+    # Point queries, ambient occlusion, and the engine options the driver forwards.
     run("queries", str(CORNELL), "--out", str(tmp_path / "q.npz"), "--width", "32", "--height", "32")
-    for extra in ([], ["--mode", "ao", "--delta", "0.3"]):
-        run("shade", str(CORNELL), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "s1.npy"), *extra)
-        run("shade", str(CORNELL), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "s2.npy"), "--ray", two_nodes, *extra)
+    for extra in ([], ["--mode", "ao", "--delta", "0.3"], ["--direct-points", "0", "--no-cull-closed"]):
+        run("shade", str(CORNELL), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "s1.npy"), "--stats", str(tmp_path / "s1.json"), *extra)
+        run("shade", str(CORNELL), "--queries", str(tmp_path / "q.npz"), "--out", str(tmp_path / "s2.npy"), "--ray", two_nodes, "--stats", str(tmp_path / "s2.json"), *extra)
         assert same_bits(np.load(tmp_path / "s1.npy"), np.load(tmp_path / "s2.npy"))
+        # The same trees: the options reached the workers (tiles answered without a tree
+        # grow none).
+        s1, s2 = (json.loads((tmp_path / f).read_text()) for f in ("s1.json", "s2.json"))
+        assert s1["trees"] == s2["trees"], (extra, s1["trees"], s2["trees"])
     # A 3-frame camera path, warm, here and on the cluster.
     cams = tmp_path / "path.toml"
     cams.write_text("".join(f"[[camera_path]]\neye = {c['eye']}\ntarget = {c['target']}\n" for c in PATH))

@@ -255,8 +255,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts || self.direct_points != linespace_render::shade::DIRECT_MAX_POINTS || self.no_cull_closed) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location, --no-narrow-parts, --direct-points and --no-cull-closed measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location and --no-narrow-parts measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -319,6 +319,8 @@ impl EngineArgs {
             }
             None => {
                 m.insert("occluders".into(), opts.occluders.name().into());
+                m.insert("direct_points".into(), opts.direct_points.into());
+                m.insert("cull_closed".into(), opts.cull_closed.into());
             }
         }
         o

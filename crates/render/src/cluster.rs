@@ -221,7 +221,7 @@ pub(crate) fn irradiance_past_slab(frag: &Polygon, x: DVec3, xplane: &Plane, con
 
 /// The parts of convex `p` outside the convex cone given by its planes (inside positive), as
 /// convex pieces pushed to `out`.
-pub(crate) fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>) {
+fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>) {
     let mut rest = p;
     for &(w, c, tol) in cone {
         match rest.split_affine(w, c, tol) {

@@ -860,11 +860,11 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let tri = scene.triangle(tile.triangle as usize);
         // Tree initialisation (Algorithm 3), for the tile's part of the light.
         let t1 = Instant::now();
-        let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
-        let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
         if tile.direct && !(warm.is_some() && tile.warm_key.is_some()) {
             return run_direct(scene, bvh, queries, tile, opts, &total, t1);
         }
+        let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
+        let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
         let cached = warm.zip(tile.warm_key).and_then(|(w, k)| w.cache.take(k));
         if cached.is_some() {
             trees_warm.fetch_add(1, Ordering::Relaxed);
