@@ -14,6 +14,10 @@
 //! meets it), and the parts outside go on with the rest of the list. A cone is tested against
 //! a piece by circular cones around both before any plane is evaluated. Same values as the
 //! trees to rounding (checked by the `shadows` fuzz target and the tests of this module).
+//!
+//! Under finely tessellated closed surfaces, [`irradiance_union`] takes the occluders by their
+//! silhouettes from the point instead: the light part minus the union of their central
+//! projections onto the light's plane, whose shared edges cancel (see ARCHITECTURE.md).
 
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Side, Vertices};
@@ -282,6 +286,342 @@ pub fn irradiance(
     e
 }
 
+/// A 2D point of the light's plane as the key of exact equality (its coordinates' bits).
+type Key = [u64; 2];
+
+#[inline]
+fn key(p: [f64; 2]) -> Key {
+    // +0 and −0 are one point.
+    [(p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits()]
+}
+
+/// A fast hasher for [`Key`] pairs (the standard one's DoS resistance is not needed here).
+#[derive(Default, Clone, Copy)]
+struct KeyHasher(u64);
+
+impl std::hash::Hasher for KeyHasher {
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(*b as u64);
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, i: u64) {
+        self.0 = (self.0.rotate_left(5) ^ i).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    #[inline]
+    fn write_usize(&mut self, i: usize) {
+        self.write_u64(i as u64);
+    }
+}
+
+type KeyMap<K, V> = std::collections::HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
+
+/// Scratch buffers of [`irradiance_union`], kept across the points of a run's thread.
+#[derive(Default)]
+pub struct UnionScratch {
+    /// Triangles skipped as seen from behind on closed surfaces, since the counter was reset.
+    pub culled: u64,
+    /// Directed edges of the occluders' projections with their multiplicity (an edge and its
+    /// reverse cancel).
+    edges: KeyMap<(Key, Key), (i32, [f64; 2], [f64; 2])>,
+    /// The edges left, by their start.
+    out: KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>,
+    loops: Vec<Vec<[f64; 2]>>,
+    ring: Vec<[f64; 2]>,
+    /// The last point's edges of projected occluders, and how many of them were left once
+    /// shared ones cancelled (their ratio tells how much the union saved).
+    pub last_edges: u64,
+    pub last_left: u64,
+}
+
+use smallvec::SmallVec;
+
+/// A tile's first point tries [`irradiance_union`] with `trial`: with fewer edges than this
+/// left after the pyramid's rejection, or more than [`UNION_TRIAL_LEFT`] of them left once
+/// shared ones cancel, the tile goes cone by cone ([`irradiance`]). Measured at 320×180 (the
+/// dragon 128×72), per point of tiles past 1,024 candidates: the dragon's median is 4,123
+/// edges with 9% left; Conference's 89 edges with 37% left, where the union was 3× slower.
+pub const UNION_TRIAL_EDGES: u64 = 1024;
+/// See [`UNION_TRIAL_EDGES`].
+pub const UNION_TRIAL_LEFT: f64 = 0.25;
+
+/// [`irradiance`] by the boundary of the occluded part (beyond the thesis): the light part,
+/// minus the union of the occluders' central projections onto the light's plane, integrated
+/// by Lambert's formula over what is left.
+///
+/// Each occluder is clipped as [`irradiance`] clips it (the same skips: back faces of closed
+/// surfaces, planes through x, the coplanar bands), then to the pyramid from x over a
+/// rectangle around the light part, and projected from x onto the light's plane, oriented
+/// positively. The number of projections covering a point of the light is the winding number
+/// of the sum of their boundaries, so the occluded part is where that sum winds non-zero;
+/// an edge shared by two projections (two faces of a mesh seen from the same side, whatever
+/// the file's winding) appears once each way and cancels, so what remains is the silhouette
+/// from x, the boundary edges and the clipping's edges. The 2D difference is
+/// `i_overlay`'s, on a 61-bit integer grid over the rectangle (far below the tolerances).
+#[allow(clippy::too_many_arguments)]
+pub fn irradiance_union(
+    light: &Polygon,
+    light_plane: &Plane,
+    xplane: &Plane,
+    x: DVec3,
+    occluders: &[(u32, Vertices)],
+    closed: &[Option<u32>],
+    cull: impl Fn(u32) -> bool,
+    scale: f64,
+    trial: bool,
+    s: &mut UnionScratch,
+) -> Option<f64> {
+    use i_overlay::core::fill_rule::FillRule;
+    use i_overlay::core::overlay::ShapeType;
+    use i_overlay::core::overlay_rule::OverlayRule;
+    use i_overlay::float::overlay::FloatOverlay;
+    use i_overlay::i_float::adapter::FloatPointAdapter;
+    use i_overlay::i_float::float::rect::FloatRect;
+
+    let local = |p: &Plane| Plane { n: p.n, d: p.d + p.n.dot(x) };
+    let (lp, xp) = (local(light_plane), local(xplane));
+    if !(lp.eval(DVec3::ZERO) > 0.0) {
+        return Some(0.0);
+    }
+    let Some(light) = light.translated(-x).clip_above(&xp, scale) else { return Some(0.0) };
+    // The light's plane's frame: origin at the part's centroid, axes along its first edge.
+    let o = light.centroid();
+    let nl = lp.n.normalize();
+    let u = (light.v[1] - light.v[0]).reject_from(nl).normalize();
+    let w = nl.cross(u);
+    let to2 = |q: DVec3| [(q - o).dot(u), (q - o).dot(w)];
+    let lv: Vec<[f64; 2]> = light.v.iter().map(|q| to2(*q)).collect();
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in &lv {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let m = 0.01 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let (lo, hi) = ([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+    // Homogeneous coordinates of the projection from x onto the light's plane, in its frame:
+    // `(X, Y, W)` with `(X / W, Y / W)` the point where the line from x through p meets the
+    // plane (W > 0: towards the light). Linear in p, so a polygon clipped to the rectangle in
+    // these coordinates is the polygon clipped to the pyramid from x over the rectangle.
+    let dist = lp.d / lp.n.length();
+    let (ou, ow) = (o.dot(u), o.dot(w));
+    let hom = |p: DVec3| {
+        let wh = -nl.dot(p);
+        [dist * p.dot(u) - ou * wh, dist * p.dot(w) - ow * wh, wh]
+    };
+    // The rectangle's sides as functions of (X, Y, W), inside where positive.
+    let side = |k: usize, h: &[f64; 3]| match k {
+        0 => h[0] - lo[0] * h[2],
+        1 => hi[0] * h[2] - h[0],
+        2 => h[1] - lo[1] * h[2],
+        _ => hi[1] * h[2] - h[1],
+    };
+    let band = COPLANAR_REL_EPS * scale;
+    let xband = band * xp.n.length();
+    let band_l = linespace_geom::tolerance::band_plane;
+    let mut hv: SmallVec<[([f64; 3], u8); 12]> = SmallVec::new();
+    let mut tmp: SmallVec<[([f64; 3], u8); 12]> = SmallVec::new();
+
+    let ml = 2.0 * (band + PLANE_REL_EPS * scale) * lp.n.length();
+    s.edges.clear();
+    (s.last_edges, s.last_left) = (0, 0);
+    let mut ring: SmallVec<[[f64; 2]; 12]> = SmallVec::new();
+    for (i, (_, v)) in occluders.iter().enumerate() {
+        let o3 = Polygon { v: v.iter().map(|p| *p - x).collect() };
+        hv.clear();
+        hv.extend(o3.v.iter().map(|p| (hom(*p), 0u8)));
+        // Wholly outside one side of the pyramid: hides nothing.
+        if (0..4).any(|k| hv.iter().all(|h| side(k, &h.0) < 0.0)) {
+            continue;
+        }
+        // Wholly below x's plane or within its coplanar band: part of that plane, as the
+        // trees take it. (Parts below it need no clipping: they project below the horizon,
+        // outside the light part.)
+        if o3.v.iter().all(|p| xp.eval(*p) <= xband) {
+            continue;
+        }
+        if let Some(cc) = closed.get(i).copied().flatten() {
+            let n = (o3.v[1] - o3.v[0]).cross(o3.v[2] - o3.v[0]);
+            if n.dot(-o3.v[0]) < -PLANE_REL_EPS * scale * n.length() && cull(cc) {
+                s.culled += 1;
+                continue;
+            }
+        }
+        let av = o3.area_vector();
+        let poly = if o3.v.iter().all(|p| lp.eval(*p) > ml) {
+            o3
+        } else {
+            // The light's side of its plane, with its coplanar band (as `clip_occluder`).
+            let Some(c) = o3.clip_above(&band_l(&lp, av, band), scale) else { continue };
+            if c.v.iter().all(|p| lp.eval(*p) <= band * lp.n.length()) {
+                continue;
+            }
+            hv.clear();
+            hv.extend(c.v.iter().map(|p| (hom(*p), 0u8)));
+            c
+        };
+        let av = poly.area_vector();
+        if !(av.length() > AREA_REL_EPS * scale * scale) {
+            continue;
+        }
+        if av.normalize_or_zero().dot(-poly.v[0]).abs() <= ON_LINE_REL_EPS * scale {
+            continue;
+        }
+        // Clipped to the rectangle (Sutherland–Hodgman in homogeneous coordinates), the new
+        // vertices tagged with the side they lie on, to be put on it exactly.
+        for k in 0..4 {
+            if hv.iter().all(|h| side(k, &h.0) >= 0.0) {
+                continue;
+            }
+            tmp.clear();
+            let n = hv.len();
+            for j in 0..n {
+                let (a, b) = (hv[j], hv[(j + 1) % n]);
+                let (fa, fb) = (side(k, &a.0), side(k, &b.0));
+                if fa >= 0.0 {
+                    tmp.push(a);
+                }
+                if (fa >= 0.0) != (fb >= 0.0) {
+                    let t = fa / (fa - fb);
+                    let q = [a.0[0] + t * (b.0[0] - a.0[0]), a.0[1] + t * (b.0[1] - a.0[1]), a.0[2] + t * (b.0[2] - a.0[2])];
+                    tmp.push((q, (a.1 & b.1) | (1 << k)));
+                }
+            }
+            std::mem::swap(&mut hv, &mut tmp);
+            if hv.len() < 3 {
+                break;
+            }
+        }
+        if hv.len() < 3 {
+            continue;
+        }
+        ring.clear();
+        ring.extend(hv.iter().map(|(h, tag)| {
+            let a = if tag & 1 != 0 { lo[0] } else if tag & 2 != 0 { hi[0] } else { (h[0] / h[2]).clamp(lo[0], hi[0]) };
+            let b = if tag & 4 != 0 { lo[1] } else if tag & 8 != 0 { hi[1] } else { (h[1] / h[2]).clamp(lo[1], hi[1]) };
+            [a, b]
+        }));
+        // Positive orientation in the plane's frame.
+        let k = ring.len();
+        let area: f64 = (0..k).map(|j| {
+            let (a, b) = (ring[j], ring[(j + 1) % k]);
+            a[0] * b[1] - a[1] * b[0]
+        }).sum();
+        if area == 0.0 {
+            continue;
+        }
+        if area < 0.0 {
+            ring.reverse();
+        }
+        s.last_edges += k as u64;
+        for j in 0..k {
+            let (a, b) = (ring[j], ring[(j + 1) % k]);
+            let (ka, kb) = (key(a), key(b));
+            if ka == kb {
+                continue;
+            }
+            // One entry per undirected edge: its multiplicity from the smaller end to the
+            // larger, an edge and its reverse cancelling.
+            let (lo_k, sign) = if ka < kb { ((ka, kb), 1) } else { ((kb, ka), -1) };
+            let e = s.edges.entry(lo_k).or_insert((0, if sign > 0 { a } else { b }, if sign > 0 { b } else { a }));
+            e.0 += sign;
+        }
+    }
+    // The edges left, chained into closed loops (every point has as many edges in as out).
+    s.out.clear();
+    let mut count = 0u32;
+    for (&(ka, kb), &(n, a, b)) in &s.edges {
+        if n > 0 {
+            s.out.entry(ka).or_default().push((b, n as u32));
+        } else if n < 0 {
+            s.out.entry(kb).or_default().push((a, n.unsigned_abs()));
+        }
+        count += n.unsigned_abs();
+    }
+    s.last_left = count as u64;
+    // On trial, the union goes on only where it pays: enough edges, most of them cancelled.
+    if trial && (s.last_edges < UNION_TRIAL_EDGES || s.last_left as f64 > UNION_TRIAL_LEFT * s.last_edges as f64) {
+        return None;
+    }
+    let lambert_of = |rings: &mut dyn Iterator<Item = &[[f64; 2]]>| {
+        let mut sum = DVec3::ZERO;
+        for r in rings {
+            let k = r.len();
+            if k < 3 {
+                continue;
+            }
+            let to3 = |p: [f64; 2]| (o + u * p[0] + w * p[1]).normalize();
+            let mut prev = to3(r[k - 1]);
+            for p in r {
+                let cur = to3(*p);
+                sum += linespace_geom::lambert::edge_term(prev, cur);
+                prev = cur;
+            }
+        }
+        0.5 * xplane.n.dot(sum).abs()
+    };
+    if count == 0 {
+        return Some(lambert_of(&mut std::iter::once(&lv[..])));
+    }
+    s.loops.clear();
+    let starts: Vec<Key> = s.out.keys().copied().collect();
+    for st in starts {
+        loop {
+            // Pop one edge from `st`, then follow until back at `st`.
+            let Some(first) = pop_edge(&mut s.out, st) else { break };
+            s.ring.clear();
+            let start_pt = s.edges_start(st);
+            s.ring.push(start_pt);
+            let mut cur = first;
+            while key(cur) != st {
+                s.ring.push(cur);
+                match pop_edge(&mut s.out, key(cur)) {
+                    Some(next) => cur = next,
+                    None => break,
+                }
+            }
+            if s.ring.len() >= 3 {
+                s.loops.push(std::mem::take(&mut s.ring));
+            }
+        }
+    }
+    let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
+    let adapter = FloatPointAdapter::<[f64; 2], i64>::new_conservative(rect);
+    let mut ov = FloatOverlay::with_adapter(adapter, count as usize + lv.len());
+    ov = ov.unsafe_add_contour(&lv, ShapeType::Subject);
+    for l in &s.loops {
+        ov = ov.unsafe_add_contour(l, ShapeType::Clip);
+    }
+    let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
+    Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+}
+
+/// One edge out of `k` (its end), taken out of the map.
+fn pop_edge(out: &mut KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>, k: Key) -> Option<[f64; 2]> {
+    let list = out.get_mut(&k)?;
+    let last = list.last_mut()?;
+    let end = last.0;
+    last.1 -= 1;
+    if last.1 == 0 {
+        list.pop();
+    }
+    Some(end)
+}
+
+impl UnionScratch {
+    /// The point of a key (keys are exact bits).
+    fn edges_start(&self, k: Key) -> [f64; 2] {
+        [f64::from_bits(k[0]), f64::from_bits(k[1])]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -315,6 +655,9 @@ mod tests {
         let mut free = OcclusionTree::new(&l, receiver, scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
         let v: Vec<(u32, Vertices)> = ids.iter().map(|(i, t)| (*i, Vertices::from_slice(t))).collect();
         let d = irradiance(&l, &lp, &receiver, x, &v, &[], |_| false, scale, &mut Scratch::default());
+        let du = irradiance_union(&l, &lp, &receiver, x, &v, &[], |_| false, scale, false, &mut UnionScratch::default()).expect("not on trial");
+        let e0 = free.irradiance_factor(x, DVec3::Y);
+        assert!((d - du).abs() <= 1e-9 * e0, "at {x}: cones {d}, union {du} (unoccluded {e0})");
         (d, tree.irradiance_factor(x, DVec3::Y), free.irradiance_factor(x, DVec3::Y))
     }
 

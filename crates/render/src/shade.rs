@@ -543,9 +543,37 @@ pub const DIRECT_HUGE_FACTOR: usize = 8;
 
 /// Whether a tile of `points` points whose shaft holds `cands` candidates is answered without
 /// a tree: at most `direct_points` points, or up to [`DIRECT_HUGE_POINTS`] with a huge shaft.
-fn answers_directly(points: usize, cands: usize, opts: &ShadeOptions) -> bool {
+/// Tiles of up to [`DIRECT_HUGE_POINTS`] whose candidates are mostly closed surfaces'
+/// triangles ([`mostly_closed`]) are answered without a tree too.
+fn answers_directly(points: usize, cands: usize, closed: impl FnOnce() -> bool, opts: &ShadeOptions) -> bool {
     let huge = std::env::var("LINESPACE_DIRECT_SPLIT_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(DIRECT_HUGE_POINTS);
-    points <= opts.direct_points || (opts.direct_points > 0 && points <= huge && cands > DIRECT_HUGE_FACTOR * tile_limits().0)
+    points <= opts.direct_points || (opts.direct_points > 0 && points <= huge && (cands > DIRECT_HUGE_FACTOR * tile_limits().0 || closed()))
+}
+
+/// Fewer candidates than this are subtracted cone by cone, however closed: the union's fixed
+/// costs (its maps, the 2D overlay) outweigh what it saves (Conference's chairs: ~100
+/// candidates per point, 2–4× slower by the union).
+pub const DIRECT_UNION_MIN: usize = 1024;
+
+/// Whether at least half of the candidates `cands` (and at least [`DIRECT_UNION_MIN`]) are whole triangles of closed
+/// surfaces whose box `light` lies strictly outside of (with `cull_closed`): those a point
+/// answered without a tree may skip when it sees them from behind, and whose front faces
+/// form patches that [`crate::direct::irradiance_union`] takes by their silhouettes.
+fn mostly_closed(bvh: &SceneBvh, light: &Polygon, cands: &[u32], opts: &ShadeOptions) -> bool {
+    if !opts.cull_closed || cands.len() < DIRECT_UNION_MIN {
+        return false;
+    }
+    let t = bvh.topology(has_plane);
+    if t.closed_count() == 0 {
+        return false;
+    }
+    let n = cands.iter().filter(|&&i| t.closed_component(i).is_some_and(|c| light_outside(light, t.closed_box(c)))).count();
+    2 * n >= cands.len()
+}
+
+/// Whether the polygon lies strictly outside the box (on the far side of one of its faces).
+fn light_outside(light: &Polygon, b: [DVec3; 2]) -> bool {
+    (0..3).any(|i| light.v.iter().all(|y| y[i] < b[0][i]) || light.v.iter().all(|y| y[i] > b[1][i]))
 }
 
 fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group: &[u32], opts: &ShadeOptions) -> Vec<Tile> {
@@ -562,7 +590,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         // for them (trees of fewer occluders); other tiles, and those answered without a tree
         // (whose cost splitting would not cut: every part's candidates are subtracted for
         // every point, and each part is a shaft query more), see the whole light.
-        let direct = answers_directly(t.points.len(), t.cands.len(), opts);
+        let direct = answers_directly(t.points.len(), t.cands.len(), || mostly_closed(bvh, sel.light, &t.cands, opts), opts);
         let parts = if !direct && (t.points.len() == 1 || t.cands.len() > TILE_HUGE_FACTOR * tile_limits().0) {
             sel.light_parts(t.cands, t.scale, &t.region)
         } else {
@@ -623,7 +651,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
     let first = queries[points[0] as usize].triangle;
     let mut out = Vec::new();
     // A cluster answered without a tree sees the whole light (as a group's tile does).
-    let direct = answers_directly(points.len(), cands.len(), opts);
+    let direct = answers_directly(points.len(), cands.len(), || mostly_closed(bvh, sel.light, &cands, opts), opts);
     let parts = if direct { vec![(sel.light.clone(), cands, scale)] } else { sel.light_parts(cands, scale, &corners) };
     for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
         let slab = cands.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect();
@@ -1032,7 +1060,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
 fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opts: &ShadeOptions, total: &Mutex<ShadeStats>, t1: Instant) -> Vec<(u32, f32)> {
     thread_local! {
         static SCRATCH: std::cell::RefCell<crate::direct::Scratch> = Default::default();
+        static USCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
     }
+
     let light = &scene.lights[tile.light];
     let nl = scene.lights.len() as u32;
     // Candidates on closed surfaces whose box the light part lies strictly outside of (the
@@ -1040,10 +1070,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     // point can skip those it sees from behind; the others as the trees take them.
     let topo = opts.cull_closed.then(|| bvh.topology(has_plane)).filter(|t| t.closed_count() > 0);
     let outside = |b: [DVec3; 2], p: DVec3| (0..3).any(|i| p[i] <= b[0][i] || p[i] >= b[1][i]);
-    let light_out = |c: u32, t: &MeshTopology| {
-        let b = t.closed_box(c);
-        (0..3).any(|i| tile.light_part.v.iter().all(|y| y[i] < b[0][i]) || tile.light_part.v.iter().all(|y| y[i] > b[1][i]))
-    };
+    let light_out = |c: u32, t: &MeshTopology| light_outside(&tile.light_part, t.closed_box(c));
     let (mut whole, mut rest) = (Vec::new(), Vec::new());
     for &i in &tile.cands {
         match topo.and_then(|t| t.closed_component(i).filter(|&c| light_out(c, t))) {
@@ -1057,11 +1084,23 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     closed.extend(whole.iter().map(|&(_, c)| Some(c)));
     let light_plane = Plane::from_point_normal(light.polygon.v[0], light.polygon.area_vector().normalize_or_zero());
     let mut culled = 0;
+    let mut union_points = 0u64;
+    // Mostly closed surfaces' triangles: by the silhouettes of their patches (the union of
+    // their projections), else cone by cone (see the `direct` module; measured there).
+    // `LINESPACE_DIRECT_UNION` = 1 or 0 forces one way (for comparisons).
+    let forced = std::env::var("LINESPACE_DIRECT_UNION").ok();
+    let mut union = match forced.as_deref() {
+        Some("1") => true,
+        Some("0") => false,
+        _ => tile.cands.len() >= DIRECT_UNION_MIN && 2 * whole.len() >= tile.cands.len(),
+    };
+    let forced = forced.is_some_and(|v| v == "1");
     let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
         s.culled = 0;
         let r = tile.points
             .iter()
-            .map(|&qi| {
+            .enumerate()
+            .map(|(k, &qi)| {
                 let q = &queries[qi as usize];
                 // A cluster's point (its candidates are all that lies between the light and
                 // the cluster's box, its slab's triangles included) on its own plane.
@@ -1071,7 +1110,22 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
                 // point is on or outside the surface's box (winding number 0 just off it).
                 let own = topo.and_then(|t| t.closed_component(q.triangle));
                 let cull = |c: u32| Some(c) != own && topo.is_some_and(|t| outside(t.closed_box(c), x));
-                let e = light.radiance * crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s);
+                // The tile's first point on trial: the union for all, or cones for all.
+                let e = match union.then(|| USCRATCH.with_borrow_mut(|us| {
+                    let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, !forced && k == 0, us);
+                    s.culled += std::mem::take(&mut us.culled);
+                    e
+                })) {
+                    Some(Some(e)) => {
+                        union_points += 1;
+                        e
+                    }
+                    r => {
+                        union &= r.is_none();
+                        crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s)
+                    }
+                };
+                let e = light.radiance * e;
                 (qi * nl + tile.light as u32, e as f32)
             })
             .collect();
@@ -1088,6 +1142,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     t.direct_points += tile.points.len() as u64;
     t.direct_tiles += 1;
     t.direct_culled += culled;
+    t.direct_union_points += union_points;
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,

@@ -69,6 +69,9 @@ pub struct ShadeStats {
     /// Of their candidates, the triangles skipped as seen from behind on closed surfaces
     /// (summed over points; `ShadeOptions::cull_closed`).
     pub direct_culled: u64,
+    /// Of those points, the ones answered by the union of the occluders' projections (their
+    /// silhouettes; `direct::irradiance_union`), the others cone by cone.
+    pub direct_union_points: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

@@ -14,6 +14,9 @@ use linespace_scene::mesh::Mesh;
 use linespace_scene::scene::Light;
 use linespace_scene::Scene;
 
+mod common;
+use common::sphere;
+
 /// The 12 triangles of an axis-aligned box, wound outwards (or inwards), without the top
 /// face's two when `open`.
 fn cube(lo: DVec3, hi: DVec3, inward: bool, open: bool) -> Vec<[DVec3; 3]> {
@@ -36,21 +39,6 @@ fn cube(lo: DVec3, hi: DVec3, inward: bool, open: bool) -> Vec<[DVec3; 3]> {
     out
 }
 
-/// An octahedron subdivided twice and pushed onto the sphere (outward winding).
-fn sphere(centre: DVec3, r: f64) -> Vec<[DVec3; 3]> {
-    let (x, y, z) = (DVec3::X, DVec3::Y, DVec3::Z);
-    let mut tris: Vec<[DVec3; 3]> = vec![[x, y, z], [y, -x, z], [-x, -y, z], [-y, x, z], [y, x, -z], [-x, y, -z], [-y, -x, -z], [x, -y, -z]];
-    for _ in 0..2 {
-        let mut next = Vec::new();
-        for [a, b, c] in tris {
-            let (ab, bc, ca) = ((a + b).normalize(), (b + c).normalize(), (c + a).normalize());
-            next.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
-        }
-        tris = next;
-    }
-    tris.into_iter().map(|t| t.map(|v| centre + v * r)).collect()
-}
-
 #[test]
 fn skipping_back_faces_of_closed_surfaces_changes_nothing() {
     // The floor (two triangles, the receivers), then the occluders.
@@ -61,7 +49,7 @@ fn skipping_back_faces_of_closed_surfaces_changes_nothing() {
     tris.extend(cube(DVec3::new(-0.3, 0.4, 0.3), DVec3::new(0.1, 0.8, 0.7), false, false));
     tris.extend(cube(DVec3::new(-0.1, 0.5, 0.4), DVec3::new(0.3, 0.9, 0.9), false, false));
     // A sphere resting on the floor (its lowest vertex on it) and an open box.
-    tris.extend(sphere(DVec3::new(0.9, 0.25, 0.6), 0.25));
+    tris.extend(sphere(DVec3::new(0.9, 0.25, 0.6), 0.25, 2));
     tris.extend(cube(DVec3::new(-0.6, 0.2, 0.9), DVec3::new(-0.2, 0.6, 1.3), false, true));
     // A box sunk into the floor: floor points inside it are inside a closed surface (its
     // winding number 1 there), which no culling may assume away.

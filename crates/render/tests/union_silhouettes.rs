@@ -1,0 +1,83 @@
+//! Points answered without a tree under finely tessellated closed surfaces go by the union of
+//! the occluders' projections (their silhouettes from the point, `direct::irradiance_union`).
+//! Checked against the trees and against the same points cone by cone, over a finely
+//! subdivided sphere resting on the floor, a second one interpenetrating it with a band of
+//! its faces wound the other way and its seam vertices duplicated, with points on the floor
+//! (under, around, at the contact) and on the spheres: at their vertices, on their edges and
+//! inside their faces (their own surface is never skipped: its back faces hide too).
+
+use linespace_geom::bvh::SceneBvh;
+use linespace_geom::polygon::Polygon;
+use linespace_geom::DVec3;
+use linespace_render::{shade, Query, ShadeOptions};
+use linespace_scene::mesh::Mesh;
+use linespace_scene::scene::Light;
+use linespace_scene::Scene;
+
+mod common;
+use common::sphere;
+
+#[test]
+fn the_union_of_silhouettes_agrees_with_the_trees_and_the_cones() {
+    let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 3.0)], [DVec3::new(-3.0, 0.0, -3.0), DVec3::new(3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, -3.0)]];
+    let s0 = tris.len();
+    // 32,768 triangles resting on the floor (its lowest vertex on it).
+    tris.extend(sphere(DVec3::new(0.0, 0.5, 0.0), 0.5, 6));
+    let s1 = tris.len();
+    // 2,048 more, interpenetrating the first, a band of faces wound the other way.
+    for (k, mut t) in sphere(DVec3::new(0.45, 0.8, 0.3), 0.3, 4).into_iter().enumerate() {
+        if k % 7 == 3 {
+            t.swap(1, 2);
+        }
+        tris.push(t);
+    }
+    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
+    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
+    let light = Polygon::from_slice(&[DVec3::new(-0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, 0.6), DVec3::new(-0.8, 2.5, 0.6)]);
+    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let bvh = SceneBvh::build(&scene.triangles());
+    let mut q = Vec::new();
+    // The floor: a grid through the shadow and its penumbra, and the contact point.
+    for i in 0..14 {
+        for j in 0..14 {
+            let p = DVec3::new(-1.3 + 2.6 * (i as f64 + 0.41) / 14.0, 0.0, -1.3 + 2.6 * (j as f64 + 0.57) / 14.0);
+            q.push(Query { triangle: if p.z > p.x { 0 } else { 1 }, position: p, normal: DVec3::Y });
+        }
+    }
+    q.push(Query { triangle: 1, position: DVec3::new(1e-9, 0.0, 0.0), normal: DVec3::Y });
+    // The spheres: at a vertex, on an edge and at the centroid of faces all around.
+    let mut on = |t: usize| {
+        let v = scene.triangle(t);
+        let n = (v[1] - v[0]).cross(v[2] - v[0]);
+        for p in [v[0], 0.5 * (v[0] + v[1]), (v[0] + v[1] + v[2]) / 3.0] {
+            q.push(Query { triangle: t as u32, position: p, normal: n });
+        }
+    };
+    for k in (0..s1 - s0).step_by(839) {
+        on(s0 + k);
+    }
+    for k in (0..tris.len() - s1).step_by(97) {
+        on(s1 + k);
+    }
+    let direct = ShadeOptions { direct_points: usize::MAX, ..Default::default() };
+    let (a, sa) = shade(&scene, &bvh, &q, &direct);
+    let (b, sb) = shade(&scene, &bvh, &q, &ShadeOptions { cull_closed: false, ..direct.clone() });
+    let (c, sc) = shade(&scene, &bvh, &q, &ShadeOptions { direct_points: 0, ..Default::default() });
+    assert!(sa.direct_points == q.len() as u64 && sa.trees == 0);
+    // The points of tiles under many candidates by the union (the others go cone by cone:
+    // 44 of 383 when written), none without culling (it needs the closed surfaces), none by
+    // the trees.
+    assert!(sa.direct_union_points >= 30, "{} of {} by the union", sa.direct_union_points, q.len());
+    assert!(sb.direct_union_points == 0 && sc.direct_union_points == 0 && sc.trees > 0);
+    let top = c.iter().copied().fold(0f32, f32::max);
+    let (mut lit, mut dark, mut half) = (0, 0, 0);
+    for k in 0..q.len() {
+        assert!((a[k] - c[k]).abs() <= 1e-6 * top, "point {k} at {}: union {} against the tree {}", q[k].position, a[k], c[k]);
+        assert!((a[k] - b[k]).abs() <= 1e-6 * top, "point {k} at {}: union {} against the cones {}", q[k].position, a[k], b[k]);
+        lit += (c[k] > 0.98 * top) as usize;
+        dark += (c[k] < 1e-3 * top) as usize;
+        half += (c[k] > 0.05 * top && c[k] < 0.9 * top) as usize;
+    }
+    assert!(lit > 3 && dark > 50 && half > 100, "{lit} lit, {dark} dark, {half} in penumbra");
+}
