@@ -286,13 +286,35 @@ pub fn irradiance(
     e
 }
 
-/// A 2D point of the light's plane as the key of exact equality (its coordinates' bits).
-type Key = [u64; 2];
+/// A 2D point of the light's plane as the key of exact equality (its coordinates' bits),
+/// hashed as one word (the standard `[u64; 2]` hash feeds its bytes one by one to the hasher).
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Key([u64; 2]);
+
+impl std::hash::Hash for Key {
+    #[inline]
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        h.write_u64(self.0[0].wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29) ^ self.0[1]);
+    }
+}
+
+/// An edge between two keys (the smaller first), hashed as one word.
+#[derive(Clone, Copy, PartialEq, Eq)]
+struct EdgeKey(Key, Key);
+
+impl std::hash::Hash for EdgeKey {
+    #[inline]
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        let a = self.0 .0[0].wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29) ^ self.0 .0[1];
+        let b = self.1 .0[0].wrapping_mul(0xc2b2_ae3d_27d4_eb4f).rotate_left(31) ^ self.1 .0[1];
+        h.write_u64(a.wrapping_mul(0x1656_67b1_9e37_79f9) ^ b);
+    }
+}
 
 #[inline]
 fn key(p: [f64; 2]) -> Key {
     // +0 and −0 are one point.
-    [(p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits()]
+    Key([(p[0] + 0.0).to_bits(), (p[1] + 0.0).to_bits()])
 }
 
 /// A fast hasher for [`Key`] pairs (the standard one's DoS resistance is not needed here).
@@ -329,7 +351,7 @@ pub struct UnionScratch {
     pub culled: u64,
     /// Directed edges of the occluders' projections with their multiplicity (an edge and its
     /// reverse cancel).
-    edges: KeyMap<(Key, Key), (i32, [f64; 2], [f64; 2])>,
+    edges: KeyMap<EdgeKey, i32>,
     /// The edges left, by their start.
     out: KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>,
     loops: Vec<Vec<[f64; 2]>>,
@@ -529,15 +551,27 @@ pub fn irradiance_union(
             }
             // One entry per undirected edge: its multiplicity from the smaller end to the
             // larger, an edge and its reverse cancelling.
-            let (lo_k, sign) = if ka < kb { ((ka, kb), 1) } else { ((kb, ka), -1) };
-            let e = s.edges.entry(lo_k).or_insert((0, if sign > 0 { a } else { b }, if sign > 0 { b } else { a }));
-            e.0 += sign;
+            let (lo_k, sign) = if ka < kb { (EdgeKey(ka, kb), 1) } else { (EdgeKey(kb, ka), -1) };
+            // Cancelled edges leave the map: it holds only the edges still open (a small,
+            // cache-resident set: the candidates come in the BVH's spatial order).
+            match s.edges.entry(lo_k) {
+                std::collections::hash_map::Entry::Occupied(mut o) => {
+                    *o.get_mut() += sign;
+                    if *o.get() == 0 {
+                        o.remove();
+                    }
+                }
+                std::collections::hash_map::Entry::Vacant(v) => {
+                    v.insert(sign);
+                }
+            }
         }
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
     s.out.clear();
     let mut count = 0u32;
-    for (&(ka, kb), &(n, a, b)) in &s.edges {
+    for (&EdgeKey(ka, kb), &n) in &s.edges {
+        let (a, b) = (point_of(ka), point_of(kb));
         if n > 0 {
             s.out.entry(ka).or_default().push((b, n as u32));
         } else if n < 0 {
@@ -577,7 +611,7 @@ pub fn irradiance_union(
             // Pop one edge from `st`, then follow until back at `st`.
             let Some(first) = pop_edge(&mut s.out, st) else { break };
             s.ring.clear();
-            let start_pt = s.edges_start(st);
+            let start_pt = point_of(st);
             s.ring.push(start_pt);
             let mut cur = first;
             while key(cur) != st {
@@ -615,11 +649,10 @@ fn pop_edge(out: &mut KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>, k: Key) -> Op
     Some(end)
 }
 
-impl UnionScratch {
-    /// The point of a key (keys are exact bits).
-    fn edges_start(&self, k: Key) -> [f64; 2] {
-        [f64::from_bits(k[0]), f64::from_bits(k[1])]
-    }
+/// The point of a key (keys are its coordinates' exact bits).
+#[inline]
+fn point_of(k: Key) -> [f64; 2] {
+    [f64::from_bits(k.0[0]), f64::from_bits(k.0[1])]
 }
 
 #[cfg(test)]
