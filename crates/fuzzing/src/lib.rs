@@ -287,6 +287,7 @@ pub fn shadows(data: &[u8]) {
     let light_plane = Plane::from_point_normal(cfg.light.v[0], cfg.light.area_vector().normalize_or_zero());
     let occ_v: Vec<(u32, linespace_geom::polygon::Vertices)> = occ.iter().map(|(i, t)| (*i, linespace_geom::polygon::Vertices::from_slice(t))).collect();
     let mut scratch = linespace_render::direct::Scratch::default();
+    let mut union_scratch = linespace_render::direct::UnionScratch::default();
     for &x in &points {
         if on_floor {
             let (ea, en) = (a.irradiance_factor(x, DVec3::Y), narrow.irradiance_factor(x, DVec3::Y));
@@ -303,6 +304,10 @@ pub fn shadows(data: &[u8]) {
         assert!((ea - es).abs() <= tol, "silhouette tree disagrees at {x}: {es} against {ea} (unoccluded {e0})");
         let ed = linespace_render::direct::irradiance(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, &mut scratch);
         assert!((ea - ed).abs() <= tol, "the direct answer disagrees at {x}: {ed} against {ea} (unoccluded {e0})");
+        // The union of the occluders' projections (their silhouettes; grid coordinates make
+        // shared edges that cancel).
+        let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, false, &mut union_scratch).expect("not on trial");
+        assert!((ea - eu).abs() <= tol, "the union of silhouettes disagrees at {x}: {eu} against {ea} (unoccluded {e0})");
         // The point's own silhouette tree (its silhouette edges only, narrowed to it).
         let mut own = OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 7, &topo, &[x], true);
         let eo = own.irradiance_factor(x, DVec3::Y);
