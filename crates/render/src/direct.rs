@@ -24,6 +24,7 @@ use linespace_geom::polygon::{Polygon, Side, Vertices};
 use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS, SIDE_REL_EPS};
 use linespace_geom::DVec3;
 use linespace_visibility::polytope::{clip_occluder, ON_LINE_REL_EPS};
+use smallvec::SmallVec;
 
 /// Tiles of at most this many points are answered directly, not by a tree. Measured on the
 /// harness's scenes at 640×360 (same points, one run): see ARCHITECTURE.md.
@@ -138,6 +139,37 @@ fn cut(planes: &Planes, p: Polygon, out: &mut Vec<Polygon>) -> bool {
     true
 }
 
+/// The two planes in a frame at x (the point at the origin) and the light clipped to x's
+/// upper side, in that frame; nothing when no light reaches x (x on or behind the light's
+/// plane, or the light wholly below x's).
+fn at_point(light: &Polygon, light_plane: &Plane, xplane: &Plane, x: DVec3, scale: f64) -> Option<(Plane, Plane, Polygon)> {
+    let local = |p: &Plane| Plane { n: p.n, d: p.d + p.n.dot(x) };
+    let (lp, xp) = (local(light_plane), local(xplane));
+    if !(lp.eval(DVec3::ZERO) > 0.0) {
+        return None;
+    }
+    let light = light.translated(-x).clip_above(&xp, scale)?;
+    Some((lp, xp, light))
+}
+
+/// Whether the triangle `o` (x at the origin, in the scene's winding) faces away from x,
+/// strictly (beyond rounding).
+#[inline]
+fn seen_from_behind(o: &Polygon, scale: f64) -> bool {
+    let n = (o.v[1] - o.v[0]).cross(o.v[2] - o.v[0]);
+    n.dot(-o.v[0]) < -PLANE_REL_EPS * scale * n.length()
+}
+
+/// Whether the polygon with area vector `av` (x at the origin) lies in a plane through x:
+/// it meets the segments to x at x at most. Within the trees' tolerance of a point on a line
+/// (x nearer would make a cone's sides undefined); a looser one skipped a steep face 6e-10
+/// from a point moved off its contact with the floor, which hides all the light beyond its
+/// plane (fuzzed).
+#[inline]
+fn through_x(o: &Polygon, av: DVec3, scale: f64) -> bool {
+    av.normalize_or_zero().dot(-o.v[0]).abs() <= ON_LINE_REL_EPS * scale
+}
+
 /// Scratch buffers of [`irradiance`], kept across the points of a run's thread.
 #[derive(Default)]
 pub struct Scratch {
@@ -172,14 +204,7 @@ pub fn irradiance(
     scale: f64,
     s: &mut Scratch,
 ) -> f64 {
-    // A frame at x: the point at the origin.
-    let local = |p: &Plane| Plane { n: p.n, d: p.d + p.n.dot(x) };
-    let (lp, xp) = (local(light_plane), local(xplane));
-    // Nothing of the light reaches a point on or behind its plane.
-    if !(lp.eval(DVec3::ZERO) > 0.0) {
-        return 0.0;
-    }
-    let Some(light) = light.translated(-x).clip_above(&xp, scale) else { return 0.0 };
+    let Some((lp, xp, light)) = at_point(light, light_plane, xplane, x, scale) else { return 0.0 };
     s.cones.clear();
     s.planes.clear();
     let light_round = Round::around(&light.v);
@@ -190,13 +215,10 @@ pub fn irradiance(
     let (ml, mx) = (margin(&lp), margin(&xp));
     for (i, (_, v)) in occluders.iter().enumerate() {
         let o = Polygon { v: v.iter().map(|p| *p - x).collect() };
-        if let Some(c) = closed.get(i).copied().flatten() {
-            // Seen from behind (strictly, beyond rounding) on a closed surface: skipped.
-            let n = (o.v[1] - o.v[0]).cross(o.v[2] - o.v[0]);
-            if n.dot(-o.v[0]) < -PLANE_REL_EPS * scale * n.length() && cull(c) {
-                s.culled += 1;
-                continue;
-            }
+        // Seen from behind on a closed surface: skipped.
+        if closed.get(i).copied().flatten().is_some_and(|c| seen_from_behind(&o, scale) && cull(c)) {
+            s.culled += 1;
+            continue;
         }
         // Around the whole occluder (its clipped part lies within): apart from the light's
         // cone, it hides nothing.
@@ -213,11 +235,7 @@ pub fn irradiance(
             let Some(o) = clip_occluder(&lp, &xp, &o, scale) else { continue };
             o
         };
-        // An occluder in a plane through x meets the segments to x at x at most. Within the
-        // trees' tolerance of a point on a line (x nearer would make the cone's sides
-        // undefined); a looser one skipped a steep face 6e-10 from a point moved off its
-        // contact with the floor, which hides all the light beyond its plane (fuzzed).
-        if o.area_vector().normalize_or_zero().dot(-o.v[0]).abs() <= ON_LINE_REL_EPS * scale {
+        if through_x(&o, o.area_vector(), scale) {
             continue;
         }
         let g = o.centroid();
@@ -354,15 +372,11 @@ pub struct UnionScratch {
     edges: KeyMap<EdgeKey, i32>,
     /// The edges left, by their start.
     out: KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>,
+    /// The points edges start from, the loops chained from them, the loop being chained.
+    starts: Vec<Key>,
     loops: Vec<Vec<[f64; 2]>>,
     ring: Vec<[f64; 2]>,
-    /// The last point's edges of projected occluders, and how many of them were left once
-    /// shared ones cancelled (their ratio tells how much the union saved).
-    pub last_edges: u64,
-    pub last_left: u64,
 }
-
-use smallvec::SmallVec;
 
 /// A tile's first point tries [`irradiance_union`] with `trial`: with fewer edges than this
 /// left after the pyramid's rejection, or more than [`UNION_TRIAL_LEFT`] of them left once
@@ -406,12 +420,7 @@ pub fn irradiance_union(
     use i_overlay::i_float::adapter::FloatPointAdapter;
     use i_overlay::i_float::float::rect::FloatRect;
 
-    let local = |p: &Plane| Plane { n: p.n, d: p.d + p.n.dot(x) };
-    let (lp, xp) = (local(light_plane), local(xplane));
-    if !(lp.eval(DVec3::ZERO) > 0.0) {
-        return Some(0.0);
-    }
-    let Some(light) = light.translated(-x).clip_above(&xp, scale) else { return Some(0.0) };
+    let Some((lp, xp, light)) = at_point(light, light_plane, xplane, x, scale) else { return Some(0.0) };
     // The light's plane's frame: origin at the part's centroid, axes along its first edge.
     let o = light.centroid();
     let nl = lp.n.normalize();
@@ -453,7 +462,8 @@ pub fn irradiance_union(
 
     let ml = 2.0 * (band + PLANE_REL_EPS * scale) * lp.n.length();
     s.edges.clear();
-    (s.last_edges, s.last_left) = (0, 0);
+    // The projections' edges (for the trial).
+    let mut projected = 0u64;
     let mut ring: SmallVec<[[f64; 2]; 12]> = SmallVec::new();
     for (i, (_, v)) in occluders.iter().enumerate() {
         let o3 = Polygon { v: v.iter().map(|p| *p - x).collect() };
@@ -469,14 +479,11 @@ pub fn irradiance_union(
         if o3.v.iter().all(|p| xp.eval(*p) <= xband) {
             continue;
         }
-        if let Some(cc) = closed.get(i).copied().flatten() {
-            let n = (o3.v[1] - o3.v[0]).cross(o3.v[2] - o3.v[0]);
-            if n.dot(-o3.v[0]) < -PLANE_REL_EPS * scale * n.length() && cull(cc) {
-                s.culled += 1;
-                continue;
-            }
+        if closed.get(i).copied().flatten().is_some_and(|c| seen_from_behind(&o3, scale) && cull(c)) {
+            s.culled += 1;
+            continue;
         }
-        let av = o3.area_vector();
+        let mut av = o3.area_vector();
         let poly = if o3.v.iter().all(|p| lp.eval(*p) > ml) {
             o3
         } else {
@@ -487,13 +494,10 @@ pub fn irradiance_union(
             }
             hv.clear();
             hv.extend(c.v.iter().map(|p| (hom(*p), 0u8)));
+            av = c.area_vector();
             c
         };
-        let av = poly.area_vector();
-        if !(av.length() > AREA_REL_EPS * scale * scale) {
-            continue;
-        }
-        if av.normalize_or_zero().dot(-poly.v[0]).abs() <= ON_LINE_REL_EPS * scale {
+        if !(av.length() > AREA_REL_EPS * scale * scale) || through_x(&poly, av, scale) {
             continue;
         }
         // Clipped to the rectangle (Sutherland–Hodgman in homogeneous coordinates), the new
@@ -542,7 +546,7 @@ pub fn irradiance_union(
         if area < 0.0 {
             ring.reverse();
         }
-        s.last_edges += k as u64;
+        projected += k as u64;
         for j in 0..k {
             let (a, b) = (ring[j], ring[(j + 1) % k]);
             let (ka, kb) = (key(a), key(b));
@@ -579,9 +583,8 @@ pub fn irradiance_union(
         }
         count += n.unsigned_abs();
     }
-    s.last_left = count as u64;
     // On trial, the union goes on only where it pays: enough edges, most of them cancelled.
-    if trial && (s.last_edges < UNION_TRIAL_EDGES || s.last_left as f64 > UNION_TRIAL_LEFT * s.last_edges as f64) {
+    if trial && (projected < UNION_TRIAL_EDGES || count as f64 > UNION_TRIAL_LEFT * projected as f64) {
         return None;
     }
     let lambert_of = |rings: &mut dyn Iterator<Item = &[[f64; 2]]>| {
@@ -605,8 +608,9 @@ pub fn irradiance_union(
         return Some(lambert_of(&mut std::iter::once(&lv[..])));
     }
     s.loops.clear();
-    let starts: Vec<Key> = s.out.keys().copied().collect();
-    for st in starts {
+    s.starts.clear();
+    s.starts.extend(s.out.keys().copied());
+    for &st in &s.starts {
         loop {
             // Pop one edge from `st`, then follow until back at `st`.
             let Some(first) = pop_edge(&mut s.out, st) else { break };

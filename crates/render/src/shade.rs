@@ -568,7 +568,12 @@ fn mostly_closed(bvh: &SceneBvh, light: &Polygon, cands: &[u32], opts: &ShadeOpt
         return false;
     }
     let n = cands.iter().filter(|&&i| t.closed_component(i).is_some_and(|c| light_outside(light, t.closed_box(c)))).count();
-    2 * n >= cands.len()
+    closed_majority(n, cands.len())
+}
+
+/// At least [`DIRECT_UNION_MIN`] candidates, at least half of them `closed`.
+fn closed_majority(closed: usize, cands: usize) -> bool {
+    cands >= DIRECT_UNION_MIN && 2 * closed >= cands
 }
 
 /// Whether the polygon lies strictly outside the box (on the far side of one of its faces).
@@ -1062,7 +1067,6 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
         static SCRATCH: std::cell::RefCell<crate::direct::Scratch> = Default::default();
         static USCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
     }
-
     let light = &scene.lights[tile.light];
     let nl = scene.lights.len() as u32;
     // Candidates on closed surfaces whose box the light part lies strictly outside of (the
@@ -1092,7 +1096,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     let mut union = match forced.as_deref() {
         Some("1") => true,
         Some("0") => false,
-        _ => tile.cands.len() >= DIRECT_UNION_MIN && 2 * whole.len() >= tile.cands.len(),
+        _ => closed_majority(whole.len(), tile.cands.len()),
     };
     let forced = forced.is_some_and(|v| v == "1");
     let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
@@ -1111,20 +1115,14 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
                 let own = topo.and_then(|t| t.closed_component(q.triangle));
                 let cull = |c: u32| Some(c) != own && topo.is_some_and(|t| outside(t.closed_box(c), x));
                 // The tile's first point on trial: the union for all, or cones for all.
-                let e = match union.then(|| USCRATCH.with_borrow_mut(|us| {
+                let by_union = union.then(|| USCRATCH.with_borrow_mut(|us| {
                     let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, !forced && k == 0, us);
                     s.culled += std::mem::take(&mut us.culled);
                     e
-                })) {
-                    Some(Some(e)) => {
-                        union_points += 1;
-                        e
-                    }
-                    r => {
-                        union &= r.is_none();
-                        crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s)
-                    }
-                };
+                }));
+                union_points += by_union.flatten().is_some() as u64;
+                union = by_union.flatten().is_some();
+                let e = by_union.flatten().unwrap_or_else(|| crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s));
                 let e = light.radiance * e;
                 (qi * nl + tile.light as u32, e as f32)
             })
