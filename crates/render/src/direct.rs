@@ -362,6 +362,9 @@ impl std::hash::Hasher for KeyHasher {
 
 type KeyMap<K, V> = std::collections::HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
 
+/// Edges by their start: each end with its multiplicity.
+type Outgoing = KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>;
+
 /// Scratch buffers of [`irradiance_union`], kept across the points of a run's thread.
 #[derive(Default)]
 pub struct UnionScratch {
@@ -371,7 +374,7 @@ pub struct UnionScratch {
     /// reverse cancel).
     edges: KeyMap<EdgeKey, i32>,
     /// The edges left, by their start.
-    out: KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>,
+    out: Outgoing,
     /// The points edges start from, the loops chained from them, the loop being chained.
     starts: Vec<Key>,
     loops: Vec<Vec<[f64; 2]>>,
@@ -642,7 +645,7 @@ pub fn irradiance_union(
 }
 
 /// One edge out of `k` (its end), taken out of the map.
-fn pop_edge(out: &mut KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>, k: Key) -> Option<[f64; 2]> {
+fn pop_edge(out: &mut Outgoing, k: Key) -> Option<[f64; 2]> {
     let list = out.get_mut(&k)?;
     let last = list.last_mut()?;
     let end = last.0;
