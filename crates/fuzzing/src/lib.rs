@@ -247,7 +247,9 @@ fn has_plane(t: &[DVec3; 3]) -> bool {
 /// rectangle (`with_topology_from`, narrowed), and the direct answer without a tree
 /// (`linespace_render::direct`): results finite, at most the unoccluded value, equal across
 /// them (and, through the renderer, with each occluder made a closed tetrahedron: the direct
-/// answers with and without skipping back faces against the trees); the trees validate and classify probe lines conservatively.
+/// answers with and without skipping back faces against the trees, and the union of
+/// silhouettes prepared for all the points as one tile); the trees validate and classify probe
+/// lines conservatively.
 pub fn shadows(data: &[u8]) {
     use linespace_visibility::occlusion::OcclusionTree;
     let Some(cfg) = config(data, 24) else { return };
@@ -306,7 +308,7 @@ pub fn shadows(data: &[u8]) {
         assert!((ea - ed).abs() <= tol, "the direct answer disagrees at {x}: {ed} against {ea} (unoccluded {e0})");
         // The union of the occluders' projections (their silhouettes; grid coordinates make
         // shared edges that cancel).
-        let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, false, &mut union_scratch).expect("not on trial");
+        let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, false, None, &mut union_scratch).expect("not on trial");
         assert!((ea - eu).abs() <= tol, "the union of silhouettes disagrees at {x}: {eu} against {ea} (unoccluded {e0})");
         // The point's own silhouette tree (its silhouette edges only, narrowed to it).
         let mut own = OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 7, &topo, &[x], true);
@@ -364,6 +366,42 @@ pub fn shadows(data: &[u8]) {
             let tol = (1e-5 * e0 + 1e-30) as f32;
             assert!((x[k] - y[k]).abs() <= tol, "closed surfaces at {}: culled {} against all {} (unoccluded {e0})", q.position, x[k], y[k]);
             assert!((x[k] - z[k]).abs() <= tol, "closed surfaces at {}: direct {} against the trees {} (unoccluded {e0})", q.position, x[k], z[k]);
+        }
+        // The union of silhouettes over the tetrahedra, the fuzzed points one tile prepared
+        // once (`direct::prepare_union`: faces treated alike at every point taken once),
+        // against each point's union and the cones, culling where the rules allow and not.
+        let topo = linespace_geom::topology::MeshTopology::build(&tets, has_plane);
+        let tocc: Vec<(u32, linespace_geom::polygon::Vertices)> = tets.iter().enumerate().filter(|(_, t)| has_plane(t)).map(|(i, t)| (i as u32, linespace_geom::polygon::Vertices::from_slice(t))).collect();
+        let outside = |c: u32, p: DVec3| {
+            let b = topo.closed_box(c);
+            (0..3).any(|i| p[i] <= b[0][i] || p[i] >= b[1][i])
+        };
+        let light_out = |c: u32| cfg.light.v.iter().all(|p| outside(c, *p)) && {
+            let b = topo.closed_box(c);
+            (0..3).any(|i| cfg.light.v.iter().all(|y| y[i] < b[0][i]) || cfg.light.v.iter().all(|y| y[i] > b[1][i]))
+        };
+        let tclosed: Vec<Option<u32>> = tocc.iter().map(|(i, _)| topo.closed_component(*i).filter(|&c| light_out(c))).collect();
+        let at: Vec<(Plane, DVec3)> = points.iter().map(|x| (receiver, *x)).collect();
+        let mut marks = linespace_render::direct::FaceMarks::default();
+        for culling in [true, false] {
+            let culls = |c: u32, x: DVec3| culling && outside(c, x);
+            let same = |c: u32| {
+                let v = culls(c, at[0].1);
+                at.iter().all(|(_, x)| culls(c, *x) == v).then_some(v)
+            };
+            let prep = linespace_render::direct::prepare_union(&cfg.light, &light_plane, &at, &tocc, &tclosed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            for &x in &points {
+                let e0 = free.irradiance_factor(x, DVec3::Y);
+                let tol = 1e-6 * e0 + 1e-300;
+                let cull = |c: u32| culls(c, x);
+                // And the point as a tile of its own (most faces taken once).
+                let alone = linespace_render::direct::prepare_union(&cfg.light, &light_plane, &[(receiver, x)], &tocc, &tclosed, |c| Some(culls(c, x)), |i, e| topo.neighbour(i, e), scale, &mut marks);
+                let ea = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&alone), &mut union_scratch).expect("not on trial");
+                let ep = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&prep), &mut union_scratch).expect("not on trial");
+                let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, None, &mut union_scratch).expect("not on trial");
+                let ed = linespace_render::direct::irradiance(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, &mut scratch);
+                assert!((ep - eu).abs() <= tol && (ep - ed).abs() <= tol && (ea - ed).abs() <= tol, "tetrahedra at {x}: the union prepared for all points {ep}, for this one {ea}, each point's {eu}, the cones {ed} (unoccluded {e0})");
+            }
         }
     }
     for (q, v) in queries.iter().zip(&e) {

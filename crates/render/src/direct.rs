@@ -379,6 +379,9 @@ pub struct UnionScratch {
     starts: Vec<Key>,
     loops: Vec<Vec<[f64; 2]>>,
     ring: Vec<[f64; 2]>,
+    clip: Vec<[f64; 2]>,
+    /// The faces of the tile being prepared ([`prepare_union`]).
+    pub marks: FaceMarks,
 }
 
 /// A tile's first point tries [`irradiance_union`] with `trial`: with fewer edges than this
@@ -390,19 +393,311 @@ pub const UNION_TRIAL_EDGES: u64 = 1024;
 /// See [`UNION_TRIAL_EDGES`].
 pub const UNION_TRIAL_LEFT: f64 = 0.25;
 
+/// The light's plane's frame at a point (at the origin): origin at the light's centroid, axes
+/// along its first edge, and a rectangle 1% larger than the light around it (it holds the
+/// light part of every point, so the rectangle does not depend on the point).
+struct Frame {
+    o: DVec3,
+    u: DVec3,
+    w: DVec3,
+    nl: DVec3,
+    /// The plane's distance from the origin (x), and `o · u`, `o · w`.
+    dist: f64,
+    ou: f64,
+    ow: f64,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    /// The rectangle's margin (1% of the light's larger side).
+    m: f64,
+}
+
+impl Frame {
+    /// `light` and `lp` in the point's frame (world coordinates give the world's frame).
+    fn new(light: &Polygon, lp: &Plane) -> Frame {
+        let o = light.centroid();
+        let nl = lp.n.normalize();
+        let u = (light.v[1] - light.v[0]).reject_from(nl).normalize();
+        let w = nl.cross(u);
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for q in &light.v {
+            let p = [(*q - o).dot(u), (*q - o).dot(w)];
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let m = 0.01 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let (lo, hi) = ([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
+        Frame { o, u, w, nl, dist: lp.d / lp.n.length(), ou: o.dot(u), ow: o.dot(w), lo, hi, m }
+    }
+
+    #[inline]
+    fn to2(&self, q: DVec3) -> [f64; 2] {
+        [(q - self.o).dot(self.u), (q - self.o).dot(self.w)]
+    }
+
+    /// Homogeneous coordinates of the projection from the origin onto the light's plane, in
+    /// its frame: `(X, Y, W)` with `(X / W, Y / W)` the point where the line from the origin
+    /// through p meets the plane (W > 0: towards the light). Linear in p, so a polygon clipped
+    /// to the rectangle in these coordinates is the polygon clipped to the pyramid from the
+    /// origin over the rectangle.
+    #[inline]
+    fn hom(&self, p: DVec3) -> [f64; 3] {
+        let wh = -self.nl.dot(p);
+        [self.dist * p.dot(self.u) - self.ou * wh, self.dist * p.dot(self.w) - self.ow * wh, wh]
+    }
+
+    /// The rectangle's sides as functions of (X, Y, W), inside where positive.
+    #[inline]
+    fn side(&self, k: usize, h: &[f64; 3]) -> f64 {
+        match k {
+            0 => h[0] - self.lo[0] * h[2],
+            1 => self.hi[0] * h[2] - h[0],
+            2 => h[1] - self.lo[1] * h[2],
+            _ => self.hi[1] * h[2] - h[1],
+        }
+    }
+
+    /// The projection of a vertex (W > 0; the same arithmetic for every polygon that has it,
+    /// so that shared edges cancel and loops chain by exact equality).
+    #[inline]
+    fn point(&self, h: &[f64; 3]) -> [f64; 2] {
+        [h[0] / h[2], h[1] / h[2]]
+    }
+}
+
+/// A tile's occluders prepared for [`irradiance_union`] at each of its points (beyond the
+/// thesis). A whole triangle of a closed surface whose treatment is the same at every point of
+/// the tile (kept or skipped the same way, seen from the same side, inside the pyramid from
+/// each point over the light's rectangle, off the light's coplanar band) contributes the same
+/// multiple of its boundary to the sum of projected boundaries at every point; an edge between
+/// two such faces sums their two contributions once for the tile. Edges between two faces seen
+/// from the same side cancel there, once, instead of at every point: each point projects only
+/// the edges left (the silhouette from the whole tile, the edges next to faces taken point by
+/// point) and takes the other occluders one by one.
+#[derive(Default)]
+pub struct UnionTile {
+    /// Occluders (indices into the tile's list) taken at each point.
+    dynamic: Vec<u32>,
+    /// Edges with the same multiplicity at every point: their ends (world) and multiplicity.
+    edges: Vec<(DVec3, DVec3, i32)>,
+    /// Per point: the projected edges of the faces taken once (for the trial) and the back
+    /// faces culled among them.
+    projected: u64,
+    culled: u64,
+    /// Faces taken once for the tile.
+    pub fixed: u64,
+}
+
+impl UnionTile {
+    /// Occluders taken at each point.
+    pub fn dynamic(&self) -> usize {
+        self.dynamic.len()
+    }
+
+    /// Edges each point projects for the faces taken once.
+    pub fn edges(&self) -> usize {
+        self.edges.len()
+    }
+}
+
+/// Faces' multiples of their boundary for one tile, by scene triangle (a stamp per tile, so
+/// that nothing is cleared between tiles).
+#[derive(Default)]
+pub struct FaceMarks {
+    stamp: u32,
+    marks: Vec<(u32, i8)>,
+}
+
+impl FaceMarks {
+    fn next(&mut self) {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.marks.iter_mut().for_each(|m| m.0 = 0);
+            self.stamp = 1;
+        }
+    }
+
+    fn set(&mut self, id: u32, c: i8) {
+        let i = id as usize;
+        if i >= self.marks.len() {
+            self.marks.resize((i + 1).max(2 * self.marks.len()), (0, 0));
+        }
+        self.marks[i] = (self.stamp, c);
+    }
+
+    #[inline]
+    fn get(&self, id: u32) -> Option<i8> {
+        self.marks.get(id as usize).filter(|m| m.0 == self.stamp).map(|m| m.1)
+    }
+}
+
+/// Prepare a tile for [`irradiance_union`]: `at` are its points' receiver planes and
+/// positions (world), `occluders` and `closed` as for [`irradiance_union`]; `cull(c)` is the
+/// culling of closed component `c` when it is the same at every point of the tile (`None`
+/// when it differs: its faces are taken point by point); `neighbour(t, k)` the triangle across
+/// edge `k` of scene triangle `t` and whether it runs the edge the same way
+/// (`MeshTopology::neighbour`).
+///
+/// A face is taken once when its tests hold on the whole box around the points, with margins
+/// far above rounding: they are linear in the point (the sides of the face's plane and of the
+/// light's), so they hold on the box when they hold at its extremes. Its projection is not
+/// clipped to the rectangle (only the loops of what is left are, at each point), so a face
+/// taken once needs only to lie well between every point and the light.
+#[allow(clippy::too_many_arguments)]
+pub fn prepare_union(
+    light: &Polygon,
+    light_plane: &Plane,
+    at: &[(Plane, DVec3)],
+    occluders: &[(u32, Vertices)],
+    closed: &[Option<u32>],
+    cull: impl Fn(u32) -> Option<bool>,
+    neighbour: impl Fn(u32, usize) -> Option<(u32, bool)>,
+    scale: f64,
+    marks: &mut FaceMarks,
+) -> UnionTile {
+    let mut t = UnionTile::default();
+    let ln = light_plane.n.length();
+    // The box around the points: its centre and half-extents.
+    let (mut blo, mut bhi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
+    for (_, x) in at {
+        blo = blo.min(*x);
+        bhi = bhi.max(*x);
+    }
+    let (centre, half) = (0.5 * (blo + bhi), 0.5 * (bhi - blo));
+    // The least distance of a point of the box from the light's plane (on its emitting side).
+    let near = (light_plane.eval(centre) - light_plane.n.abs().dot(half)) / ln;
+    if at.is_empty() || light.v.len() < 3 || !(near > 0.0) {
+        t.dynamic.extend(0..occluders.len() as u32);
+        return t;
+    }
+    // The receiver planes of the tile's points (one for a triangle's tile).
+    let mut planes: SmallVec<[Plane; 4]> = SmallVec::new();
+    for (p, _) in at {
+        if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
+            planes.push(*p);
+        }
+    }
+    let band = COPLANAR_REL_EPS * scale;
+    let ml = 4.0 * (band + PLANE_REL_EPS * scale) * ln;
+    let face_tol = 4.0 * PLANE_REL_EPS.max(ON_LINE_REL_EPS) * scale;
+    marks.next();
+    let mut fixed: Vec<u32> = Vec::new();
+    for (i, (id, v)) in occluders.iter().enumerate() {
+        let taken = (|| {
+            let cv = closed.get(i).copied().flatten().and_then(&cull)?;
+            let n = (v[1] - v[0]).cross(v[2] - v[0]);
+            let nn = n.length();
+            // Off the area threshold, well off the light's band, and well between every point
+            // and the light (at least a thousandth of the way: no large projections).
+            let hmax = v.iter().map(|p| light_plane.eval(*p)).fold(f64::MIN, f64::max);
+            if !(nn > 4.0 * AREA_REL_EPS * scale * scale) || !v.iter().all(|p| light_plane.eval(*p) > ml) || !(hmax / ln < 0.999 * near) {
+                return None;
+            }
+            // Wholly below (or within the coplanar band of) every point's plane: skipped at
+            // each. Above it somewhere, or wholly below it well off its band, at every point:
+            // kept (what is below x's plane projects below its horizon, outside its light
+            // part: the point's own test skipping it or not makes no difference).
+            let (mut skipped, mut kept) = (true, true);
+            for p in &planes {
+                let xband = band * p.n.length();
+                let e = [p.eval(v[0]), p.eval(v[1]), p.eval(v[2])];
+                skipped &= e.iter().all(|&d| d <= 0.5 * xband);
+                kept &= e.iter().any(|&d| d > 2.0 * xband) || e.iter().all(|&d| d < -2.0 * xband);
+            }
+            if skipped {
+                return Some(0);
+            }
+            if !kept {
+                return None;
+            }
+            // Seen from the same side from every point, never nearly edge-on.
+            let (mid, spread) = (n.dot(centre - v[0]), n.abs().dot(half) + face_tol * nn);
+            let front = if mid > spread {
+                true
+            } else if mid < -spread {
+                false
+            } else {
+                return None;
+            };
+            if !front && cv {
+                t.culled += 1;
+                return Some(0);
+            }
+            // Seen from the front, its projection is positive in the scene's winding (the
+            // projection keeps the orientation seen from the point, and the frame's normal
+            // faces the point); from behind, negative.
+            Some(if front { 1 } else { -1 })
+        })();
+        match taken {
+            None => t.dynamic.push(i as u32),
+            Some(c) => {
+                t.fixed += 1;
+                if c != 0 {
+                    marks.set(*id, c);
+                    fixed.push(i as u32);
+                    t.projected += 3;
+                }
+            }
+        }
+    }
+    for &i in &fixed {
+        let (id, v) = &occluders[i as usize];
+        let c = marks.get(*id).expect("marked") as i32;
+        for k in 0..3 {
+            let m = match neighbour(*id, k).and_then(|(g, same)| marks.get(g).map(|cg| (g, if same { cg as i32 } else { -(cg as i32) }))) {
+                // Summed once, from the lower id.
+                Some((g, _)) if g < *id => continue,
+                Some((_, cg)) => c + cg,
+                None => c,
+            };
+            if m != 0 {
+                t.edges.push((v[k], v[(k + 1) % 3], m));
+            }
+        }
+    }
+    t
+}
+
+/// Add `n` times the edge from `a` to `b` to the sum (an edge and its reverse cancel; cancelled
+/// edges leave the map, which holds only the edges still open).
+#[inline]
+fn add_edge(edges: &mut KeyMap<EdgeKey, i32>, a: [f64; 2], b: [f64; 2], n: i32) {
+    let (ka, kb) = (key(a), key(b));
+    if ka == kb {
+        return;
+    }
+    // One entry per undirected edge: its multiplicity from the smaller end to the larger.
+    let (k, n) = if ka < kb { (EdgeKey(ka, kb), n) } else { (EdgeKey(kb, ka), -n) };
+    match edges.entry(k) {
+        std::collections::hash_map::Entry::Occupied(mut o) => {
+            *o.get_mut() += n;
+            if *o.get() == 0 {
+                o.remove();
+            }
+        }
+        std::collections::hash_map::Entry::Vacant(v) => {
+            v.insert(n);
+        }
+    }
+}
+
 /// [`irradiance`] by the boundary of the occluded part (beyond the thesis): the light part,
 /// minus the union of the occluders' central projections onto the light's plane, integrated
 /// by Lambert's formula over what is left.
 ///
 /// Each occluder is clipped as [`irradiance`] clips it (the same skips: back faces of closed
 /// surfaces, planes through x, the coplanar bands), then to the pyramid from x over a
-/// rectangle around the light part, and projected from x onto the light's plane, oriented
+/// rectangle around the light, and projected from x onto the light's plane, oriented
 /// positively. The number of projections covering a point of the light is the winding number
 /// of the sum of their boundaries, so the occluded part is where that sum winds non-zero;
 /// an edge shared by two projections (two faces of a mesh seen from the same side, whatever
 /// the file's winding) appears once each way and cancels, so what remains is the silhouette
 /// from x, the boundary edges and the clipping's edges. The 2D difference is
 /// `i_overlay`'s, on a 61-bit integer grid over the rectangle (far below the tolerances).
+///
+/// With `prep` ([`prepare_union`] for the tile x belongs to), the faces it takes once add
+/// their edges left, and only the others are taken one by one (same sum of boundaries).
 #[allow(clippy::too_many_arguments)]
 pub fn irradiance_union(
     light: &Polygon,
@@ -414,6 +709,7 @@ pub fn irradiance_union(
     cull: impl Fn(u32) -> bool,
     scale: f64,
     trial: bool,
+    prep: Option<&UnionTile>,
     s: &mut UnionScratch,
 ) -> Option<f64> {
     use i_overlay::core::fill_rule::FillRule;
@@ -423,40 +719,10 @@ pub fn irradiance_union(
     use i_overlay::i_float::adapter::FloatPointAdapter;
     use i_overlay::i_float::float::rect::FloatRect;
 
-    let Some((lp, xp, light)) = at_point(light, light_plane, xplane, x, scale) else { return Some(0.0) };
-    // The light's plane's frame: origin at the part's centroid, axes along its first edge.
-    let o = light.centroid();
-    let nl = lp.n.normalize();
-    let u = (light.v[1] - light.v[0]).reject_from(nl).normalize();
-    let w = nl.cross(u);
-    let to2 = |q: DVec3| [(q - o).dot(u), (q - o).dot(w)];
-    let lv: Vec<[f64; 2]> = light.v.iter().map(|q| to2(*q)).collect();
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for p in &lv {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let m = 0.01 * (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    let (lo, hi) = ([lo[0] - m, lo[1] - m], [hi[0] + m, hi[1] + m]);
-    // Homogeneous coordinates of the projection from x onto the light's plane, in its frame:
-    // `(X, Y, W)` with `(X / W, Y / W)` the point where the line from x through p meets the
-    // plane (W > 0: towards the light). Linear in p, so a polygon clipped to the rectangle in
-    // these coordinates is the polygon clipped to the pyramid from x over the rectangle.
-    let dist = lp.d / lp.n.length();
-    let (ou, ow) = (o.dot(u), o.dot(w));
-    let hom = |p: DVec3| {
-        let wh = -nl.dot(p);
-        [dist * p.dot(u) - ou * wh, dist * p.dot(w) - ow * wh, wh]
-    };
-    // The rectangle's sides as functions of (X, Y, W), inside where positive.
-    let side = |k: usize, h: &[f64; 3]| match k {
-        0 => h[0] - lo[0] * h[2],
-        1 => hi[0] * h[2] - h[0],
-        2 => h[1] - lo[1] * h[2],
-        _ => hi[1] * h[2] - h[1],
-    };
+    let Some((lp, xp, part)) = at_point(light, light_plane, xplane, x, scale) else { return Some(0.0) };
+    let f = Frame::new(&light.translated(-x), &lp);
+    let (lo, hi, m) = (f.lo, f.hi, f.m);
+    let lv: Vec<[f64; 2]> = part.v.iter().map(|q| f.to2(*q)).collect();
     let band = COPLANAR_REL_EPS * scale;
     let xband = band * xp.n.length();
     let band_l = linespace_geom::tolerance::band_plane;
@@ -467,13 +733,29 @@ pub fn irradiance_union(
     s.edges.clear();
     // The projections' edges (for the trial).
     let mut projected = 0u64;
+    // The faces taken once for the tile: their edges left.
+    if let Some(t) = prep {
+        for &(a, b, n) in &t.edges {
+            add_edge(&mut s.edges, f.point(&f.hom(a - x)), f.point(&f.hom(b - x)), n);
+        }
+        projected += t.projected;
+        s.culled += t.culled;
+    }
     let mut ring: SmallVec<[[f64; 2]; 12]> = SmallVec::new();
-    for (i, (_, v)) in occluders.iter().enumerate() {
+    let mut every = 0..occluders.len() as u32;
+    let mut dynamic = prep.map(|t| t.dynamic.iter().copied());
+    let list: &mut dyn Iterator<Item = u32> = match &mut dynamic {
+        Some(d) => d,
+        None => &mut every,
+    };
+    for i in list {
+        let i = i as usize;
+        let v = &occluders[i].1;
         let o3 = Polygon { v: v.iter().map(|p| *p - x).collect() };
         hv.clear();
-        hv.extend(o3.v.iter().map(|p| (hom(*p), 0u8)));
+        hv.extend(o3.v.iter().map(|p| (f.hom(*p), 0u8)));
         // Wholly outside one side of the pyramid: hides nothing.
-        if (0..4).any(|k| hv.iter().all(|h| side(k, &h.0) < 0.0)) {
+        if (0..4).any(|k| hv.iter().all(|h| f.side(k, &h.0) < 0.0)) {
             continue;
         }
         // Wholly below x's plane or within its coplanar band: part of that plane, as the
@@ -496,7 +778,7 @@ pub fn irradiance_union(
                 continue;
             }
             hv.clear();
-            hv.extend(c.v.iter().map(|p| (hom(*p), 0u8)));
+            hv.extend(c.v.iter().map(|p| (f.hom(*p), 0u8)));
             av = c.area_vector();
             c
         };
@@ -506,14 +788,14 @@ pub fn irradiance_union(
         // Clipped to the rectangle (Sutherland–Hodgman in homogeneous coordinates), the new
         // vertices tagged with the side they lie on, to be put on it exactly.
         for k in 0..4 {
-            if hv.iter().all(|h| side(k, &h.0) >= 0.0) {
+            if hv.iter().all(|h| f.side(k, &h.0) >= 0.0) {
                 continue;
             }
             tmp.clear();
             let n = hv.len();
             for j in 0..n {
                 let (a, b) = (hv[j], hv[(j + 1) % n]);
-                let (fa, fb) = (side(k, &a.0), side(k, &b.0));
+                let (fa, fb) = (f.side(k, &a.0), f.side(k, &b.0));
                 if fa >= 0.0 {
                     tmp.push(a);
                 }
@@ -533,8 +815,9 @@ pub fn irradiance_union(
         }
         ring.clear();
         ring.extend(hv.iter().map(|(h, tag)| {
-            let a = if tag & 1 != 0 { lo[0] } else if tag & 2 != 0 { hi[0] } else { (h[0] / h[2]).clamp(lo[0], hi[0]) };
-            let b = if tag & 4 != 0 { lo[1] } else if tag & 8 != 0 { hi[1] } else { (h[1] / h[2]).clamp(lo[1], hi[1]) };
+            let [a, b] = f.point(h);
+            let a = if tag & 1 != 0 { lo[0] } else if tag & 2 != 0 { hi[0] } else { a };
+            let b = if tag & 4 != 0 { lo[1] } else if tag & 8 != 0 { hi[1] } else { b };
             [a, b]
         }));
         // Positive orientation in the plane's frame.
@@ -551,27 +834,7 @@ pub fn irradiance_union(
         }
         projected += k as u64;
         for j in 0..k {
-            let (a, b) = (ring[j], ring[(j + 1) % k]);
-            let (ka, kb) = (key(a), key(b));
-            if ka == kb {
-                continue;
-            }
-            // One entry per undirected edge: its multiplicity from the smaller end to the
-            // larger, an edge and its reverse cancelling.
-            let (lo_k, sign) = if ka < kb { (EdgeKey(ka, kb), 1) } else { (EdgeKey(kb, ka), -1) };
-            // Cancelled edges leave the map: it holds only the edges still open (a small,
-            // cache-resident set: the candidates come in the BVH's spatial order).
-            match s.edges.entry(lo_k) {
-                std::collections::hash_map::Entry::Occupied(mut o) => {
-                    *o.get_mut() += sign;
-                    if *o.get() == 0 {
-                        o.remove();
-                    }
-                }
-                std::collections::hash_map::Entry::Vacant(v) => {
-                    v.insert(sign);
-                }
-            }
+            add_edge(&mut s.edges, ring[j], ring[(j + 1) % k], 1);
         }
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
@@ -597,7 +860,7 @@ pub fn irradiance_union(
             if k < 3 {
                 continue;
             }
-            let to3 = |p: [f64; 2]| (o + u * p[0] + w * p[1]).normalize();
+            let to3 = |p: [f64; 2]| (f.o + f.u * p[0] + f.w * p[1]).normalize();
             let mut prev = to3(r[k - 1]);
             for p in r {
                 let cur = to3(*p);
@@ -628,6 +891,9 @@ pub fn irradiance_union(
                     None => break,
                 }
             }
+            // Clipped to the rectangle: the faces taken once for the tile are not (Sutherland–
+            // Hodgman keeps the winding number inside a convex window, whatever the loop).
+            clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
             if s.ring.len() >= 3 {
                 s.loops.push(std::mem::take(&mut s.ring));
             }
@@ -642,6 +908,47 @@ pub fn irradiance_union(
     }
     let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
     Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+}
+
+/// Clip the closed loop `r` to the rectangle `lo..hi` (Sutherland–Hodgman; new vertices put on
+/// its sides exactly), `tmp` a scratch buffer. The winding number of what is left is the loop's
+/// at every point inside the rectangle (a non-convex loop may leave edges along its sides that
+/// go both ways).
+fn clip_to_rect(r: &mut Vec<[f64; 2]>, tmp: &mut Vec<[f64; 2]>, lo: [f64; 2], hi: [f64; 2]) {
+    for k in 0..4 {
+        let (axis, bound, sign) = match k {
+            0 => (0, lo[0], 1.0),
+            1 => (0, hi[0], -1.0),
+            2 => (1, lo[1], 1.0),
+            _ => (1, hi[1], -1.0),
+        };
+        let side = |p: &[f64; 2]| sign * (p[axis] - bound);
+        if r.iter().all(|p| side(p) >= 0.0) {
+            continue;
+        }
+        tmp.clear();
+        let n = r.len();
+        for j in 0..n {
+            let (a, b) = (r[j], r[(j + 1) % n]);
+            let (fa, fb) = (side(&a), side(&b));
+            if fa >= 0.0 {
+                tmp.push(a);
+            }
+            if (fa >= 0.0) != (fb >= 0.0) {
+                let t = fa / (fa - fb);
+                let mut q = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                q[axis] = bound;
+                let o = 1 - axis;
+                q[o] = q[o].clamp(a[o].min(b[o]), a[o].max(b[o]));
+                tmp.push(q);
+            }
+        }
+        std::mem::swap(r, tmp);
+        if r.len() < 3 {
+            r.clear();
+            return;
+        }
+    }
 }
 
 /// One edge out of `k` (its end), taken out of the map.
@@ -695,7 +1002,7 @@ mod tests {
         let mut free = OcclusionTree::new(&l, receiver, scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
         let v: Vec<(u32, Vertices)> = ids.iter().map(|(i, t)| (*i, Vertices::from_slice(t))).collect();
         let d = irradiance(&l, &lp, &receiver, x, &v, &[], |_| false, scale, &mut Scratch::default());
-        let du = irradiance_union(&l, &lp, &receiver, x, &v, &[], |_| false, scale, false, &mut UnionScratch::default()).expect("not on trial");
+        let du = irradiance_union(&l, &lp, &receiver, x, &v, &[], |_| false, scale, false, None, &mut UnionScratch::default()).expect("not on trial");
         let e0 = free.irradiance_factor(x, DVec3::Y);
         assert!((d - du).abs() <= 1e-9 * e0, "at {x}: cones {d}, union {du} (unoccluded {e0})");
         (d, tree.irradiance_factor(x, DVec3::Y), free.irradiance_factor(x, DVec3::Y))
@@ -759,6 +1066,97 @@ mod tests {
         assert!(d1 < 0.9 * e0 && d1 > 0.05 * e0, "{d1} of {e0}");
         let (d6, _, _) = both(&cases[6], x);
         assert!((d6 - e0).abs() <= 1e-12 * e0);
+    }
+
+    /// A sphere of `8 · 4^levels` triangles (a subdivided octahedron, outward winding).
+    fn sphere(c: DVec3, r: f64, levels: u32) -> Vec<[DVec3; 3]> {
+        let (px, nx, py, ny, pz, nz) = (DVec3::X, DVec3::NEG_X, DVec3::Y, DVec3::NEG_Y, DVec3::Z, DVec3::NEG_Z);
+        let mut t = vec![[px, py, pz], [pz, py, nx], [nx, py, nz], [nz, py, px], [px, pz, ny], [pz, nx, ny], [nx, nz, ny], [nz, px, ny]];
+        for _ in 0..levels {
+            t = t
+                .into_iter()
+                .flat_map(|[a, b, d]| {
+                    let m = |p: DVec3, q: DVec3| ((p + q) * 0.5).normalize();
+                    let (ab, bd, da) = (m(a, b), m(b, d), m(d, a));
+                    [[a, ab, da], [ab, b, bd], [da, bd, d], [ab, bd, da]]
+                })
+                .collect();
+        }
+        t.into_iter().map(|v| v.map(|p| c + p * r)).collect()
+    }
+
+    #[test]
+    fn a_prepared_tile_agrees_with_each_point_and_the_cones() {
+        use linespace_geom::topology::MeshTopology;
+        // A closed sphere of 2,048 faces resting on the floor (its lowest vertex on it), a
+        // second one crossing it, and an open sheet over both (taken point by point).
+        let mut tris = sphere(DVec3::new(0.0, 0.6, 0.0), 0.6, 4);
+        let s1 = tris.len();
+        tris.extend(sphere(DVec3::new(0.5, 0.9, 0.2), 0.35, 3));
+        tris.push([DVec3::new(-0.9, 1.9, -0.2), DVec3::new(-0.3, 1.8, -0.1), DVec3::new(-0.6, 2.0, 0.4)]);
+        let topo = MeshTopology::build(&tris, |t| (t[1] - t[0]).cross(t[2] - t[0]).length() > 0.0);
+        let l = light();
+        let lp = Plane::from_point_normal(l.v[0], l.area_vector().normalize());
+        let floor = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+        let scale = 8.0;
+        let occ: Vec<(u32, Vertices)> = tris.iter().enumerate().map(|(i, t)| (i as u32, Vertices::from_slice(t))).collect();
+        let closed: Vec<Option<u32>> = (0..tris.len() as u32).map(|i| topo.closed_component(i)).collect();
+        assert!(closed[0].is_some() && closed[s1].is_some() && closed[tris.len() - 1].is_none());
+        let outside = |c: u32, x: DVec3| {
+            let b = topo.closed_box(c);
+            (0..3).any(|i| x[i] <= b[0][i] || x[i] >= b[1][i])
+        };
+        let mut r = Lcg(11);
+        // Tiles: small patches on the floor in the umbra, the penumbra and at the contact;
+        // a wide one; points on the first sphere (its own surface: not skipped).
+        let mut tiles: Vec<Vec<(Plane, DVec3, Option<u32>)>> = Vec::new();
+        for (c, w) in [(DVec3::new(0.1, 0.0, 0.05), 0.05), (DVec3::new(0.7, 0.0, -0.4), 0.1), (DVec3::new(0.0, 0.0, 0.0), 0.02), (DVec3::new(-0.3, 0.0, 0.5), 1.2)] {
+            let mut t: Vec<(Plane, DVec3, Option<u32>)> = (0..12).map(|_| (floor, c + DVec3::new(w * (r.f() - 0.5), 0.0, w * (r.f() - 0.5)), None)).collect();
+            if c == DVec3::ZERO {
+                t.push((floor, DVec3::ZERO, None));
+            }
+            tiles.push(t);
+        }
+        // Faces of the first sphere facing up inside the second's box (there the second is
+        // not culled: its back faces count, wound the other way).
+        let inside2 = (0..s1).filter(|&k| {
+            let v = tris[k];
+            let g = (v[0] + v[1] + v[2]) / 3.0;
+            (v[1] - v[0]).cross(v[2] - v[0]).normalize().y > 0.3 && !outside(closed[s1].unwrap(), g) && (g - DVec3::new(0.5, 0.9, 0.2)).length() > 0.4
+        });
+        let picks: Vec<usize> = [37usize, 900, 1500, 2000].into_iter().chain(inside2.step_by(5).take(4)).collect();
+        assert!(picks.len() == 8, "faces inside the second sphere's box");
+        for k in picks {
+            let v = tris[k];
+            let n = (v[1] - v[0]).cross(v[2] - v[0]).normalize();
+            let p = Plane::from_point_normal(v[0], n);
+            tiles.push([v[0], 0.5 * (v[0] + v[1]), (v[0] + v[1] + v[2]) / 3.0].into_iter().map(|x| (p, x, closed[k])).collect());
+        }
+        let mut us = UnionScratch::default();
+        let mut marks = FaceMarks::default();
+        let mut fixed = 0;
+        // Each tile with back faces culled where the rules allow, and with none culled (back
+        // faces then count, wound the other way).
+        for (tile, culling) in tiles.iter().flat_map(|t| [(t, true), (t, false)]) {
+            let at: Vec<(Plane, DVec3)> = tile.iter().map(|(p, x, _)| (*p, *x)).collect();
+            let culls = |c: u32, k: usize| culling && Some(c) != tile[k].2 && outside(c, tile[k].1);
+            let same = |c: u32| {
+                let v = culls(c, 0);
+                (1..tile.len()).all(|k| culls(c, k) == v).then_some(v)
+            };
+            let prep = prepare_union(&l, &lp, &at, &occ, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            fixed += prep.fixed;
+            for (k, (p, x, _)) in tile.iter().enumerate() {
+                let cull = |c: u32| culls(c, k);
+                let e0 = irradiance(&l, &lp, p, *x, &[], &[], |_| false, scale, &mut Scratch::default());
+                let with = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, false, Some(&prep), &mut us).expect("not on trial");
+                let without = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, false, None, &mut us).expect("not on trial");
+                let cones = irradiance(&l, &lp, p, *x, &occ, &closed, cull, scale, &mut Scratch::default());
+                assert!((with - without).abs() <= 1e-9 * e0 && (with - cones).abs() <= 1e-9 * e0, "at {x}: prepared {with}, each point {without}, cones {cones} (unoccluded {e0})");
+            }
+        }
+        // Most faces taken once for their tile.
+        assert!(fixed as usize > tiles.len() * tris.len(), "{fixed} faces taken once");
     }
 
     #[test]

@@ -1099,24 +1099,47 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
         _ => closed_majority(whole.len(), tile.cands.len()),
     };
     let forced = forced.is_some_and(|v| v == "1");
+    // A cluster's point (its candidates are all that lies between the light and the
+    // cluster's box, its slab's triangles included) on its own plane.
+    let at: Vec<(Plane, DVec3)> = tile.points.iter().map(|&qi| {
+        let q = &queries[qi as usize];
+        let p = tile.point_plane(scene, q);
+        (p, plane_point(&p, q.position))
+    }).collect();
+    // Not the point's own surface (a point on it is not off it), and only where the point is
+    // on or outside the surface's box (winding number 0 just off it).
+    let own = |k: usize| topo.and_then(|t| t.closed_component(queries[tile.points[k] as usize].triangle));
+    let culls = |c: u32, k: usize| Some(c) != own(k) && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1));
+    // Once the union is chosen, faces treated alike at every point are taken once for the
+    // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
+    // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the
+    // point's, by projected edge.)
+    let prepares = std::env::var("LINESPACE_UNION_TILE").map_or(true, |v| v != "0");
+    let mut prep: Option<crate::direct::UnionTile> = None;
+    let (mut fixed, mut dynamic, mut fixed_edges) = (0u64, 0u64, 0u64);
     let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
         s.culled = 0;
         let r = tile.points
             .iter()
             .enumerate()
             .map(|(k, &qi)| {
-                let q = &queries[qi as usize];
-                // A cluster's point (its candidates are all that lies between the light and
-                // the cluster's box, its slab's triangles included) on its own plane.
-                let p = tile.point_plane(scene, q);
-                let x = plane_point(&p, q.position);
-                // Not the point's own surface (a point on it is not off it), and only where the
-                // point is on or outside the surface's box (winding number 0 just off it).
-                let own = topo.and_then(|t| t.closed_component(q.triangle));
-                let cull = |c: u32| Some(c) != own && topo.is_some_and(|t| outside(t.closed_box(c), x));
+                let (p, x) = at[k];
+                let cull = |c: u32| culls(c, k);
+                if union && prepares && prep.is_none() {
+                    let t = topo.expect("closed candidates have a topology");
+                    let same = |c: u32| {
+                        let v = culls(c, 0);
+                        (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
+                    };
+                    let u = USCRATCH.with_borrow_mut(|us| crate::direct::prepare_union(&tile.light_part, &light_plane, &at, &occluders, &closed, same, |i, e| t.neighbour(i, e), tile.scale, &mut us.marks));
+                    fixed += u.fixed;
+                    dynamic += u.dynamic() as u64;
+                    fixed_edges += u.edges() as u64;
+                    prep = Some(u);
+                }
                 // The tile's first point on trial: the union for all, or cones for all.
                 let by_union = union.then(|| USCRATCH.with_borrow_mut(|us| {
-                    let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, !forced && k == 0, us);
+                    let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, !forced && k == 0, prep.as_ref(), us);
                     s.culled += std::mem::take(&mut us.culled);
                     e
                 }));
@@ -1141,6 +1164,10 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     t.direct_tiles += 1;
     t.direct_culled += culled;
     t.direct_union_points += union_points;
+    t.union_tiles_prepared += prep.is_some() as u64;
+    t.union_fixed_faces += fixed;
+    t.union_dynamic_faces += dynamic;
+    t.union_fixed_edges += fixed_edges;
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,

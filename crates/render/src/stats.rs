@@ -72,6 +72,13 @@ pub struct ShadeStats {
     /// Of those points, the ones answered by the union of the occluders' projections (their
     /// silhouettes; `direct::irradiance_union`), the others cone by cone.
     pub direct_union_points: u64,
+    /// Of their tiles, those prepared once for the union (`direct::prepare_union`); their
+    /// faces taken once for the tile and point by point, and the edges each point projects
+    /// for the faces taken once (summed over those tiles).
+    pub union_tiles_prepared: u64,
+    pub union_fixed_faces: u64,
+    pub union_dynamic_faces: u64,
+    pub union_fixed_edges: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,
