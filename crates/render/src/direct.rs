@@ -481,9 +481,9 @@ pub struct UnionTile {
     dynamic: Vec<u32>,
     /// Edges with the same multiplicity at every point: their ends (world) and multiplicity.
     edges: Vec<(DVec3, DVec3, i32)>,
-    /// Per point: the projected edges of the faces taken once (for the trial) and the back
+    /// The faces taken once that count (not culled or skipped), for the trial, and the back
     /// faces culled among them.
-    projected: u64,
+    faces: Vec<u32>,
     culled: u64,
     /// Faces taken once for the tile.
     pub fixed: u64,
@@ -636,7 +636,6 @@ pub fn prepare_union(
                 if c != 0 {
                     marks.set(*id, c);
                     fixed.push(i as u32);
-                    t.projected += 3;
                 }
             }
         }
@@ -656,6 +655,7 @@ pub fn prepare_union(
             }
         }
     }
+    t.faces = fixed;
     t
 }
 
@@ -738,8 +738,13 @@ pub fn irradiance_union(
         for &(a, b, n) in &t.edges {
             add_edge(&mut s.edges, f.point(&f.hom(a - x)), f.point(&f.hom(b - x)), n);
         }
-        projected += t.projected;
         s.culled += t.culled;
+        // On trial, the faces taken once count as the point would take them: those not wholly
+        // outside one side of its pyramid (the trial was measured so).
+        if trial {
+            let outside = |v: &Vertices| (0..4).any(|k| v.iter().all(|p| f.side(k, &f.hom(*p - x)) < 0.0));
+            projected += 3 * t.faces.iter().filter(|&&i| !outside(&occluders[i as usize].1)).count() as u64;
+        }
     }
     let mut ring: SmallVec<[[f64; 2]; 12]> = SmallVec::new();
     let mut every = 0..occluders.len() as u32;
@@ -839,7 +844,8 @@ pub fn irradiance_union(
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
     s.out.clear();
-    let mut count = 0u32;
+    // All the edges, and those that count for the trial.
+    let (mut total, mut count) = (0u32, 0u32);
     for (&EdgeKey(ka, kb), &n) in &s.edges {
         let (a, b) = (point_of(ka), point_of(kb));
         if n > 0 {
@@ -847,7 +853,12 @@ pub fn irradiance_union(
         } else if n < 0 {
             s.out.entry(kb).or_default().push((a, n.unsigned_abs()));
         }
-        count += n.unsigned_abs();
+        // Edges wholly outside the rectangle (of faces taken once, not clipped) do not count.
+        let within = |p: [f64; 2]| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
+        if within(a) || within(b) {
+            count += n.unsigned_abs();
+        }
+        total += n.unsigned_abs();
     }
     // On trial, the union goes on only where it pays: enough edges, most of them cancelled.
     if trial && (projected < UNION_TRIAL_EDGES || count as f64 > UNION_TRIAL_LEFT * projected as f64) {
@@ -870,7 +881,7 @@ pub fn irradiance_union(
         }
         0.5 * xplane.n.dot(sum).abs()
     };
-    if count == 0 {
+    if total == 0 {
         return Some(lambert_of(&mut std::iter::once(&lv[..])));
     }
     s.loops.clear();
@@ -901,7 +912,7 @@ pub fn irradiance_union(
     }
     let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
     let adapter = FloatPointAdapter::<[f64; 2], i64>::new_conservative(rect);
-    let mut ov = FloatOverlay::with_adapter(adapter, count as usize + lv.len());
+    let mut ov = FloatOverlay::with_adapter(adapter, total as usize + lv.len());
     ov = ov.unsafe_add_contour(&lv, ShapeType::Subject);
     for l in &s.loops {
         ov = ov.unsafe_add_contour(l, ShapeType::Clip);

@@ -543,12 +543,20 @@ pub const DIRECT_HUGE_FACTOR: usize = 8;
 
 /// Whether a tile of `points` points whose shaft holds `cands` candidates is answered without
 /// a tree: at most `direct_points` points, or up to [`DIRECT_HUGE_POINTS`] with a huge shaft.
-/// Tiles of up to [`DIRECT_HUGE_POINTS`] whose candidates are mostly closed surfaces'
+/// Tiles of up to [`DIRECT_CLOSED_POINTS`] whose candidates are mostly closed surfaces'
 /// triangles ([`mostly_closed`]) are answered without a tree too.
 fn answers_directly(points: usize, cands: usize, closed: impl FnOnce() -> bool, opts: &ShadeOptions) -> bool {
     let huge = std::env::var("LINESPACE_DIRECT_SPLIT_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(DIRECT_HUGE_POINTS);
-    points <= opts.direct_points || (opts.direct_points > 0 && points <= huge && (cands > DIRECT_HUGE_FACTOR * tile_limits().0 || closed()))
+    let closed_max = std::env::var("LINESPACE_DIRECT_CLOSED_POINTS").ok().and_then(|v| v.parse().ok()).unwrap_or(DIRECT_CLOSED_POINTS);
+    points <= opts.direct_points || (opts.direct_points > 0 && ((points <= huge && cands > DIRECT_HUGE_FACTOR * tile_limits().0) || (points <= closed_max && closed())))
 }
+
+/// Tiles of up to this many points whose candidates are mostly closed surfaces' triangles
+/// ([`mostly_closed`]) are answered without a tree (`LINESPACE_DIRECT_CLOSED_POINTS`
+/// overrides it). With the tile prepared for the union, the same points, one run, 2 threads:
+/// the dragon 640×360 24.2 s at 64, 22.0 s at 512 (peak RSS 615 → 562 MB), 23.4 s at 4,096;
+/// Conference 320×180 unchanged (no tile of its qualifies).
+pub const DIRECT_CLOSED_POINTS: usize = 512;
 
 /// Fewer candidates than this are subtracted cone by cone, however closed: the union's fixed
 /// costs (its maps, the 2D overlay) outweigh what it saves (Conference's chairs: ~100
