@@ -34,7 +34,7 @@ CASES = [
     ("Sibenik", "scenes/bench/sibenik.toml", "shadows", None, None, None),
     ("Sponza", "scenes/bench/sponza.toml", "shadows", None, None, None),
     ("Conference", "scenes/bench/conference.toml", "shadows", None, None, None),
-    ("dragon", "scenes/bench/dragon.toml", "shadows", None, 128, 72),
+    ("dragon", "scenes/bench/dragon.toml", "shadows", None, None, None),
     ("Cornell", "scenes/cornell/cornell.toml", "ao", 0.5, None, None),
     ("Sibenik", "scenes/bench/sibenik.toml", "ao", 0.5, None, None),
     ("Sibenik", "scenes/bench/sibenik.toml", "ao", 1.0, None, None),
