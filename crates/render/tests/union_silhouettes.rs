@@ -70,6 +70,10 @@ fn the_union_of_silhouettes_agrees_with_the_trees_and_the_cones() {
     // the trees.
     assert!(sa.direct_union_points >= 30, "{} of {} by the union", sa.direct_union_points, q.len());
     assert!(sb.direct_union_points == 0 && sc.direct_union_points == 0 && sc.trees > 0);
+    // Those tiles prepared once (`direct::prepare_union`), with faces taken once for their
+    // tile and faces taken point by point (wide tiles next to the contact: 36,394 and 45,046
+    // when written).
+    assert!(sa.union_tiles_prepared > 0 && sa.union_fixed_faces > 10_000 && sa.union_dynamic_faces > 10_000, "{} tiles prepared, {} faces taken once, {} point by point", sa.union_tiles_prepared, sa.union_fixed_faces, sa.union_dynamic_faces);
     let top = c.iter().copied().fold(0f32, f32::max);
     let (mut lit, mut dark, mut half) = (0, 0, 0);
     for k in 0..q.len() {
