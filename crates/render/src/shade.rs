@@ -1133,8 +1133,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
             .map(|(k, &qi)| {
                 let (p, x) = at[k];
                 let cull = |c: u32| culls(c, k);
-                if union && prepares && prep.is_none() {
-                    let t = topo.expect("closed candidates have a topology");
+                if let Some(t) = topo.filter(|_| union && prepares && prep.is_none()) {
                     let same = |c: u32| {
                         let v = culls(c, 0);
                         (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
