@@ -389,13 +389,13 @@ pub fn shadows(data: &[u8]) {
                 let v = culls(c, at[0].1);
                 at.iter().all(|(_, x)| culls(c, *x) == v).then_some(v)
             };
-            let prep = linespace_render::direct::prepare_union(&cfg.light, &light_plane, &at, &tocc, &tclosed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            let prep = linespace_render::direct::prepare_union(&light_plane, &at, &tocc, &tclosed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
             for &x in &points {
                 let e0 = free.irradiance_factor(x, DVec3::Y);
                 let tol = 1e-6 * e0 + 1e-300;
                 let cull = |c: u32| culls(c, x);
                 // And the point as a tile of its own (most faces taken once).
-                let alone = linespace_render::direct::prepare_union(&cfg.light, &light_plane, &[(receiver, x)], &tocc, &tclosed, |c| Some(culls(c, x)), |i, e| topo.neighbour(i, e), scale, &mut marks);
+                let alone = linespace_render::direct::prepare_union(&light_plane, &[(receiver, x)], &tocc, &tclosed, |c| Some(culls(c, x)), |i, e| topo.neighbour(i, e), scale, &mut marks);
                 let ea = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&alone), &mut union_scratch).expect("not on trial");
                 let ep = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&prep), &mut union_scratch).expect("not on trial");
                 let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, None, &mut union_scratch).expect("not on trial");

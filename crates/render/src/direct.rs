@@ -458,6 +458,12 @@ impl Frame {
         }
     }
 
+    /// Whether the points (homogeneous coordinates) all lie outside one side of the pyramid.
+    #[inline]
+    fn outside<'a>(&self, h: impl Iterator<Item = &'a [f64; 3]> + Clone) -> bool {
+        (0..4).any(|k| h.clone().all(|h| self.side(k, h) < 0.0))
+    }
+
     /// The projection of a vertex (W > 0; the same arithmetic for every polygon that has it,
     /// so that shared edges cancel and loops chain by exact equality).
     #[inline]
@@ -468,8 +474,8 @@ impl Frame {
 
 /// A tile's occluders prepared for [`irradiance_union`] at each of its points (beyond the
 /// thesis). A whole triangle of a closed surface whose treatment is the same at every point of
-/// the tile (kept or skipped the same way, seen from the same side, inside the pyramid from
-/// each point over the light's rectangle, off the light's coplanar band) contributes the same
+/// the tile (kept or skipped the same way, seen from the same side, well between each point
+/// and the light, off the light's coplanar band) contributes the same
 /// multiple of its boundary to the sum of projected boundaries at every point; an edge between
 /// two such faces sums their two contributions once for the tile. Edges between two faces seen
 /// from the same side cancel there, once, instead of at every point: each point projects only
@@ -485,11 +491,16 @@ pub struct UnionTile {
     /// faces culled among them.
     faces: Vec<u32>,
     culled: u64,
-    /// Faces taken once for the tile.
-    pub fixed: u64,
+    /// Faces taken once for the tile (those that count and those culled or skipped).
+    fixed: u64,
 }
 
 impl UnionTile {
+    /// Faces taken once for the tile.
+    pub fn fixed(&self) -> u64 {
+        self.fixed
+    }
+
     /// Occluders taken at each point.
     pub fn dynamic(&self) -> usize {
         self.dynamic.len()
@@ -546,7 +557,6 @@ impl FaceMarks {
 /// taken once needs only to lie well between every point and the light.
 #[allow(clippy::too_many_arguments)]
 pub fn prepare_union(
-    light: &Polygon,
     light_plane: &Plane,
     at: &[(Plane, DVec3)],
     occluders: &[(u32, Vertices)],
@@ -567,7 +577,7 @@ pub fn prepare_union(
     let (centre, half) = (0.5 * (blo + bhi), 0.5 * (bhi - blo));
     // The least distance of a point of the box from the light's plane (on its emitting side).
     let near = (light_plane.eval(centre) - light_plane.n.abs().dot(half)) / ln;
-    if at.is_empty() || light.v.len() < 3 || !(near > 0.0) {
+    if at.is_empty() || !(near > 0.0) {
         t.dynamic.extend(0..occluders.len() as u32);
         return t;
     }
@@ -590,8 +600,9 @@ pub fn prepare_union(
             let nn = n.length();
             // Off the area threshold, well off the light's band, and well between every point
             // and the light (at least a thousandth of the way: no large projections).
-            let hmax = v.iter().map(|p| light_plane.eval(*p)).fold(f64::MIN, f64::max);
-            if !(nn > 4.0 * AREA_REL_EPS * scale * scale) || !v.iter().all(|p| light_plane.eval(*p) > ml) || !(hmax / ln < 0.999 * near) {
+            let h = [light_plane.eval(v[0]), light_plane.eval(v[1]), light_plane.eval(v[2])];
+            let (hmin, hmax) = (h[0].min(h[1]).min(h[2]), h[0].max(h[1]).max(h[2]));
+            if !(nn > 4.0 * AREA_REL_EPS * scale * scale) || !(hmin > ml) || !(hmax / ln < 0.999 * near) {
                 return None;
             }
             // Wholly below (or within the coplanar band of) every point's plane: skipped at
@@ -742,7 +753,7 @@ pub fn irradiance_union(
         // On trial, the faces taken once count as the point would take them: those not wholly
         // outside one side of its pyramid (the trial was measured so).
         if trial {
-            let outside = |v: &Vertices| (0..4).any(|k| v.iter().all(|p| f.side(k, &f.hom(*p - x)) < 0.0));
+            let outside = |v: &Vertices| f.outside(v.iter().map(|p| f.hom(*p - x)).collect::<SmallVec<[[f64; 3]; 3]>>().iter());
             projected += 3 * t.faces.iter().filter(|&&i| !outside(&occluders[i as usize].1)).count() as u64;
         }
     }
@@ -760,7 +771,7 @@ pub fn irradiance_union(
         hv.clear();
         hv.extend(o3.v.iter().map(|p| (f.hom(*p), 0u8)));
         // Wholly outside one side of the pyramid: hides nothing.
-        if (0..4).any(|k| hv.iter().all(|h| f.side(k, &h.0) < 0.0)) {
+        if f.outside(hv.iter().map(|h| &h.0)) {
             continue;
         }
         // Wholly below x's plane or within its coplanar band: part of that plane, as the
@@ -844,7 +855,9 @@ pub fn irradiance_union(
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
     s.out.clear();
-    // All the edges, and those that count for the trial.
+    // All the edges, and those that count for the trial (edges wholly outside the rectangle,
+    // of faces taken once and not clipped, do not).
+    let within = |p: [f64; 2]| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
     let (mut total, mut count) = (0u32, 0u32);
     for (&EdgeKey(ka, kb), &n) in &s.edges {
         let (a, b) = (point_of(ka), point_of(kb));
@@ -853,8 +866,6 @@ pub fn irradiance_union(
         } else if n < 0 {
             s.out.entry(kb).or_default().push((a, n.unsigned_abs()));
         }
-        // Edges wholly outside the rectangle (of faces taken once, not clipped) do not count.
-        let within = |p: [f64; 2]| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
         if within(a) || within(b) {
             count += n.unsigned_abs();
         }
@@ -1155,8 +1166,8 @@ mod tests {
                 let v = culls(c, 0);
                 (1..tile.len()).all(|k| culls(c, k) == v).then_some(v)
             };
-            let prep = prepare_union(&l, &lp, &at, &occ, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
-            fixed += prep.fixed;
+            let prep = prepare_union(&lp, &at, &occ, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            fixed += prep.fixed();
             for (k, (p, x, _)) in tile.iter().enumerate() {
                 let cull = |c: u32| culls(c, k);
                 let e0 = irradiance(&l, &lp, p, *x, &[], &[], |_| false, scale, &mut Scratch::default());

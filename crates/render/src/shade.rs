@@ -1116,8 +1116,8 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     }).collect();
     // Not the point's own surface (a point on it is not off it), and only where the point is
     // on or outside the surface's box (winding number 0 just off it).
-    let own = |k: usize| topo.and_then(|t| t.closed_component(queries[tile.points[k] as usize].triangle));
-    let culls = |c: u32, k: usize| Some(c) != own(k) && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1));
+    let own: Vec<Option<u32>> = tile.points.iter().map(|&qi| topo.and_then(|t| t.closed_component(queries[qi as usize].triangle))).collect();
+    let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1));
     // Once the union is chosen, faces treated alike at every point are taken once for the
     // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
     // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the
@@ -1134,12 +1134,17 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
                 let (p, x) = at[k];
                 let cull = |c: u32| culls(c, k);
                 if let Some(t) = topo.filter(|_| union && prepares && prep.is_none()) {
-                    let same = |c: u32| {
+                    // Each closed component's culling when the same at every point, once.
+                    let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).collect();
+                    comps.sort_unstable();
+                    comps.dedup();
+                    let alike: Vec<Option<bool>> = comps.iter().map(|&c| {
                         let v = culls(c, 0);
                         (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
-                    };
-                    let u = USCRATCH.with_borrow_mut(|us| crate::direct::prepare_union(&tile.light_part, &light_plane, &at, &occluders, &closed, same, |i, e| t.neighbour(i, e), tile.scale, &mut us.marks));
-                    fixed += u.fixed;
+                    }).collect();
+                    let same = |c: u32| comps.binary_search(&c).ok().and_then(|j| alike[j]);
+                    let u = USCRATCH.with_borrow_mut(|us| crate::direct::prepare_union(&light_plane, &at, &occluders, &closed, same, |i, e| t.neighbour(i, e), tile.scale, &mut us.marks));
+                    fixed += u.fixed();
                     dynamic += u.dynamic() as u64;
                     fixed_edges += u.edges() as u64;
                     prep = Some(u);
