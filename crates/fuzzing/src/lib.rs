@@ -445,6 +445,17 @@ pub fn ao(data: &[u8]) {
         let (oa, ob, oc) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi), c.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
         assert!((oa - ob).abs() <= 1e-6 && (oa - oc).abs() <= 1e-6, "trees disagree at {x}: {oa} (mesh events) {ob} (first hits) {oc} (settled)");
+        // Without a tree: the union of the parts within δ, with and without whole faces.
+        if params.settles() {
+            use linespace_render::ao_direct::{occlusion_union, Mesh};
+            let scale = span * 2f64.sqrt() + delta;
+            let mut s = linespace_render::direct::UnionScratch::default();
+            let mesh = Mesh { topology: &topo, triangle: &|i| shifted[i as usize] };
+            for m in [None, Some(mesh)] {
+                let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, false, &mut s).expect("not on trial");
+                assert!((oa - u).abs() <= 1e-6, "the union disagrees with the trees at {x} (whole faces: {}): {u} against {oa}", m.is_some());
+            }
+        }
     }
     // Points exactly where an occluder meets the floor: an occluder seen edge on from them is
     // cut out of different rays by different trees (which rays it "hides" there is a choice of

@@ -47,12 +47,16 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
     let to3 = |q: DVec2| c0 + u * q.x + w * q.y;
     let p2: SmallVec<[DVec2; 8]> = poly.v.iter().map(|p| to2(*p)).collect();
 
-    let mut out: SmallVec<[DVec2; 16]> = SmallVec::new();
+    // Vertices kept are the polygon's own, and a crossing is computed in 3D from the edge's
+    // ends in a canonical order: a polygon sharing an edge with another (a mesh's neighbours)
+    // gets the same vertices on it bit for bit, so that unions of such parts can cancel the
+    // shared pieces exactly (`render::ao_direct`).
+    let mut out: SmallVec<[DVec3; 16]> = SmallVec::new();
     // Angle where the boundary last left the disc (an arc starts there), and where it first
     // entered it (the closing arc ends there).
     let mut exit: Option<f64> = None;
     let mut first_entry: Option<(usize, f64)> = None;
-    let arc = |out: &mut SmallVec<[DVec2; 16]>, from: f64, to: f64| {
+    let arc = |out: &mut SmallVec<[DVec3; 16]>, from: f64, to: f64| {
         let span = (to - from).rem_euclid(TAU);
         let steps = (span / ARC_STEP).ceil() as usize;
         // An entry at the point of the last exit (a vertex on the circle) makes no arc, even
@@ -73,17 +77,21 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         };
         for s in 1..steps {
             let a = from + d * s as f64;
-            out.push(DVec2::new(a.cos(), a.sin()) * rho);
+            out.push(to3(DVec2::new(a.cos(), a.sin()) * rho));
         }
+    };
+    let angle = |p: DVec3| {
+        let q = to2(p);
+        q.y.atan2(q.x)
     };
     let mut crossings = 0;
     // Each vertex is inside or outside by one test, and every change along an edge makes one
     // crossing (its root clamped to the edge): a vertex on the circle, which rounding may put
     // on either side, can then neither lose nor duplicate a crossing (found by fuzzing: such a
     // vertex used to drop the entry and with it part of the polygon).
-    let inside: SmallVec<[bool; 8]> = p2.iter().map(|a| a.length_squared() <= rd2).collect();
+    let inside: SmallVec<[bool; 8]> = poly.v.iter().map(|p| (*p - center).length_squared() <= r2).collect();
     for i in 0..k {
-        let (a, b) = (p2[i], p2[(i + 1) % k]);
+        let (a, b) = (poly.v[i], poly.v[(i + 1) % k]);
         let (ia, ib) = (inside[i], inside[(i + 1) % k]);
         if ia {
             out.push(a);
@@ -91,19 +99,23 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         if ia && ib {
             continue;
         }
-        let e = b - a;
+        // The edge from its canonical start (the smaller of its ends, coordinates compared in
+        // order) to its other end.
+        let flip = (b.x, b.y, b.z) < (a.x, a.y, a.z);
+        let (s0, s1) = if flip { (b, a) } else { (a, b) };
+        let e = s1 - s0;
         let qa = e.length_squared();
         if qa == 0.0 {
             continue;
         }
-        let qb = a.dot(e);
-        let qc = a.length_squared() - rd2;
+        let qb = (s0 - center).dot(e);
+        let qc = (s0 - center).length_squared() - r2;
         let disc = qb * qb - qa * qc;
         if !ia && !ib && !(disc > 0.0) {
             continue;
         }
         let sq = disc.max(0.0).sqrt();
-        let (r1, r2) = ((-qb - sq) / qa, (-qb + sq) / qa);
+        let (c1, c2) = ((-qb - sq) / qa, (-qb + sq) / qa);
         // Both ends outside: the edge passes through the disc where its chord [r1, r2] overlaps
         // the edge by more than a sliver. Not "both roots on the edge": an end on the circle
         // (classed outside by rounding) puts a root at 0 or 1 on either side, and an edge
@@ -111,12 +123,15 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
         // by fuzzing). The sliver bound (PASS_REL of the radius) is above the √ε chord that
         // rounding makes where an edge touches the circle at an end, and the circular segment
         // it can drop is of area ~ PASS_REL³ r².
-        if !ia && !ib && !((r2.min(1.0) - r1.max(0.0)) * qa.sqrt() > PASS_REL * rd) {
+        if !ia && !ib && !((c2.min(1.0) - c1.max(0.0)) * qa.sqrt() > PASS_REL * rd) {
             continue;
         }
+        let at = |t: f64| s0 + e * t.clamp(0.0, 1.0);
+        // Entry and exit along a → b: the canonical edge's first and second root, swapped when
+        // it runs the other way.
+        let (entry, leave) = if flip { (at(c2), at(c1)) } else { (at(c1), at(c2)) };
         if !ia {
-            let p = a + e * r1.clamp(0.0, 1.0);
-            let ang = p.y.atan2(p.x);
+            let ang = angle(entry);
             match exit.take() {
                 Some(from) => arc(&mut out, from, ang),
                 None => {
@@ -125,13 +140,12 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
                     }
                 }
             }
-            out.push(p);
+            out.push(entry);
             crossings += 1;
         }
         if !ib {
-            let p = a + e * r2.clamp(0.0, 1.0);
-            out.push(p);
-            exit = Some(p.y.atan2(p.x));
+            out.push(leave);
+            exit = Some(angle(leave));
             crossings += 1;
         }
     }
@@ -161,14 +175,14 @@ pub fn clip_to_ball(poly: &Polygon, center: DVec3, radius: f64) -> Option<Polygo
     }
     if let (Some(from), Some((at, to))) = (exit, first_entry) {
         // The arc from the last exit to the first entry closes the boundary before `at`.
-        let mut tail: SmallVec<[DVec2; 16]> = SmallVec::new();
+        let mut tail: SmallVec<[DVec3; 16]> = SmallVec::new();
         arc(&mut tail, from, to);
         out.insert_many(at, tail);
     }
     if out.len() < 3 {
         return None;
     }
-    Some(Polygon { v: out.into_iter().map(to3).collect() })
+    Some(Polygon { v: out.into_iter().collect() })
 }
 
 #[cfg(test)]

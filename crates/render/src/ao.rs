@@ -298,6 +298,38 @@ pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query],
     tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.len())
 }
 
+/// Whether a tile is answered without a tree, by the union of what lies within δ
+/// ([`crate::ao_direct`]); `LINESPACE_AO_UNION` = 1 forces it, 0 forbids it.
+fn union_tile(bvh: &SceneBvh, tile: &AoTile, opts: &ShadeOptions) -> bool {
+    match std::env::var("LINESPACE_AO_UNION").ok().as_deref() {
+        Some("1") => true,
+        Some("0") => false,
+        _ => opts.direct_points > 0 && tile.cands.len() >= AO_UNION_MIN && interior_share(bvh, &tile.cands) >= AO_UNION_INTERIOR,
+    }
+}
+
+/// The share of the candidates (sorted) that are mesh triangles with their three neighbours
+/// among the candidates: faces none of whose edges bounds the candidates' surface.
+fn interior_share(bvh: &SceneBvh, cands: &[u32]) -> f64 {
+    let topo = bvh.topology(has_plane);
+    let n = cands.iter().filter(|&&i| (0..3).all(|k| topo.neighbour(i, k).is_some_and(|(j, _)| cands.binary_search(&j).is_ok()))).count();
+    n as f64 / cands.len().max(1) as f64
+}
+
+/// Whether `LINESPACE_AO_UNION=1` forces the union on every tile (no trial).
+fn forced_union() -> bool {
+    std::env::var("LINESPACE_AO_UNION").ok().as_deref() == Some("1")
+}
+
+/// Tiles with at least this many candidates try the union of what lies within δ on their
+/// first point ([`crate::ao_direct::occlusion_union`] on trial) when at least
+/// [`AO_UNION_INTERIOR`] of them are interior mesh faces; others go to a tree.
+pub const AO_UNION_MIN: usize = 1024;
+/// See [`AO_UNION_MIN`]. Measured at 160×90 (tiles past 1,024 candidates): the dragon's tiles
+/// that passed the trial have 84–99% interior faces (median 95%), Conference's that declined
+/// 50–94% (median 77%, 320 of 332 below 85%); skipping those trials saved ~10% of its run.
+pub const AO_UNION_INTERIOR: f64 = 0.85;
+
 fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     // Work units: the receiver groups (in `groups` order; see `ShadeOptions::units`).
     let groups = groups(scene, queries);
@@ -338,8 +370,59 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             }
             return res;
         }
-        let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
+        if params.settles() && union_tile(bvh, tile, opts) {
+            // The candidates as they are (no coplanar merge: the union's whole faces are
+            // scene triangles).
+            let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
+            // Without a tree: the union of what lies within δ, point by point.
+            thread_local! {
+                static SCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
+            }
+            let c = tile.region.iter().fold(DVec3::ZERO, |a, v| a + *v) / tile.region.len() as f64;
+            let scale = tile.region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + ao.delta;
+            let t2 = Instant::now();
+            let trial = !forced_union();
+            let triangle = |i: u32| scene.triangle(i as usize);
+            let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: &triangle });
+            let done = SCRATCH.with(|s| {
+                let s = &mut *s.borrow_mut();
+                for (k, &qi) in tile.points.iter().enumerate() {
+                    let (x, n) = point(qi);
+                    match crate::ao_direct::occlusion_union(x, n, &occluders, mesh, ao.delta, ao.weighting, scale, trial && k == 0, s) {
+                        Some(v) => res.push((qi, v as f32)),
+                        None => return false,
+                    }
+                }
+                true
+            });
+            if !done {
+                res.clear();
+                total.lock().expect("stats lock").direct_union_declined += 1;
+            } else {
+            if let Some(p) = &opts.progress {
+                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+            }
+            let mut t = total.lock().expect("stats lock");
+            t.time_select_seconds += tile.select_seconds;
+            t.time_init_seconds += (t2 - t1).as_secs_f64();
+            t.time_query_seconds += t2.elapsed().as_secs_f64();
+            t.direct_points += tile.points.len() as u64;
+            t.direct_union_points += tile.points.len() as u64;
+            t.direct_tiles += 1;
+            t.per_tree.push(crate::stats::TreeRow {
+                triangle: tile.triangle,
+                points: tile.points.len() as u32,
+                occluders: occluders.len() as u32,
+                seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
+                seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
+                direct: true,
+                ..Default::default()
+            });
+            return res;
+            }
+        }
         let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
+        let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
         let region = Polygon::from_slice(&tile.region);
         let occ = occluders.iter().map(|(i, v)| (*i, v));
         let mut tree = if opts.settle_near && opts.mesh_events && params.settles() {

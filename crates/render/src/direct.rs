@@ -307,7 +307,7 @@ pub fn irradiance(
 /// A 2D point of the light's plane as the key of exact equality (its coordinates' bits),
 /// hashed as one word (the standard `[u64; 2]` hash feeds its bytes one by one to the hasher).
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-struct Key([u64; 2]);
+pub(crate) struct Key([u64; 2]);
 
 impl std::hash::Hash for Key {
     #[inline]
@@ -318,7 +318,7 @@ impl std::hash::Hash for Key {
 
 /// An edge between two keys (the smaller first), hashed as one word.
 #[derive(Clone, Copy, PartialEq, Eq)]
-struct EdgeKey(Key, Key);
+pub(crate) struct EdgeKey(Key, Key);
 
 impl std::hash::Hash for EdgeKey {
     #[inline]
@@ -337,7 +337,7 @@ fn key(p: [f64; 2]) -> Key {
 
 /// A fast hasher for [`Key`] pairs (the standard one's DoS resistance is not needed here).
 #[derive(Default, Clone, Copy)]
-struct KeyHasher(u64);
+pub(crate) struct KeyHasher(u64);
 
 impl std::hash::Hasher for KeyHasher {
     #[inline]
@@ -360,7 +360,7 @@ impl std::hash::Hasher for KeyHasher {
     }
 }
 
-type KeyMap<K, V> = std::collections::HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
+pub(crate) type KeyMap<K, V> = std::collections::HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
 
 /// Edges by their start: each end with its multiplicity.
 type Outgoing = KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>;
@@ -372,16 +372,23 @@ pub struct UnionScratch {
     pub culled: u64,
     /// Directed edges of the occluders' projections with their multiplicity (an edge and its
     /// reverse cancel).
-    edges: KeyMap<EdgeKey, i32>,
+    pub(crate) edges: KeyMap<EdgeKey, i32>,
     /// The edges left, by their start.
     out: Outgoing,
     /// The points edges start from, the loops chained from them, the loop being chained.
     starts: Vec<Key>,
-    loops: Vec<Vec<[f64; 2]>>,
+    pub(crate) loops: Vec<Vec<[f64; 2]>>,
     ring: Vec<[f64; 2]>,
     clip: Vec<[f64; 2]>,
     /// The faces of the tile being prepared ([`prepare_union`]).
     pub marks: FaceMarks,
+    /// The occluders' parts within δ of an ambient-occlusion point, in its tangent frame
+    /// ([`crate::ao_direct`]).
+    pub(crate) parts: Vec<SmallVec<[[f64; 3]; 8]>>,
+    /// Of the occluders, the whole faces, their edges left and the loops chained from them.
+    pub(crate) whole: Vec<u32>,
+    pub(crate) edges3: crate::ao_direct::Edges3,
+    pub(crate) loops3: Vec<Vec<[f64; 3]>>,
 }
 
 /// A tile's first point tries [`irradiance_union`] with `trial`: with fewer edges than this
@@ -521,7 +528,7 @@ pub struct FaceMarks {
 }
 
 impl FaceMarks {
-    fn next(&mut self) {
+    pub(crate) fn next(&mut self) {
         self.stamp = self.stamp.wrapping_add(1);
         if self.stamp == 0 {
             self.marks.iter_mut().for_each(|m| m.0 = 0);
@@ -529,7 +536,7 @@ impl FaceMarks {
         }
     }
 
-    fn set(&mut self, id: u32, c: i8) {
+    pub(crate) fn set(&mut self, id: u32, c: i8) {
         let i = id as usize;
         if i >= self.marks.len() {
             self.marks.resize((i + 1).max(2 * self.marks.len()), (0, 0));
@@ -538,7 +545,7 @@ impl FaceMarks {
     }
 
     #[inline]
-    fn get(&self, id: u32) -> Option<i8> {
+    pub(crate) fn get(&self, id: u32) -> Option<i8> {
         self.marks.get(id as usize).filter(|m| m.0 == self.stamp).map(|m| m.1)
     }
 }
@@ -673,7 +680,7 @@ pub fn prepare_union(
 /// Add `n` times the edge from `a` to `b` to the sum (an edge and its reverse cancel; cancelled
 /// edges leave the map, which holds only the edges still open).
 #[inline]
-fn add_edge(edges: &mut KeyMap<EdgeKey, i32>, a: [f64; 2], b: [f64; 2], n: i32) {
+pub(crate) fn add_edge(edges: &mut KeyMap<EdgeKey, i32>, a: [f64; 2], b: [f64; 2], n: i32) {
     let (ka, kb) = (key(a), key(b));
     if ka == kb {
         return;
@@ -895,32 +902,7 @@ pub fn irradiance_union(
     if total == 0 {
         return Some(lambert_of(&mut std::iter::once(&lv[..])));
     }
-    s.loops.clear();
-    s.starts.clear();
-    s.starts.extend(s.out.keys().copied());
-    for &st in &s.starts {
-        loop {
-            // Pop one edge from `st`, then follow until back at `st`.
-            let Some(first) = pop_edge(&mut s.out, st) else { break };
-            s.ring.clear();
-            let start_pt = point_of(st);
-            s.ring.push(start_pt);
-            let mut cur = first;
-            while key(cur) != st {
-                s.ring.push(cur);
-                match pop_edge(&mut s.out, key(cur)) {
-                    Some(next) => cur = next,
-                    None => break,
-                }
-            }
-            // Clipped to the rectangle: the faces taken once for the tile are not (Sutherland–
-            // Hodgman keeps the winding number inside a convex window, whatever the loop).
-            clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
-            if s.ring.len() >= 3 {
-                s.loops.push(std::mem::take(&mut s.ring));
-            }
-        }
-    }
+    chain_loops(s, lo, hi);
     let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
     let adapter = FloatPointAdapter::<[f64; 2], i64>::new_conservative(rect);
     let mut ov = FloatOverlay::with_adapter(adapter, total as usize + lv.len());
@@ -930,6 +912,52 @@ pub fn irradiance_union(
     }
     let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
     Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+}
+
+/// The edges of `s.out` chained into closed loops (every point has as many edges in as out),
+/// each clipped to the rectangle `lo..hi`, into `s.loops` (`s.out` is left empty). The faces a
+/// tile takes once are not clipped before: Sutherland–Hodgman keeps the winding number inside
+/// a convex window, whatever the loop.
+pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
+    s.loops.clear();
+    s.starts.clear();
+    s.starts.extend(s.out.keys().copied());
+    for &st in &s.starts {
+        loop {
+            // Pop one edge from `st`, then follow until back at `st`.
+            let Some(first) = pop_edge(&mut s.out, st) else { break };
+            s.ring.clear();
+            s.ring.push(point_of(st));
+            let mut cur = first;
+            while key(cur) != st {
+                s.ring.push(cur);
+                match pop_edge(&mut s.out, key(cur)) {
+                    Some(next) => cur = next,
+                    None => break,
+                }
+            }
+            clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
+            if s.ring.len() >= 3 {
+                s.loops.push(std::mem::take(&mut s.ring));
+            }
+        }
+    }
+}
+
+/// The edges of `s.edges` with a non-zero multiplicity into `s.out` by their start (an edge
+/// of multiplicity −n as its reverse n times); returns the sum of the multiplicities.
+pub(crate) fn outgoing(s: &mut UnionScratch) -> u32 {
+    s.out.clear();
+    let mut total = 0u32;
+    for (&EdgeKey(ka, kb), &n) in &s.edges {
+        if n > 0 {
+            s.out.entry(ka).or_default().push((point_of(kb), n as u32));
+        } else if n < 0 {
+            s.out.entry(kb).or_default().push((point_of(ka), n.unsigned_abs()));
+        }
+        total += n.unsigned_abs();
+    }
+    total
 }
 
 /// Clip the closed loop `r` to the rectangle `lo..hi` (Sutherland–Hodgman; new vertices put on

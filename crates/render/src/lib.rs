@@ -6,6 +6,7 @@
 //! ([`ao`]) in the same framework with the visibility tree of Chapter 3.
 
 pub mod ao;
+pub mod ao_direct;
 pub mod bake;
 pub use linespace_visibility::ao::DepthLimit;
 pub mod camera;

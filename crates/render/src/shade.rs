@@ -108,7 +108,8 @@ pub struct ShadeOptions {
     pub narrow_parts: bool,
     /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
     /// light minus the cone through each candidate; see the `direct` module). 0: every tile
-    /// grows a tree, as in the thesis; the values agree to rounding.
+    /// grows a tree, as in the thesis; the values agree to rounding. Ambient occlusion: 0 also
+    /// turns off the union within δ of tiles under tessellated meshes (`ao_direct`).
     pub direct_points: usize,
     /// Exact soft shadows, tiles answered without a tree: a point skips the triangles it sees
     /// from behind on closed, consistently wound surfaces when it and the light lie outside

@@ -62,16 +62,22 @@ pub struct ShadeStats {
     /// Exact soft shadows: trees built as silhouette trees (all of them with
     /// `--occluders silhouettes`, those with few event edges with `auto`).
     pub trees_silhouettes: usize,
-    /// Exact soft shadows: points answered without a tree (tiles of at most
-    /// `ShadeOptions::direct_points` points; see the `direct` module), and their tiles.
+    /// Points answered without a tree, and their tiles (soft shadows: tiles of at most
+    /// `ShadeOptions::direct_points` points, see the `direct` module; ambient occlusion:
+    /// tiles answered by the union, see `ao_direct`).
     pub direct_points: u64,
     pub direct_tiles: u64,
     /// Of their candidates, the triangles skipped as seen from behind on closed surfaces
     /// (summed over points; `ShadeOptions::cull_closed`).
     pub direct_culled: u64,
     /// Of those points, the ones answered by the union of the occluders' projections (their
-    /// silhouettes; `direct::irradiance_union`), the others cone by cone.
+    /// silhouettes; `direct::irradiance_union`; for ambient occlusion, of their parts within
+    /// δ, `ao_direct::occlusion_union`), the others cone by cone.
     pub direct_union_points: u64,
+    /// Ambient occlusion: tiles whose first point declined the union of what lies within δ
+    /// (too few of its edges cancel; `ao_direct::occlusion_union` on trial), then given a tree.
+    /// Their points are not among `direct_points`.
+    pub direct_union_declined: u64,
     /// Of their tiles, those prepared once for the union (`direct::prepare_union`); their
     /// faces taken once for the tile and point by point, and the edges each point projects
     /// for the faces taken once (summed over those tiles).
