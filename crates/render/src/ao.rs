@@ -304,7 +304,10 @@ fn union_tile(bvh: &SceneBvh, tile: &AoTile, opts: &ShadeOptions) -> bool {
     match std::env::var("LINESPACE_AO_UNION").ok().as_deref() {
         Some("1") => true,
         Some("0") => false,
-        _ => opts.direct_points > 0 && tile.cands.len() >= AO_UNION_MIN && interior_share(bvh, &tile.cands) >= AO_UNION_INTERIOR,
+        _ => {
+            let knob = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+            opts.direct_points > 0 && tile.cands.len() as f64 >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN as f64) && interior_share(bvh, &tile.cands) >= knob("LINESPACE_AO_UNION_INTERIOR", AO_UNION_INTERIOR)
+        }
     }
 }
 
