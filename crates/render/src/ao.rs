@@ -298,15 +298,24 @@ pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query],
     tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.len())
 }
 
-/// Whether a tile is answered without a tree, by the union of what lies within δ
-/// ([`crate::ao_direct`]); `LINESPACE_AO_UNION` = 1 forces it, 0 forbids it.
-fn union_tile(bvh: &SceneBvh, tile: &AoTile, opts: &ShadeOptions) -> bool {
+/// How a tile is answered: `None` by a tree, `Some(trial)` without a tree, by the union of
+/// what lies within δ ([`crate::ao_direct`]), on trial on its first point or not.
+/// `LINESPACE_AO_UNION` = 1 forces the union everywhere (no trial), 0 forbids it.
+fn union_tile(bvh: &SceneBvh, tile: &AoTile, opts: &ShadeOptions) -> Option<bool> {
+    let knob = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
     match std::env::var("LINESPACE_AO_UNION").ok().as_deref() {
-        Some("1") => true,
-        Some("0") => false,
+        Some("1") => Some(false),
+        Some("0") => None,
+        _ if opts.direct_points == 0 => None,
         _ => {
-            let knob = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
-            opts.direct_points > 0 && tile.cands.len() as f64 >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN as f64) && interior_share(bvh, &tile.cands) >= knob("LINESPACE_AO_UNION_INTERIOR", AO_UNION_INTERIOR)
+            let n = tile.cands.len() as f64;
+            if n >= knob("LINESPACE_AO_UNION_HUGE", AO_UNION_HUGE as f64) {
+                Some(false)
+            } else if n >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN as f64) && interior_share(bvh, &tile.cands) >= knob("LINESPACE_AO_UNION_INTERIOR", AO_UNION_INTERIOR) {
+                Some(true)
+            } else {
+                None
+            }
         }
     }
 }
@@ -319,10 +328,14 @@ fn interior_share(bvh: &SceneBvh, cands: &[u32]) -> f64 {
     n as f64 / cands.len().max(1) as f64
 }
 
-/// Whether `LINESPACE_AO_UNION=1` forces the union on every tile (no trial).
-fn forced_union() -> bool {
-    std::env::var("LINESPACE_AO_UNION").ok().as_deref() == Some("1")
-}
+/// Tiles with at least this many candidates go by the union of what lies within δ without a
+/// trial, whatever their faces (tiling has split them down to single points): a tree over
+/// them costs as much or more, and its memory grows with them. Same binary, 320×180, δ of
+/// the scene: Conference δ 100 16.4 / 17.5 s without this rule, 13.6 s at 2,048, 14.3 s at
+/// 4,096, 13.9 s at 16,384 (peak tree 192 → 14 / 36 / 36 MB: its points with 164 k candidates
+/// took 0.7–1 s each by a tree); Sibenik δ 2 and Sponza δ 1 within noise (Sibenik's peak tree
+/// 7.0 → 3.5 MB).
+pub const AO_UNION_HUGE: usize = 2048;
 
 /// Tiles with at least this many candidates try the union of what lies within δ on their
 /// first point ([`crate::ao_direct::occlusion_union`] on trial) when at least
@@ -373,7 +386,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             }
             return res;
         }
-        if params.settles() && union_tile(bvh, tile, opts) {
+        if let Some(trial) = union_tile(bvh, tile, opts).filter(|_| params.settles()) {
             // The candidates as they are (no coplanar merge: the union's whole faces are
             // scene triangles).
             let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
@@ -384,7 +397,6 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let c = tile.region.iter().fold(DVec3::ZERO, |a, v| a + *v) / tile.region.len() as f64;
             let scale = tile.region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + ao.delta;
             let t2 = Instant::now();
-            let trial = !forced_union();
             let triangle = |i: u32| scene.triangle(i as usize);
             let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: &triangle });
             let done = SCRATCH.with(|s| {

@@ -20,7 +20,7 @@
 //! [`clip_to_ball`] (the same area-preserving chords). Same values as the tile's tree to
 //! rounding and the chords' placement (the tests of this module).
 
-use crate::direct::{add_edge, chain_loops, outgoing, UnionScratch};
+use crate::direct::{add_edge, chain_loops, clip_to_window, orient_positively, outgoing, window_point, window_side, Tagged, UnionScratch};
 use linespace_geom::ball::clip_to_ball;
 use linespace_geom::lambert::edge_term;
 use linespace_geom::plane::Plane;
@@ -56,17 +56,6 @@ impl CubeFace {
     #[inline]
     fn hom(&self, p: &[f64; 3]) -> [f64; 3] {
         self.axes.map(|(i, s)| s * p[i])
-    }
-
-    /// The rectangle's sides as functions of (X, Y, W), inside where positive.
-    #[inline]
-    fn side(&self, k: usize, h: &[f64; 3]) -> f64 {
-        match k {
-            0 => h[0] - self.lo[0] * h[2],
-            1 => self.hi[0] * h[2] - h[0],
-            2 => h[1] - self.lo[1] * h[2],
-            _ => self.hi[1] * h[2] - h[1],
-        }
     }
 
     /// The direction (tangent frame, not unit) of the face's point (X, Y).
@@ -114,7 +103,7 @@ pub struct Mesh<'a> {
 ///
 /// With `mesh`, a scene triangle given as it is, wholly within δ and well above the tangent
 /// plane, is *whole*: its projection is its boundary seen from x, +1 or −1 times its edges in
-/// the scene's winding (as it is seen from the front or from behind). An edge between two
+/// the scene's winding (+1 when they wind positively around x: seen from behind). An edge between two
 /// whole faces sums both multiples once (through the topology), and only edges whose sum is
 /// not zero are kept: chained into closed loops in 3D, each loop is clipped to each face's
 /// pyramid (Sutherland–Hodgman keeps the winding number inside a convex window: the loops lie
@@ -215,8 +204,8 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         }
         chain_loops3(s);
     }
-    let mut hv: SmallVec<[([f64; 3], u8); 16]> = SmallVec::new();
-    let mut tmp: SmallVec<[([f64; 3], u8); 16]> = SmallVec::new();
+    let mut hv: Tagged = SmallVec::new();
+    let mut tmp: Tagged = SmallVec::new();
     let mut ring: Vec<[f64; 2]> = Vec::new();
     let mut sum = 0.0;
     let (mut projected_all, mut left_all) = (3 * s.whole.len(), 0usize);
@@ -224,21 +213,11 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
     for (fi, f) in faces.iter().enumerate() {
         s.edges.clear();
         for o in &s.parts {
-            if !clip_project(f, o, &mut hv, &mut tmp, &mut ring) {
-                continue;
-            }
             // Positive orientation in the face's frame.
-            let k = ring.len();
-            let area: f64 = (0..k).map(|j| {
-                let (a, b) = (ring[j], ring[(j + 1) % k]);
-                a[0] * b[1] - a[1] * b[0]
-            }).sum();
-            if area == 0.0 {
+            if !clip_project(f, o, &mut hv, &mut tmp, &mut ring) || !orient_positively(&mut ring) {
                 continue;
             }
-            if area < 0.0 {
-                ring.reverse();
-            }
+            let k = ring.len();
             projected_all += k;
             for j in 0..k {
                 add_edge(&mut s.edges, ring[j], ring[(j + 1) % k], 1);
@@ -309,48 +288,19 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
     Some(sum.min(1.0))
 }
 
-/// The closed polyline `pts` (tangent frame) clipped to the pyramid over face `f`
-/// (Sutherland–Hodgman in homogeneous coordinates, the new vertices tagged with the side they
-/// lie on and put on it exactly) and projected, into `ring`; `false` when nothing is left.
-fn clip_project(f: &CubeFace, pts: &[[f64; 3]], hv: &mut SmallVec<[([f64; 3], u8); 16]>, tmp: &mut SmallVec<[([f64; 3], u8); 16]>, ring: &mut Vec<[f64; 2]>) -> bool {
+/// The closed polyline `pts` (tangent frame) clipped to the pyramid over face `f` (the new
+/// vertices put on its sides exactly) and projected, into `ring`; `false` when nothing is left.
+fn clip_project(f: &CubeFace, pts: &[[f64; 3]], hv: &mut Tagged, tmp: &mut Tagged, ring: &mut Vec<[f64; 2]>) -> bool {
     hv.clear();
     hv.extend(pts.iter().map(|p| (f.hom(p), 0u8)));
-    if hv.iter().all(|h| h.0[2] <= 0.0) || (0..4).any(|k| hv.iter().all(|h| f.side(k, &h.0) < 0.0)) {
+    if hv.iter().all(|h| h.0[2] <= 0.0) || (0..4).any(|k| hv.iter().all(|h| window_side(f.lo, f.hi, k, &h.0) < 0.0)) {
         return false;
     }
-    for k in 0..4 {
-        if hv.iter().all(|h| f.side(k, &h.0) >= 0.0) {
-            continue;
-        }
-        tmp.clear();
-        let m = hv.len();
-        for j in 0..m {
-            let (a, b) = (hv[j], hv[(j + 1) % m]);
-            let (fa, fb) = (f.side(k, &a.0), f.side(k, &b.0));
-            if fa >= 0.0 {
-                tmp.push(a);
-            }
-            if (fa >= 0.0) != (fb >= 0.0) {
-                let t = fa / (fa - fb);
-                let q = [a.0[0] + t * (b.0[0] - a.0[0]), a.0[1] + t * (b.0[1] - a.0[1]), a.0[2] + t * (b.0[2] - a.0[2])];
-                tmp.push((q, (a.1 & b.1) | (1 << k)));
-            }
-        }
-        std::mem::swap(hv, tmp);
-        if hv.len() < 3 {
-            return false;
-        }
-    }
-    if hv.iter().any(|h| !(h.0[2] > 0.0)) {
+    if !clip_to_window(hv, tmp, f.lo, f.hi) || hv.iter().any(|h| !(h.0[2] > 0.0)) {
         return false;
     }
     ring.clear();
-    ring.extend(hv.iter().map(|(h, tag)| {
-        let (a, b) = (h[0] / h[2], h[1] / h[2]);
-        let a = if tag & 1 != 0 { f.lo[0] } else if tag & 2 != 0 { f.hi[0] } else { a };
-        let b = if tag & 4 != 0 { f.lo[1] } else if tag & 8 != 0 { f.hi[1] } else { b };
-        [a, b]
-    }));
+    ring.extend(hv.iter().map(|(h, tag)| window_point(f.lo, f.hi, [h[0] / h[2], h[1] / h[2]], *tag)));
     true
 }
 

@@ -457,12 +457,7 @@ impl Frame {
     /// The rectangle's sides as functions of (X, Y, W), inside where positive.
     #[inline]
     fn side(&self, k: usize, h: &[f64; 3]) -> f64 {
-        match k {
-            0 => h[0] - self.lo[0] * h[2],
-            1 => self.hi[0] * h[2] - h[0],
-            2 => h[1] - self.lo[1] * h[2],
-            _ => self.hi[1] * h[2] - h[1],
-        }
+        window_side(self.lo, self.hi, k, h)
     }
 
     /// Whether the points (homogeneous coordinates) all lie outside one side of the pyramid.
@@ -744,8 +739,8 @@ pub fn irradiance_union(
     let band = COPLANAR_REL_EPS * scale;
     let xband = band * xp.n.length();
     let band_l = linespace_geom::tolerance::band_plane;
-    let mut hv: SmallVec<[([f64; 3], u8); 12]> = SmallVec::new();
-    let mut tmp: SmallVec<[([f64; 3], u8); 12]> = SmallVec::new();
+    let mut hv: Tagged = SmallVec::new();
+    let mut tmp: Tagged = SmallVec::new();
 
     let ml = 2.0 * (band + PLANE_REL_EPS * scale) * lp.n.length();
     s.edges.clear();
@@ -764,7 +759,7 @@ pub fn irradiance_union(
             projected += 3 * t.faces.iter().filter(|&&i| !outside(&occluders[i as usize].1)).count() as u64;
         }
     }
-    let mut ring: SmallVec<[[f64; 2]; 12]> = SmallVec::new();
+    let mut ring: Vec<[f64; 2]> = Vec::new();
     let mut every = 0..occluders.len() as u32;
     let mut dynamic = prep.map(|t| t.dynamic.iter().copied());
     let list: &mut dyn Iterator<Item = u32> = match &mut dynamic {
@@ -808,53 +803,15 @@ pub fn irradiance_union(
         if !(av.length() > AREA_REL_EPS * scale * scale) || through_x(&poly, av, scale) {
             continue;
         }
-        // Clipped to the rectangle (Sutherland–Hodgman in homogeneous coordinates), the new
-        // vertices tagged with the side they lie on, to be put on it exactly.
-        for k in 0..4 {
-            if hv.iter().all(|h| f.side(k, &h.0) >= 0.0) {
-                continue;
-            }
-            tmp.clear();
-            let n = hv.len();
-            for j in 0..n {
-                let (a, b) = (hv[j], hv[(j + 1) % n]);
-                let (fa, fb) = (f.side(k, &a.0), f.side(k, &b.0));
-                if fa >= 0.0 {
-                    tmp.push(a);
-                }
-                if (fa >= 0.0) != (fb >= 0.0) {
-                    let t = fa / (fa - fb);
-                    let q = [a.0[0] + t * (b.0[0] - a.0[0]), a.0[1] + t * (b.0[1] - a.0[1]), a.0[2] + t * (b.0[2] - a.0[2])];
-                    tmp.push((q, (a.1 & b.1) | (1 << k)));
-                }
-            }
-            std::mem::swap(&mut hv, &mut tmp);
-            if hv.len() < 3 {
-                break;
-            }
-        }
-        if hv.len() < 3 {
+        if !clip_to_window(&mut hv, &mut tmp, lo, hi) {
             continue;
         }
         ring.clear();
-        ring.extend(hv.iter().map(|(h, tag)| {
-            let [a, b] = f.point(h);
-            let a = if tag & 1 != 0 { lo[0] } else if tag & 2 != 0 { hi[0] } else { a };
-            let b = if tag & 4 != 0 { lo[1] } else if tag & 8 != 0 { hi[1] } else { b };
-            [a, b]
-        }));
-        // Positive orientation in the plane's frame.
-        let k = ring.len();
-        let area: f64 = (0..k).map(|j| {
-            let (a, b) = (ring[j], ring[(j + 1) % k]);
-            a[0] * b[1] - a[1] * b[0]
-        }).sum();
-        if area == 0.0 {
+        ring.extend(hv.iter().map(|(h, tag)| window_point(lo, hi, f.point(h), *tag)));
+        if !orient_positively(&mut ring) {
             continue;
         }
-        if area < 0.0 {
-            ring.reverse();
-        }
+        let k = ring.len();
         projected += k as u64;
         for j in 0..k {
             add_edge(&mut s.edges, ring[j], ring[(j + 1) % k], 1);
@@ -912,6 +869,73 @@ pub fn irradiance_union(
     }
     let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
     Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+}
+
+/// Vertices in homogeneous coordinates of a projection, each tagged with the sides of the
+/// window it was put on by clipping (bit k: side k of [`window_side`]).
+pub(crate) type Tagged = SmallVec<[([f64; 3], u8); 16]>;
+
+/// The sides of the window `lo..hi` as functions of homogeneous coordinates (X, Y, W),
+/// inside where positive (with W > 0: the pyramid from the origin over the window).
+#[inline]
+pub(crate) fn window_side(lo: [f64; 2], hi: [f64; 2], k: usize, h: &[f64; 3]) -> f64 {
+    match k {
+        0 => h[0] - lo[0] * h[2],
+        1 => hi[0] * h[2] - h[0],
+        2 => h[1] - lo[1] * h[2],
+        _ => hi[1] * h[2] - h[1],
+    }
+}
+
+/// The closed polyline `hv` clipped to the pyramid over the window `lo..hi`
+/// (Sutherland–Hodgman in homogeneous coordinates, linear in the points), the new vertices
+/// tagged with the side they lie on; `tmp` a scratch buffer. `false` when nothing is left.
+pub(crate) fn clip_to_window(hv: &mut Tagged, tmp: &mut Tagged, lo: [f64; 2], hi: [f64; 2]) -> bool {
+    for k in 0..4 {
+        if hv.iter().all(|h| window_side(lo, hi, k, &h.0) >= 0.0) {
+            continue;
+        }
+        tmp.clear();
+        let n = hv.len();
+        for j in 0..n {
+            let (a, b) = (hv[j], hv[(j + 1) % n]);
+            let (fa, fb) = (window_side(lo, hi, k, &a.0), window_side(lo, hi, k, &b.0));
+            if fa >= 0.0 {
+                tmp.push(a);
+            }
+            if (fa >= 0.0) != (fb >= 0.0) {
+                let t = fa / (fa - fb);
+                let q = [a.0[0] + t * (b.0[0] - a.0[0]), a.0[1] + t * (b.0[1] - a.0[1]), a.0[2] + t * (b.0[2] - a.0[2])];
+                tmp.push((q, (a.1 & b.1) | (1 << k)));
+            }
+        }
+        std::mem::swap(hv, tmp);
+        if hv.len() < 3 {
+            return false;
+        }
+    }
+    true
+}
+
+/// A projected vertex `p` put exactly on the window's sides its tag names.
+#[inline]
+pub(crate) fn window_point(lo: [f64; 2], hi: [f64; 2], p: [f64; 2], tag: u8) -> [f64; 2] {
+    let a = if tag & 1 != 0 { lo[0] } else if tag & 2 != 0 { hi[0] } else { p[0] };
+    let b = if tag & 4 != 0 { lo[1] } else if tag & 8 != 0 { hi[1] } else { p[1] };
+    [a, b]
+}
+
+/// The ring reversed if need be to wind positively; `false` when it has no signed area.
+pub(crate) fn orient_positively(ring: &mut [[f64; 2]]) -> bool {
+    let k = ring.len();
+    let area: f64 = (0..k).map(|j| {
+        let (a, b) = (ring[j], ring[(j + 1) % k]);
+        a[0] * b[1] - a[1] * b[0]
+    }).sum();
+    if area < 0.0 {
+        ring.reverse();
+    }
+    area != 0.0
 }
 
 /// The edges of `s.out` chained into closed loops (every point has as many edges in as out),

@@ -15,22 +15,13 @@ use linespace_scene::scene::Light;
 use linespace_scene::Scene;
 
 mod common;
-use common::sphere;
+use common::{floor_grid, on_faces, spheres_on_floor};
 
 #[test]
 fn the_union_of_silhouettes_agrees_with_the_trees_and_the_cones() {
-    let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 3.0)], [DVec3::new(-3.0, 0.0, -3.0), DVec3::new(3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, -3.0)]];
-    let s0 = tris.len();
-    // 32,768 triangles resting on the floor (its lowest vertex on it).
-    tris.extend(sphere(DVec3::new(0.0, 0.5, 0.0), 0.5, 6));
-    let s1 = tris.len();
-    // 2,048 more, interpenetrating the first, a band of faces wound the other way.
-    for (k, mut t) in sphere(DVec3::new(0.45, 0.8, 0.3), 0.3, 4).into_iter().enumerate() {
-        if k % 7 == 3 {
-            t.swap(1, 2);
-        }
-        tris.push(t);
-    }
+    // A floor, a finely subdivided sphere resting on it and a second one interpenetrating it
+    // with a band of its faces wound the other way.
+    let (tris, s0, s1) = spheres_on_floor();
     let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
     let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
     let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
@@ -38,28 +29,12 @@ fn the_union_of_silhouettes_agrees_with_the_trees_and_the_cones() {
     let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
     let bvh = SceneBvh::build(&scene.triangles());
     let mut q = Vec::new();
-    // The floor: a grid through the shadow and its penumbra, and the contact point.
-    for i in 0..14 {
-        for j in 0..14 {
-            let p = DVec3::new(-1.3 + 2.6 * (i as f64 + 0.41) / 14.0, 0.0, -1.3 + 2.6 * (j as f64 + 0.57) / 14.0);
-            q.push(Query { triangle: if p.z > p.x { 0 } else { 1 }, position: p, normal: DVec3::Y });
-        }
-    }
+    // The floor: a grid through the shadow and its penumbra, and the contact point; the
+    // spheres at a vertex, on an edge and at the centroid of faces all around.
+    floor_grid(14, 1.3, &mut q);
     q.push(Query { triangle: 1, position: DVec3::new(1e-9, 0.0, 0.0), normal: DVec3::Y });
-    // The spheres: at a vertex, on an edge and at the centroid of faces all around.
-    let mut on = |t: usize| {
-        let v = scene.triangle(t);
-        let n = (v[1] - v[0]).cross(v[2] - v[0]);
-        for p in [v[0], 0.5 * (v[0] + v[1]), (v[0] + v[1] + v[2]) / 3.0] {
-            q.push(Query { triangle: t as u32, position: p, normal: n });
-        }
-    };
-    for k in (0..s1 - s0).step_by(839) {
-        on(s0 + k);
-    }
-    for k in (0..tris.len() - s1).step_by(97) {
-        on(s1 + k);
-    }
+    on_faces(&scene, s0..s1, 839, &mut q);
+    on_faces(&scene, s1..tris.len(), 97, &mut q);
     let direct = ShadeOptions { direct_points: usize::MAX, ..Default::default() };
     let (a, sa) = shade(&scene, &bvh, &q, &direct);
     let (b, sb) = shade(&scene, &bvh, &q, &ShadeOptions { cull_closed: false, ..direct.clone() });
