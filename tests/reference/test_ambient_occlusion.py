@@ -9,6 +9,8 @@ worst, so these bounds test the engine, not the sampler.
 
 from pathlib import Path
 
+import json
+
 import numpy as np
 import pytest
 
@@ -292,3 +294,63 @@ def test_mesh_events_against_monte_carlo(linespace, tmp_path, delta):
         check(got, reference_ao(tris, q, delta, falloff, m=128))
         off = shade_ao(linespace, tmp_path, scene, q_path, *f, "--no-mesh-events")
         assert np.abs(off - got).max() < 1e-5
+
+
+def fine_blob(levels: int = 5):
+    """The bumpy blob of `bumpy_blob_and_folded_sheet` subdivided `levels` times (20·4^levels
+    faces, every fifth wound the other way), sunk into the floor; and the outward normal of each
+    face (by its centroid from the blob's centre)."""
+    t = (1 + 5 ** 0.5) / 2
+    v = np.array([(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)], float)
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6), (7, 1, 8),
+         (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    tris = np.array([[v[a], v[b], v[c]] for a, b, c in f])
+    for _ in range(levels):
+        mid = lambda a, b: (a + b) / np.linalg.norm(a + b, axis=1)[:, None]
+        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+        ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+        tris = np.concatenate([np.stack(s, axis=1) for s in ([a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca])])
+    centre, r = np.array([0.25, 0.12, -0.1]), 0.4
+    p = tris.reshape(-1, 3)
+    p = centre + p * r * (1 + 0.15 * np.sin(5 * p[:, 0]) * np.cos(4 * p[:, 1] + 1) * np.sin(3 * p[:, 2]))[:, None]
+    tris = p.reshape(-1, 3, 3)
+    tris[::5] = tris[::5, ::-1]
+    out = tris - centre
+    normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    normals *= np.sign(np.einsum("ij,ij->i", normals, out.mean(axis=1)))[:, None]
+    return tris, normals
+
+
+def test_union_within_delta_against_monte_carlo(linespace, tmp_path):
+    """AO by the union within δ (tiles under a tessellated mesh answered without a tree,
+    `render::ao_direct`): a 20,480-face bumpy blob sunk into the floor (every fifth face wound
+    the other way), points on the floor around its foot and on its faces (at vertices, on
+    edges, inside): against Monte Carlo over the triangles, against the trees to rounding, and
+    the union must have answered the points under many faces."""
+    delta = 0.45
+    blob, normals = fine_blob()
+    scene, tris = write_scene(tmp_path, blob.tolist(), delta)
+    # The floor around the blob's foot (under its overhang, beside it, farther out).
+    rim = [[0.25 + r * np.cos(a), 0.0, -0.1 + r * np.sin(a)] for r, a in zip(np.linspace(0.38, 0.7, 10), np.linspace(0.3, 6.0, 10))]
+    tri, pos, nrm = [0 if p[0] >= p[2] else 1 for p in rim], rim, [[0.0, 1.0, 0.0]] * len(rim)
+    # Faces above the floor: a vertex, a point on an edge, the centroid (scene index: +2).
+    above = [k for k in range(len(blob)) if blob[k][:, 1].min() > 0.05]
+    for k in above[:: max(1, len(above) // 6)][:6]:
+        t = blob[k]
+        for p in (t[0], 0.5 * (t[0] + t[1]), t.mean(axis=0)):
+            tri.append(k + 2)
+            pos.append(p)
+            nrm.append(normals[k])
+    q_path = tmp_path / "q.npz"
+    write_queries(q_path, np.array(tri), np.array(pos), np.array(nrm))
+    q = dict(np.load(q_path))
+    stats = tmp_path / "stats.json"
+    got = shade_ao(linespace, tmp_path, scene, q_path, "--stats", stats)
+    s = json.loads(stats.read_text())
+    # The floor's points beside the foot and the points in the bumps' hollows see past 1,024
+    # faces (13 of 28 by the union when written); the blob's convex parts see few.
+    assert s["direct_union_points"] >= 10, (s["direct_union_points"], len(tri))
+    trees = shade_ao(linespace, tmp_path, scene, q_path, "--direct-points", "0")
+    assert np.abs(trees - got).max() < 2e-6
+    check(got, reference_ao(tris, q, delta, False, m=128))
