@@ -21,6 +21,8 @@ pub mod shaft;
 pub mod shade;
 pub mod stats;
 pub mod stochastic;
+#[cfg(test)]
+mod test_util;
 pub mod warm;
 
 pub use shade::{shade, visible_light, Method, Occluders, Progress, Query, ShadeOptions};
