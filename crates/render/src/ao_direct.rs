@@ -341,16 +341,7 @@ fn chain_loops3(s: &mut UnionScratch) {
             out.entry(kb).or_default().push((ka, m.unsigned_abs()));
         }
     }
-    let pop = |out: &mut std::collections::HashMap<Key3, SmallVec<[(Key3, u32); 2]>, _>, k: Key3| -> Option<Key3> {
-        let list = out.get_mut(&k)?;
-        let last = list.last_mut()?;
-        let end = last.0;
-        last.1 -= 1;
-        if last.1 == 0 {
-            list.pop();
-        }
-        Some(end)
-    };
+    let pop = crate::direct::pop_edge::<Key3, Key3, _>;
     let starts: Vec<Key3> = out.keys().copied().collect();
     for st in starts {
         while let Some(first) = pop(&mut out, st) {

@@ -1025,8 +1025,9 @@ fn clip_to_rect(r: &mut Vec<[f64; 2]>, tmp: &mut Vec<[f64; 2]>, lo: [f64; 2], hi
     }
 }
 
-/// One edge out of `k` (its end), taken out of the map.
-fn pop_edge(out: &mut Outgoing, k: Key) -> Option<[f64; 2]> {
+/// One edge out of `k` (its end), taken out of a map of edges by their start (each end with
+/// its multiplicity).
+pub(crate) fn pop_edge<K: std::hash::Hash + Eq, E: Copy, S: std::hash::BuildHasher>(out: &mut std::collections::HashMap<K, SmallVec<[(E, u32); 2]>, S>, k: K) -> Option<E> {
     let list = out.get_mut(&k)?;
     let last = list.last_mut()?;
     let end = last.0;
