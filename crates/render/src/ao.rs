@@ -410,31 +410,31 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
                 }
                 true
             });
-            if !done {
-                res.clear();
-                total.lock().expect("stats lock").direct_union_declined += 1;
-            } else {
-            if let Some(p) = &opts.progress {
-                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+            if done {
+                if let Some(p) = &opts.progress {
+                    p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
+                }
+                let mut t = total.lock().expect("stats lock");
+                t.time_select_seconds += tile.select_seconds;
+                t.time_init_seconds += (t2 - t1).as_secs_f64();
+                t.time_query_seconds += t2.elapsed().as_secs_f64();
+                t.direct_points += tile.points.len() as u64;
+                t.direct_union_points += tile.points.len() as u64;
+                t.direct_tiles += 1;
+                t.per_tree.push(crate::stats::TreeRow {
+                    triangle: tile.triangle,
+                    points: tile.points.len() as u32,
+                    occluders: occluders.len() as u32,
+                    seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
+                    seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
+                    direct: true,
+                    ..Default::default()
+                });
+                return res;
             }
-            let mut t = total.lock().expect("stats lock");
-            t.time_select_seconds += tile.select_seconds;
-            t.time_init_seconds += (t2 - t1).as_secs_f64();
-            t.time_query_seconds += t2.elapsed().as_secs_f64();
-            t.direct_points += tile.points.len() as u64;
-            t.direct_union_points += tile.points.len() as u64;
-            t.direct_tiles += 1;
-            t.per_tree.push(crate::stats::TreeRow {
-                triangle: tile.triangle,
-                points: tile.points.len() as u32,
-                occluders: occluders.len() as u32,
-                seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
-                seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
-                direct: true,
-                ..Default::default()
-            });
-            return res;
-            }
+            // Declined on trial: the tile goes to a tree.
+            res.clear();
+            total.lock().expect("stats lock").direct_union_declined += 1;
         }
         let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
         let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
