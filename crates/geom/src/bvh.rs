@@ -22,8 +22,12 @@ pub struct SceneBvh {
     cw_tris: Vec<Triangle>,
     /// The caller's id of each `cw_tris` entry.
     cw_ids: Vec<u32>,
-    /// The caller's triangles in double precision (for exact tests on BVH2 leaves).
+    /// The caller's triangles in double precision, in `bvh2.primitive_indices` order (for exact
+    /// tests on BVH2 leaves, read in sequence), and the position of each id among them.
     tris: Vec<[DVec3; 3]>,
+    tri_pos: Vec<u32>,
+    /// Which triangles have a plane (a predicate given once; see [`SceneBvh::planar`]).
+    planar: std::sync::OnceLock<Vec<bool>>,
     /// Coplanar neighbours merged into convex polygons, made on first use.
     coplanar: std::sync::OnceLock<crate::merge::CoplanarMerge>,
     /// The triangles' mesh connectivity, made on first use.
@@ -45,7 +49,7 @@ impl SceneBvh {
         self.coplanar.get_or_init(|| {
             let big = self.tris.iter().flatten().map(|p| p.abs().max_element()).fold(0.0, f64::max);
             let topo = self.topology(has_plane);
-            crate::merge::CoplanarMerge::build(&self.tris, topo, has_plane, 1e-12 * big, crate::merge::MAX_MERGED_VERTICES)
+            crate::merge::CoplanarMerge::build(&self.by_id(), topo, has_plane, 1e-12 * big, crate::merge::MAX_MERGED_VERTICES)
         })
     }
 
@@ -53,7 +57,19 @@ impl SceneBvh {
     /// is false link nothing). Made once, by the first caller (every caller must pass the same
     /// `has_plane`).
     pub fn topology(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool) -> &crate::topology::MeshTopology {
-        self.topology.get_or_init(|| crate::topology::MeshTopology::build(&self.tris, has_plane))
+        self.topology.get_or_init(|| crate::topology::MeshTopology::build(&self.by_id(), has_plane))
+    }
+
+    /// Whether each triangle (by id) satisfies `has_plane`, evaluated once, by the first caller
+    /// (every caller must pass the same `has_plane`): candidate filters then read a flag
+    /// instead of the triangle.
+    pub fn planar(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool) -> &[bool] {
+        self.planar.get_or_init(|| self.tri_pos.iter().map(|&k| has_plane(&self.tris[k as usize])).collect())
+    }
+
+    /// The triangles in id order (a copy, for the one-off builds that index them so).
+    fn by_id(&self) -> Vec<[DVec3; 3]> {
+        self.tri_pos.iter().map(|&k| self.tris[k as usize]).collect()
     }
 
     pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
@@ -70,6 +86,8 @@ impl SceneBvh {
                 cw_tris: Vec::new(),
                 cw_ids: Vec::new(),
                 tris: Vec::new(),
+                tri_pos: Vec::new(),
+                planar: Default::default(),
             };
         }
         let mut params = BvhBuildParams::medium_build();
@@ -78,7 +96,14 @@ impl SceneBvh {
         let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
         let cw_ids = cw.primitive_indices.clone();
         let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
-        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: tris.to_vec(), coplanar: Default::default(), topology: Default::default() }
+        // Every id is a primitive of the BVH2 (once: no pre-splits).
+        let mut tri_pos = vec![u32::MAX; tris.len()];
+        for (k, &id) in bvh2.primitive_indices.iter().enumerate() {
+            tri_pos[id as usize] = k as u32;
+        }
+        assert!(tri_pos.iter().all(|&k| k != u32::MAX), "every triangle is a BVH2 primitive");
+        let leaf_tris = bvh2.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
+        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: leaf_tris, tri_pos, planar: Default::default(), coplanar: Default::default(), topology: Default::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -97,6 +122,14 @@ impl SceneBvh {
     /// Conservative: it may return triangles that miss the region, never drops one that meets
     /// it.
     pub fn query_convex(&self, planes: &[Plane], tol: f64, out: &mut Vec<u32>) {
+        self.query_convex_filtered(planes, tol, None, out, |_, _| true)
+    }
+
+    /// [`SceneBvh::query_convex`], keeping only the triangles for which `keep(id, triangle)`
+    /// holds (the triangle as given to [`SceneBvh::build`], read where the leaf test reads it),
+    /// and with `ball = (c, r)` skipping the nodes whose (grown) box lies farther than `r`
+    /// from `c` (`keep` then tests the triangles' own distance).
+    pub fn query_convex_filtered(&self, planes: &[Plane], tol: f64, ball: Option<(DVec3, f64)>, out: &mut Vec<u32>, mut keep: impl FnMut(u32, &[DVec3; 3]) -> bool) {
         if self.tris.is_empty() {
             return;
         }
@@ -111,6 +144,11 @@ impl SceneBvh {
             let (min, max) = (a.min.as_dvec3(), a.max.as_dvec3());
             let grow = DVec3::splat(2.5e-7 * min.abs().max(max.abs()).max_element());
             let (min, max) = (min - grow, max + grow);
+            if let Some((c, r)) = ball {
+                if (c.clamp(min, max) - c).length_squared() > r * r {
+                    continue;
+                }
+            }
             let mut outside = false;
             for (k, p) in planes.iter().enumerate() {
                 if !tested(active, k) {
@@ -137,9 +175,9 @@ impl SceneBvh {
             if node.is_leaf() {
                 for k in node.first_index..node.first_index + node.prim_count {
                     let id = self.bvh2.primitive_indices[k as usize];
-                    let t = &self.tris[id as usize];
+                    let t = &self.tris[k as usize];
                     let culled = planes.iter().enumerate().any(|(k, p)| tested(active, k) && t.iter().all(|v| p.eval(*v) < -tol));
-                    if !culled {
+                    if !culled && keep(id, t) {
                         out.push(id);
                     }
                 }
@@ -260,7 +298,41 @@ mod tests {
                     .filter(|&i| !planes.iter().any(|p| tris[i as usize].iter().all(|v| p.eval(*v) < -tol)))
                     .collect();
                 assert_eq!(got, want, "round {round}: {} planes", planes.len());
+                // With a ball (nodes farther are skipped) and a filter given each triangle as
+                // built: exactly the brute force's triangles with a vertex in the ball, the
+                // ball's radius that of the soup's nearest vertex to its centre for some (the
+                // f32 boxes must not lose it).
+                let c = base + DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 10.0;
+                let nearest = tris.iter().flatten().map(|v| (*v - c).length()).fold(f64::MAX, f64::min);
+                let r = if rng.next_f64() < 0.3 { nearest } else { rng.next_f64() * 4.0 };
+                let near = |t: &[DVec3; 3]| t.iter().any(|v| (*v - c).length() <= r);
+                let mut seen = 0;
+                let mut got = Vec::new();
+                bvh.query_convex_filtered(&planes, tol, Some((c, r)), &mut got, |i, t| {
+                    assert_eq!(*t, tris[i as usize], "the filter gets the triangle as built");
+                    seen += 1;
+                    near(t)
+                });
+                got.sort();
+                let want: Vec<u32> = want.into_iter().filter(|&i| near(&tris[i as usize])).collect();
+                assert_eq!(got, want, "round {round}: {} planes, ball {r} ({seen} triangles filtered)", planes.len());
             }
+        }
+    }
+
+    #[test]
+    fn planar_flags_follow_ids() {
+        let mut tris = grid(6);
+        // Degenerate triangles at scattered ids.
+        for k in [0, 7, 20, 35] {
+            tris[k] = [tris[k][0], tris[k][0], tris[k][1]];
+        }
+        let bvh = SceneBvh::build(&tris);
+        let flat = |t: &[DVec3; 3]| (t[1] - t[0]).cross(t[2] - t[0]).length() > 0.0;
+        let flags = bvh.planar(flat);
+        assert_eq!(flags.len(), tris.len());
+        for (i, t) in tris.iter().enumerate() {
+            assert_eq!(flags[i], flat(t), "triangle {i}");
         }
     }
 

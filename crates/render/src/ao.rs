@@ -119,7 +119,7 @@ struct AoTile {
 /// `reach` of the region's bounding sphere, not entirely below the region's plane nor beyond
 /// the plane parallel to it at `reach`; minus the receiver itself and triangles without a
 /// plane; minus back faces when asked.
-fn select(scene: &Scene, bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32, backface: bool) -> (Vec<u32>, f64) {
+fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32, backface: bool) -> (Vec<u32>, f64) {
     let c = region.iter().fold(DVec3::ZERO, |a, v| a + *v) / region.len() as f64;
     let r = region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + reach;
     let scale = r;
@@ -133,13 +133,12 @@ fn select(scene: &Scene, bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach:
         planes.push(Plane::from_point_normal(c + axis * r, -axis));
     }
     let mut cands = Vec::new();
-    bvh.query_convex(&planes, tol, &mut cands);
-    cands.retain(|&i| {
-        let t = scene.triangle(i as usize);
+    let planar = bvh.planar(has_plane);
+    bvh.query_convex_filtered(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, |i, t| {
         i != own
-            && has_plane(&t)
-            && triangle_distance2(&t, c) <= r * r * (1.0 + 1e-9)
-            && !(backface && region.iter().all(|y| tri_normal(&t).dot(*y - t[0]) <= 0.0))
+            && planar[i as usize]
+            && triangle_distance2(t, c) <= r * r * (1.0 + 1e-9)
+            && !(backface && region.iter().all(|y| tri_normal(t).dot(*y - t[0]) <= 0.0))
     });
     cands.sort_unstable();
     (cands, scale)
@@ -226,7 +225,7 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
     let tri = scene.triangle(q0.triangle as usize);
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
-    let sel = |r: &[DVec3]| select(scene, bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling);
+    let sel = |r: &[DVec3]| select(bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling);
     // The source of each tree is the rectangle of its own points (not the whole triangle): the
     // narrower the source, the fewer lines its polytopes hold and the better occluders are
     // located. It is grown by a hair so that it has an area even for one point.

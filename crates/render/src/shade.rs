@@ -483,10 +483,8 @@ impl<'a> Selector<'a> {
         let scale = self.light.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
         select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut cands);
-        cands.retain(|&i| {
-            let t = self.scene.triangle(i as usize);
-            Some(i) != self.exclude && has_plane(&t) && !(self.backface_culling && backfacing(&t, &part.v))
-        });
+        let planar = self.bvh.planar(has_plane);
+        cands.retain(|&i| Some(i) != self.exclude && planar[i as usize] && !(self.backface_culling && backfacing(&self.scene.triangle(i as usize), &part.v)));
         (cands, scale)
     }
 
