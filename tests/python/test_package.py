@@ -238,6 +238,8 @@ def test_errors(cornell, tmp_path):
         linespace.Scene.from_arrays(cornell.vertices, cornell.faces, lights=[[[0, 0, 0], [2, 0, 0], [1, 0.3, 0], [1, 2, 0]]])
     with pytest.raises(ValueError, match="index"):
         linespace.Scene.from_arrays([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]])
+    with pytest.raises(ValueError, match=r"vertices: row 2 .* lies beyond"):
+        linespace.Scene.from_arrays([[0, 0, 0], [1, 0, 0], [0, 0, 1e300]], [[0, 1, 2]])
     with pytest.raises(ValueError, match="up is parallel"):
         linespace.Scene.from_arrays(cornell.vertices, cornell.faces, camera={"eye": [0, 0, 5], "target": [0, 0, 0], "up": [0, 0, 1]})
     nolight = linespace.Scene.from_arrays(cornell.vertices, cornell.faces)

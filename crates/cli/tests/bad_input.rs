@@ -115,6 +115,7 @@ fn malformed_meshes_name_the_line_or_element() {
         ("b.obj", "v 0 0 0\nv 1 x 0\n", "b.obj:2"),
         ("c.obj", "v 0 0 0\nv 1 nan 0\n", "non-finite"),
         ("d.obj", "# nothing\n", "no faces"),
+        ("h.obj", "v 0 0 0\nv 1 0 0\nv 0 0 1\nv 1e300 0 0\nf 1 2 3\nf 1 2 4\n", "vertex 4 at (1e300"),
         ("e.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 0 1\n", "face 0"),
         ("f.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nend_header\n", "lacks x, y or z"),
     ] {

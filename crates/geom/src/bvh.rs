@@ -96,18 +96,25 @@ impl SceneBvh {
         let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
         let cw_ids = cw.primitive_indices.clone();
         let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
-        // Every id is a primitive of the BVH2 (once: no pre-splits).
+        // Every id is a primitive of the BVH2 (once: no pre-splits). Should the builder leave
+        // one out, it goes after the leaves' range (no leaf reads it, as no query finds it),
+        // so that the id-ordered views stay whole.
         let mut tri_pos = vec![u32::MAX; tris.len()];
         for (k, &id) in bvh2.primitive_indices.iter().enumerate() {
             tri_pos[id as usize] = k as u32;
         }
-        assert!(tri_pos.iter().all(|&k| k != u32::MAX), "every triangle is a BVH2 primitive");
-        let leaf_tris = bvh2.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
+        let mut leaf_tris: Vec<[DVec3; 3]> = bvh2.primitive_indices.iter().map(|&i| tris[i as usize]).collect();
+        for (id, k) in tri_pos.iter_mut().enumerate() {
+            if *k == u32::MAX {
+                *k = leaf_tris.len() as u32;
+                leaf_tris.push(tris[id]);
+            }
+        }
         SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: leaf_tris, tri_pos, planar: Default::default(), coplanar: Default::default(), topology: Default::default() }
     }
 
     pub fn len(&self) -> usize {
-        self.tris.len()
+        self.tri_pos.len()
     }
 
     pub fn is_empty(&self) -> bool {

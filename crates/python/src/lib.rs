@@ -467,6 +467,9 @@ impl PyScene {
         let triangles: Vec<[u32; 3]> = f.chunks_exact(3).map(|c| [c[0] as u32, c[1] as u32, c[2] as u32]).collect();
         let material = vec![u32::MAX; triangles.len()];
         let mesh = Mesh { positions, triangles, material, ..Default::default() };
+        if let Some(m) = mesh.out_of_range(|k| format!("vertices: row {k}")) {
+            return Err(value_err(m));
+        }
         let mut ls = Vec::new();
         if let Some(lights) = lights {
             for (i, item) in lights.try_iter()?.enumerate() {

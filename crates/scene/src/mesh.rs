@@ -32,7 +32,21 @@ pub struct Mesh {
 /// The corner UVs of a triangle without texture coordinates.
 pub const NO_UV: [[f32; 2]; 3] = [[f32::NAN; 2]; 3];
 
+/// The largest coordinate magnitude a mesh vertex may have: the rays (the camera's, and the
+/// stochastic baselines') are traced in single precision, whose cross products of edges
+/// overflow past about 1e12 (and whose boxes are infinite past 3.4e38).
+pub const MAX_COORDINATE: f64 = 1e12;
+
 impl Mesh {
+    /// The first vertex a triangle uses with a coordinate beyond ±[`MAX_COORDINATE`], and a
+    /// message naming it as `vertex` names it (its 0-based index given), or `None`.
+    pub fn out_of_range(&self, vertex: impl Fn(usize) -> String) -> Option<String> {
+        let far = |p: &DVec3| !(p.abs().max_element() <= MAX_COORDINATE);
+        let k = self.triangles.iter().flatten().map(|&k| k as usize).filter(|&k| self.positions.get(k).is_some_and(far)).min()?;
+        let p = self.positions[k];
+        Some(format!("{} at ({:e}, {:e}, {:e}) lies beyond ±{MAX_COORDINATE:e} (single-precision ray tracing cannot hold it; rescale the scene)", vertex(k), p.x, p.y, p.z))
+    }
+
     /// Load a mesh, choosing the parser from the file name.
     pub fn load(path: &Path) -> Result<Mesh, SceneError> {
         let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();

@@ -331,6 +331,10 @@ fn shape(cx: &mut Ctx, n: roxmltree::Node, dir: &Path, k: usize, files: &Files) 
             return Ok((Mesh::default(), None));
         }
     };
+    // Placed by its transform: still within range (the file's own vertices were checked).
+    if let Some(msg) = mesh.out_of_range(|k| format!("vertex {}", k + 1)) {
+        return Err(cx.err(n, format!("{what}: {msg}")));
+    }
     // Mirroring transforms (negative determinant) and flip_normals turn the faces over.
     let mirrored = matches!(t.as_str(), "rectangle" | "cube") && m.determinant() < 0.0;
     if mirrored ^ flip {
@@ -558,5 +562,9 @@ mod tests {
         assert!(e.contains("filename"), "{e}");
         let e = parse("<scene><shape type=\"rectangle\"><ref id=\"nope\"/></shape></scene>", Path::new("x.xml")).err().unwrap().to_string();
         assert!(e.contains("nope"), "{e}");
+        // A transform that puts a shape out of single precision's range.
+        let far = CORNELL.replace(r#"<rotate x="1" angle="-90"/><scale value="2"/>"#, r#"<rotate x="1" angle="-90"/><scale value="1e20"/>"#);
+        let e = parse(&far, Path::new("c.xml")).err().unwrap().to_string();
+        assert!(e.starts_with("c.xml:12:") && e.contains("shape at line 12") && e.contains("lies beyond"), "{e}");
     }
 }

@@ -349,10 +349,11 @@ impl Files<'static> {
 /// A mesh file, with the first perspective camera when it is glTF.
 pub fn load_mesh_file(path: &Path) -> Result<(Mesh, Option<crate::gltf::GltfCamera>), SceneError> {
     let lower = path.to_string_lossy().to_lowercase();
-    if lower.ends_with(".gltf") || lower.ends_with(".glb") {
-        return crate::gltf::load_mesh(path);
+    let (mesh, camera) = if lower.ends_with(".gltf") || lower.ends_with(".glb") { crate::gltf::load_mesh(path)? } else { (Mesh::load(path)?, None) };
+    if let Some(m) = mesh.out_of_range(|k| format!("vertex {}", k + 1)) {
+        return Err(SceneError::invalid(path, m));
     }
-    Ok((Mesh::load(path)?, None))
+    Ok((mesh, camera))
 }
 
 /// Diffuse colours by material: the given `mtl` files, then the OBJ's `mtllib` files (first
