@@ -118,7 +118,7 @@ impl SceneBvh {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.tris.is_empty()
+        self.tri_pos.is_empty()
     }
 
     /// Every triangle not entirely strictly below one of `planes` (a convex region given by

@@ -369,7 +369,6 @@ mod tests {
     use linespace_visibility::ao::hemisphere::Hemisphere;
     use linespace_visibility::ao::{AoParams, DepthLimit, VisibilityTree};
 
-
     /// The union at x against the tree of a one-point source at x (the renderer's tile of one
     /// point), both weightings.
     fn check(tris: &[[DVec3; 3]], x: DVec3, n: DVec3, delta: f64, tol: f64) -> f64 {

@@ -1050,7 +1050,6 @@ mod tests {
     use crate::test_util::{sphere, Lcg};
     use linespace_visibility::occlusion::OcclusionTree;
 
-
     fn light() -> Polygon {
         // 2 × 1 at y = 3, emitting down.
         Polygon::from_slice(&[DVec3::new(-1.0, 3.0, -0.5), DVec3::new(1.0, 3.0, -0.5), DVec3::new(1.0, 3.0, 0.5), DVec3::new(-1.0, 3.0, 0.5)])
@@ -1133,7 +1132,6 @@ mod tests {
         assert!((d6 - e0).abs() <= 1e-12 * e0);
     }
 
-    /// A sphere of `8 · 4^levels` triangles (a subdivided octahedron, outward winding).
     #[test]
     fn a_prepared_tile_agrees_with_each_point_and_the_cones() {
         use linespace_geom::topology::MeshTopology;

@@ -461,7 +461,6 @@ impl Tile {
 /// light and a receiver region, without the receiver's own triangle, degenerate triangles and
 /// (if asked) back faces.
 pub(crate) struct Selector<'a> {
-    scene: &'a Scene,
     bvh: &'a SceneBvh,
     light: &'a Polygon,
     light_plane: Plane,
@@ -474,7 +473,7 @@ impl<'a> Selector<'a> {
     pub(crate) fn new(scene: &'a Scene, bvh: &'a SceneBvh, l: usize, plane: Plane, exclude: Option<u32>, opts: &ShadeOptions) -> Self {
         let light = &scene.lights[l].polygon;
         let light_plane = Plane::from_point_normal(light.v[0], light.area_vector().normalize_or_zero());
-        Selector { scene, bvh, light, light_plane, plane, exclude, backface_culling: opts.backface_culling }
+        Selector { bvh, light, light_plane, plane, exclude, backface_culling: opts.backface_culling }
     }
 
     /// Candidates between `part` of the light and the receiver region `recv`, and the scale.
@@ -482,9 +481,10 @@ impl<'a> Selector<'a> {
         let c = self.light.centroid();
         let scale = self.light.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
         let mut cands = Vec::new();
-        select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut cands);
         let planar = self.bvh.planar(has_plane);
-        cands.retain(|&i| Some(i) != self.exclude && planar[i as usize] && !(self.backface_culling && backfacing(&self.scene.triangle(i as usize), &part.v)));
+        select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut cands, |i, t| {
+            Some(i) != self.exclude && planar[i as usize] && !(self.backface_culling && backfacing(t, &part.v))
+        });
         (cands, scale)
     }
 

@@ -8,7 +8,9 @@ use linespace_geom::bvh::SceneBvh;
 use linespace_geom::plane::{hull_planes, Plane};
 use linespace_geom::DVec3;
 
-/// Candidate occluders between a light and a receiver (triangle vertices or a single point).
+/// Candidate occluders between a light and a receiver (triangle vertices or a single point),
+/// those for which `keep(id, triangle)` holds (tested where the BVH's leaf reads the triangle).
+#[allow(clippy::too_many_arguments)]
 pub fn select_occluders(
     bvh: &SceneBvh,
     light: &[DVec3],
@@ -17,11 +19,12 @@ pub fn select_occluders(
     receiver_plane: &Plane,
     scale: f64,
     out: &mut Vec<u32>,
+    keep: impl FnMut(u32, &[DVec3; 3]) -> bool,
 ) {
     let mut pts: Vec<DVec3> = light.to_vec();
     pts.extend_from_slice(receiver);
     let mut planes = hull_planes(&pts, scale);
     planes.push(*light_plane);
     planes.push(*receiver_plane);
-    bvh.query_convex(&planes, 1e-9 * scale, out);
+    bvh.query_convex_filtered(&planes, 1e-9 * scale, None, out, keep);
 }
