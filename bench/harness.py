@@ -275,7 +275,15 @@ def save_png(path, img, vmax=None, cmap="gray"):
 def noise_fit(rows):
     """Fits over sampled runs: rms = a N^k (least squares in log space; k is -1/2 for
     independent samples and steeper for stratified ones, so it is fitted, within [-1.5, -0.25])
-    and time = c + b N (least squares)."""
+    and time = c + b N.
+
+    Where the rows carry the render's parts (ours: `fixed_seconds` for the BVH and primary rays,
+    `shade_seconds` for shading), b is fitted on the shading time alone and c is the measured
+    fixed part plus the shading fit's intercept: on a small image of a large scene the BVH's
+    build dominates every run, and its noise would otherwise decide the slope. Otherwise (Mitsuba)
+    time = c + b N over the whole render. `time_resolved` says whether the sample-dependent part
+    was measurable: the fit's slope is positive and, at the largest count, at least a tenth of
+    the run."""
     rows = [r for r in rows if np.isfinite(r["rms"]) and r["rms"] > 0]
     if len(rows) < 2:
         return None
@@ -285,12 +293,18 @@ def noise_fit(rows):
     if not -1.5 <= k <= -0.25:
         k = -0.5
         la = float(np.mean(np.log(E) - k * np.log(N)))
-    T = np.array([r["seconds"] for r in rows], float)
+    parts = all("shade_seconds" in r and "fixed_seconds" in r for r in rows)
+    T = np.array([r["shade_seconds" if parts else "seconds"] for r in rows], float)
     b, c = (float(x) for x in np.polyfit(N, T, 1))
-    if b <= 0 or c < 0:
+    fallback = b <= 0 or c < 0
+    if fallback:
         # Timings dominated by fixed costs or noise: time ∝ N through the largest run.
         b, c = float(T[np.argmax(N)] / N.max()), 0.0
-    return {"a": math.exp(la), "k": k, "b": b, "c": c}
+    fixed = float(med([r["fixed_seconds"] for r in rows])) if parts else 0.0
+    top = rows[int(np.argmax(N))]
+    variable = b * N.max()
+    return {"a": math.exp(la), "k": k, "b": b, "c": c + fixed, "fixed": fixed, "split": parts,
+            "time_resolved": bool(not fallback and variable >= 0.1 * top["seconds"])}
 
 
 def equal_time_quality(fit, exact_seconds, quality):
@@ -388,7 +402,7 @@ class Harness:
         raw, st = self.tmp / f"{name}.npy", self.tmp / f"{name}.json"
         cmd = [self.binary, "render", scene, "--out", self.tmp / f"{name}.exr", "--raw", raw, "--stats", st,
                "--width", w, "--height", h, "--threads", self.threads, "--quiet", *extra]
-        secs, inproc, rss, stats = [], [], [], None
+        secs, inproc, rss, stats, shade, fixed = [], [], [], None, [], []
         for r in range(repeats or self.scene_repeats):
             dt, m, _ = run(cmd)
             secs.append(dt)
@@ -396,11 +410,14 @@ class Harness:
             sr = json.load(open(st))
             # In-process render time (BVH, primary rays, shading): what Mitsuba's render call is
             # compared with (its scene loading and kernel compilation are reported apart).
-            inproc.append(sr.get("bvh_build_seconds", 0.0) + sr.get("primary_rays_seconds", 0.0) + sr["wall_seconds"])
+            fixed.append(sr.get("bvh_build_seconds", 0.0) + sr.get("primary_rays_seconds", 0.0))
+            shade.append(sr["wall_seconds"])
+            inproc.append(fixed[-1] + shade[-1])
             if r == 0:
                 stats = sr
                 img = np.load(raw).astype(np.float64)
-        return {"seconds": secs, "render_seconds": inproc, "rss": rss, "stats": stats, "image": img if keep else None}
+        return {"seconds": secs, "render_seconds": inproc, "shade_seconds": shade, "fixed_seconds": fixed, "rss": rss,
+                "stats": stats, "image": img if keep else None}
 
     def frame(self, scene, sd, name, w, h):
         q = self.tmp / f"{name}_q.npz"
@@ -521,6 +538,7 @@ class Harness:
             r = self.render(path, f"{name}_{tag}{n}", w, h, *extra, "--method", "stochastic", "--samples", n, "--seed", 1)
             img = r["image"] / scale
             rows.append({"n": n, "seconds": med(r["render_seconds"]), "all_seconds": r["render_seconds"],
+                         "shade_seconds": med(r["shade_seconds"]), "fixed_seconds": med(r["fixed_seconds"]),
                          "process_seconds": r["seconds"], "rss": max(r["rss"]),
                          "rms": rms_rel(img, exact, fr.covered), "rms_interior": rms_rel(img, exact, fr.interior),
                          "tracer": r["stats"].get("tracer", "")})

@@ -66,10 +66,14 @@ def equal_table(name, quality):
 
 def equal_rows(t, name, x):
     """Equal time / equal quality rows of our stochastic method and of Mitsuba."""
-    for label, eq in (("stochastic", x.get("stochastic_equal", {})), ("Mitsuba", x.get("mitsuba", {}).get("equal", {}))):
+    for label, eq, fit in (("stochastic", x.get("stochastic_equal", {}), x.get("stochastic_fit") or {}),
+                           ("Mitsuba", x.get("mitsuba", {}).get("equal", {}), x.get("mitsuba", {}).get("fit") or {})):
         if eq:
+            # A time fit whose sample-dependent part was not measurable (fixed costs dominate
+            # every run) makes the extrapolated time a guess: flagged rather than quoted bare.
+            flag = "" if fit.get("time_resolved", True) else " (time fit unresolved)"
             t.add(name, label, g(eq["n_equal_time"], "{:.0f}"), g(eq["rms_equal_time"]), g(eq["n_equal_quality"], "{:.0f}"),
-                  g(eq["seconds_equal_quality"], "{:.2f}"), f"×{eq['speedup_equal_quality']:.2f}")
+                  g(eq["seconds_equal_quality"], "{:.2f}"), f"×{eq['speedup_equal_quality']:.2f}{flag}")
 
 
 def scenes_table(scenes):
@@ -110,7 +114,9 @@ def write(res, d: Path):
              f"from visible lights, where its box-filtered pixel samples and our pixel-centre rays see the same surface). "
              f"Sampled methods' RMS error is fitted as a·N^k (k fitted: −1/2 for independent samples, steeper for "
              f"stratified ones; both ours and Mitsuba's are stratified) and their time as c + b·N over the sample "
-             f"counts run; equal time is the N whose fitted time equals the exact method's, equal quality the N whose "
+             f"counts run (ours: b fitted on the shading time alone, c the measured BVH and primary-ray time plus the "
+             f"fit's intercept; a fit whose sample-dependent time stays under a tenth of the run is flagged "
+             f"'time fit unresolved'); equal time is the N whose fitted time equals the exact method's, equal quality the N whose "
              f"fitted error is the target (extrapolated when beyond the counts run).\n")
     if res.get("mitsuba_missing"):
         L.append(f"Mitsuba 3 was not available ({'; '.join(res['mitsuba_missing'])}): its columns are absent.\n")

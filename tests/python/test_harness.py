@@ -69,6 +69,27 @@ def test_noise_fit_recovers_model():
     flat = [{"n": n, "seconds": 1.0 - 1e-4 * n, "rms": 1 / math.sqrt(n)} for n in (16, 64, 256)]
     f = harness.noise_fit(flat)
     assert f["c"] == 0 and f["b"] == pytest.approx(flat[-1]["seconds"] / 256)
+    assert not f["time_resolved"]
+
+
+def test_noise_fit_on_split_times_ignores_the_fixed_parts_noise():
+    # A small image of a large scene: a 2 s BVH build whose noise (±0.1 s) swamps the shading
+    # (5 ms per 64 rays per point). Fitted over whole runs the slope would be that noise; fitted
+    # over the shading alone it is the shading's, and the fixed part is what was measured.
+    noise = {16: 0.1, 64: -0.1, 256: 0.0}
+    rows = [{"n": n, "seconds": 2.0 + noise[n] + 5e-3 * n / 64, "fixed_seconds": 2.0 + noise[n],
+             "shade_seconds": 5e-3 * n / 64, "rms": 0.3 / math.sqrt(n)} for n in (16, 64, 256)]
+    f = harness.noise_fit(rows)
+    assert f["split"] and f["b"] == pytest.approx(5e-3 / 64) and f["c"] == pytest.approx(2.0)
+    assert f["fixed"] == pytest.approx(2.0)
+    # The shading at 256 rays is 1% of the run: measurable in this model, but flagged.
+    assert not f["time_resolved"]
+    whole = harness.noise_fit([{k: v for k, v in r.items() if k not in ("fixed_seconds", "shade_seconds")} for r in rows])
+    assert not whole["split"] and whole["b"] != pytest.approx(5e-3 / 64, rel=0.5)
+    # Shading that dominates: resolved.
+    busy = [dict(r, seconds=2.0 + 0.1 * n, shade_seconds=0.1 * n) for r, n in zip(rows, (16, 64, 256))]
+    g = harness.noise_fit(busy)
+    assert g["time_resolved"] and g["b"] == pytest.approx(0.1)
 
 
 def test_power_fit():
