@@ -452,7 +452,7 @@ pub fn ao(data: &[u8]) {
             let mut s = linespace_render::direct::UnionScratch::default();
             let mesh = Mesh { topology: &topo, triangle: &|i| shifted[i as usize] };
             for m in [None, Some(mesh)] {
-                let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, false, &mut s).expect("not on trial");
+                let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, &mut s);
                 assert!((oa - u).abs() <= 1e-6, "the union disagrees with the trees at {x} (whole faces: {}): {u} against {oa}", m.is_some());
             }
         }

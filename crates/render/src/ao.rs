@@ -297,53 +297,40 @@ pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query],
     tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.len())
 }
 
-/// How a tile is answered: `None` by a tree, `Some(trial)` without a tree, by the union of
-/// what lies within δ ([`crate::ao_direct`]), on trial on its first point or not.
-/// `LINESPACE_AO_UNION` = 1 forces the union everywhere (no trial), 0 forbids it.
-fn union_tile(bvh: &SceneBvh, tile: &AoTile, opts: &ShadeOptions) -> Option<bool> {
-    let knob = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+/// Whether a tile is answered without a tree, by the union of what lies within δ
+/// ([`crate::ao_direct`]): when its shaft holds at least [`AO_UNION_MIN`] candidates and at
+/// least [`AO_UNION_PER_POINT`] per point. `LINESPACE_AO_UNION` = 1 forces the union
+/// everywhere, 0 forbids it; `LINESPACE_AO_UNION_MIN` and `LINESPACE_AO_UNION_PER_POINT`
+/// override the thresholds.
+fn union_tile(tile: &AoTile, opts: &ShadeOptions) -> bool {
+    let knob = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
     match std::env::var("LINESPACE_AO_UNION").ok().as_deref() {
-        Some("1") => Some(false),
-        Some("0") => None,
-        _ if opts.direct_points == 0 => None,
+        Some("1") => true,
+        Some("0") => false,
+        _ if opts.direct_points == 0 => false,
         _ => {
-            let n = tile.cands.len() as f64;
-            if n >= knob("LINESPACE_AO_UNION_HUGE", AO_UNION_HUGE as f64) {
-                Some(false)
-            } else if n >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN as f64) && interior_share(bvh, &tile.cands) >= knob("LINESPACE_AO_UNION_INTERIOR", AO_UNION_INTERIOR) {
-                Some(true)
-            } else {
-                None
-            }
+            let n = tile.cands.len();
+            n >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN) && n >= knob("LINESPACE_AO_UNION_PER_POINT", AO_UNION_PER_POINT) * tile.points.len()
         }
     }
 }
 
-/// The share of the candidates (sorted) that are mesh triangles with their three neighbours
-/// among the candidates: faces none of whose edges bounds the candidates' surface.
-fn interior_share(bvh: &SceneBvh, cands: &[u32]) -> f64 {
-    let topo = bvh.topology(has_plane);
-    let n = cands.iter().filter(|&&i| (0..3).all(|k| topo.neighbour(i, k).is_some_and(|(j, _)| cands.binary_search(&j).is_ok()))).count();
-    n as f64 / cands.len().max(1) as f64
-}
-
-/// Tiles with at least this many candidates go by the union of what lies within δ without a
-/// trial, whatever their faces (tiling has split them down to single points): a tree over
-/// them costs as much or more, and its memory grows with them. Same binary, 320×180, δ of
-/// the scene: Conference δ 100 16.4 / 17.5 s without this rule, 13.6 s at 2,048, 14.3 s at
-/// 4,096, 13.9 s at 16,384 (peak tree 192 → 14 / 36 / 36 MB: its points with 164 k candidates
-/// took 0.7–1 s each by a tree); Sibenik δ 2 and Sponza δ 1 within noise (Sibenik's peak tree
-/// 7.0 → 3.5 MB).
-pub const AO_UNION_HUGE: usize = 2048;
-
-/// Tiles with at least this many candidates try the union of what lies within δ on their
-/// first point ([`crate::ao_direct::occlusion_union`] on trial) when at least
-/// [`AO_UNION_INTERIOR`] of them are interior mesh faces; others go to a tree.
-pub const AO_UNION_MIN: usize = 1024;
-/// See [`AO_UNION_MIN`]. Measured at 160×90 (tiles past 1,024 candidates): the dragon's tiles
-/// that passed the trial have 84–99% interior faces (median 95%), Conference's that declined
-/// 50–94% (median 77%, 320 of 332 below 85%); skipping those trials saved ~10% of its run.
-pub const AO_UNION_INTERIOR: f64 = 0.85;
+/// Tiles with at least this many candidates, and [`AO_UNION_PER_POINT`] per point, go by the
+/// union of what lies within δ, point by point, instead of a tree. The union's cost is its
+/// candidates at every point; a tree's is shared by the tile's points, so many points favour
+/// it. With the union's integer grid at [`crate::direct::UNION_GRID_BITS`] the union wins well
+/// below the thousands of candidates it needed before. Chosen from the thread time of every
+/// tile answered both ways (the same binary forced each way, 640×360, 2 threads, δ of the
+/// scene; tiles matched by triangle and points), as the share of the trees' time: at 128
+/// candidates and 32 per point, Sibenik δ 2 0.93, Conference δ 100 0.46, Sponza δ 1 0.82 (the
+/// best of the two per tile would give 0.83, 0.40, 0.71); at 128 and any number of points
+/// 1.17, 0.45, 0.90; at 128 and 8 per point 1.01, 0.45, 0.81; at 64 and 32 per point the same
+/// as 128 within 0.5%. The rule before (2,048 candidates, or a trial on the first point from
+/// 1,024 when 85% of them were interior mesh faces) sent Conference's tiles of 128–2,048
+/// candidates, 2.1× faster by the union, to trees. Measured run by run in ARCHITECTURE.md.
+pub const AO_UNION_MIN: usize = 128;
+/// See [`AO_UNION_MIN`].
+pub const AO_UNION_PER_POINT: usize = 32;
 
 fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao: &AoOptions, opts: &ShadeOptions, out: &mut [f32]) -> ShadeStats {
     // Work units: the receiver groups (in `groups` order; see `ShadeOptions::units`).
@@ -385,7 +372,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             }
             return res;
         }
-        if let Some(trial) = union_tile(bvh, tile, opts).filter(|_| params.settles()) {
+        if params.settles() && union_tile(tile, opts) {
             // The candidates as they are (no coplanar merge: the union's whole faces are
             // scene triangles).
             let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
@@ -398,42 +385,34 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let t2 = Instant::now();
             let triangle = |i: u32| scene.triangle(i as usize);
             let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: &triangle });
-            let done = SCRATCH.with(|s| {
+            SCRATCH.with(|s| {
                 let s = &mut *s.borrow_mut();
-                for (k, &qi) in tile.points.iter().enumerate() {
+                for &qi in &tile.points {
                     let (x, n) = point(qi);
-                    match crate::ao_direct::occlusion_union(x, n, &occluders, mesh, ao.delta, ao.weighting, scale, trial && k == 0, s) {
-                        Some(v) => res.push((qi, v as f32)),
-                        None => return false,
-                    }
+                    let v = crate::ao_direct::occlusion_union(x, n, &occluders, mesh, ao.delta, ao.weighting, scale, s);
+                    res.push((qi, v as f32));
                 }
-                true
             });
-            if done {
-                if let Some(p) = &opts.progress {
-                    p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
-                }
-                let mut t = total.lock().expect("stats lock");
-                t.time_select_seconds += tile.select_seconds;
-                t.time_init_seconds += (t2 - t1).as_secs_f64();
-                t.time_query_seconds += t2.elapsed().as_secs_f64();
-                t.direct_points += tile.points.len() as u64;
-                t.direct_union_points += tile.points.len() as u64;
-                t.direct_tiles += 1;
-                t.per_tree.push(crate::stats::TreeRow {
-                    triangle: tile.triangle,
-                    points: tile.points.len() as u32,
-                    occluders: occluders.len() as u32,
-                    seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
-                    seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
-                    direct: true,
-                    ..Default::default()
-                });
-                return res;
+            if let Some(p) = &opts.progress {
+                p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
             }
-            // Declined on trial: the tile goes to a tree.
-            res.clear();
-            total.lock().expect("stats lock").direct_union_declined += 1;
+            let mut t = total.lock().expect("stats lock");
+            t.time_select_seconds += tile.select_seconds;
+            t.time_init_seconds += (t2 - t1).as_secs_f64();
+            t.time_query_seconds += t2.elapsed().as_secs_f64();
+            t.direct_points += tile.points.len() as u64;
+            t.direct_union_points += tile.points.len() as u64;
+            t.direct_tiles += 1;
+            t.per_tree.push(crate::stats::TreeRow {
+                triangle: tile.triangle,
+                points: tile.points.len() as u32,
+                occluders: occluders.len() as u32,
+                seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
+                seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
+                direct: true,
+                ..Default::default()
+            });
+            return res;
         }
         let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
         let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();

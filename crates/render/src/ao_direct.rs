@@ -33,12 +33,6 @@ use linespace_visibility::polytope::ON_LINE_REL_EPS;
 use smallvec::SmallVec;
 use std::f64::consts::PI;
 
-/// On trial ([`occlusion_union`]), past this many projected edges the share left decides.
-pub const UNION_TRIAL_EDGES: usize = 1024;
-/// See [`UNION_TRIAL_EDGES`]: more than this share of the projected edges left once shared
-/// ones cancel, and the union does not pay.
-pub const UNION_TRIAL_LEFT: f64 = 0.25;
-
 /// One face of the half cube, in the tangent frame (t, b, n) of the point (x at the origin):
 /// its axis `a` (from x to its centre, at distance 1) and in-plane axes `u`, `w` with
 /// `u × w = a`, each as a signed axis of that frame; its rectangle in (u, w).
@@ -111,12 +105,8 @@ pub struct Mesh<'a> {
 /// maps the pyramids' planes to lines) and projected. The other occluders' parts are clipped
 /// and projected one by one; the two sums meet in the same edge map, where an edge between a
 /// whole face and a clipped neighbour cancels as well (the same vertices, the same arithmetic).
-///
-/// With `trial`, `None` when the union does not pay: past [`UNION_TRIAL_EDGES`] projected
-/// edges (over the faces so far), more than [`UNION_TRIAL_LEFT`] of them left once shared ones
-/// cancel (the tile then goes to a tree).
 #[allow(clippy::too_many_arguments)]
-pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32, V)], mesh: Option<Mesh>, delta: f64, weighting: Weighting, scale: f64, trial: bool, s: &mut UnionScratch) -> Option<f64> {
+pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32, V)], mesh: Option<Mesh>, delta: f64, weighting: Weighting, scale: f64, s: &mut UnionScratch) -> f64 {
     use i_overlay::core::fill_rule::FillRule;
     use i_overlay::core::overlay::ShapeType;
     use i_overlay::core::overlay_rule::OverlayRule;
@@ -180,7 +170,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         s.parts.push(o.v.iter().map(|p| local(*p)).collect());
     }
     if s.parts.is_empty() && s.whole.is_empty() {
-        return Some(0.0);
+        return 0.0;
     }
     // The whole faces' edges left, chained into loops (tangent frame).
     s.loops3.clear();
@@ -208,9 +198,8 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
     let mut tmp: Tagged = SmallVec::new();
     let mut ring: Vec<[f64; 2]> = Vec::new();
     let mut sum = 0.0;
-    let (mut projected_all, mut left_all) = (3 * s.whole.len(), 0usize);
     let faces = &HALF_CUBE;
-    for (fi, f) in faces.iter().enumerate() {
+    for f in faces {
         s.edges.clear();
         for o in &s.parts {
             // Positive orientation in the face's frame.
@@ -218,7 +207,6 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
                 continue;
             }
             let k = ring.len();
-            projected_all += k;
             for j in 0..k {
                 add_edge(&mut s.edges, ring[j], ring[(j + 1) % k], 1);
             }
@@ -233,10 +221,6 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
             }
         }
         let total = outgoing(s);
-        left_all += total as usize;
-        if trial && (projected_all >= UNION_TRIAL_EDGES || fi + 1 == faces.len()) && left_all as f64 > UNION_TRIAL_LEFT * projected_all as f64 {
-            return None;
-        }
         if total == 0 {
             continue;
         }
@@ -246,7 +230,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         }
         let m = 0.01;
         let rect = FloatRect { min_x: f.lo[0] - 4.0 * m, max_x: f.hi[0] + 4.0 * m, min_y: f.lo[1] - 4.0 * m, max_y: f.hi[1] + 4.0 * m };
-        let adapter = FloatPointAdapter::<[f64; 2], i64>::new_conservative(rect);
+        let adapter = FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, crate::direct::union_grid_bits());
         let mut ov = FloatOverlay::with_adapter(adapter, total as usize);
         for l in &s.loops {
             ov = ov.unsafe_add_contour(l, ShapeType::Subject);
@@ -285,7 +269,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
             }
         };
     }
-    Some(sum.min(1.0))
+    sum.min(1.0)
 }
 
 /// The closed polyline `pts` (tangent frame) clipped to the pyramid over face `f` (the new
@@ -385,11 +369,11 @@ mod tests {
             let params = AoParams { delta, falloff: false, depth: DepthLimit::Sphere, weighting };
             let mut tree = VisibilityTree::new(&src, n, delta, occ.iter().map(|(i, v)| (*i, v.clone())), 7);
             let a = tree.occlusion(x, &params, &Hemisphere::new(1));
-            let u = occlusion_union(x, n, &occ, None, delta, weighting, scale, false, &mut s).expect("not on trial");
+            let u = occlusion_union(x, n, &occ, None, delta, weighting, scale, &mut s);
             assert!(u.is_finite() && (0.0..=1.0).contains(&u), "union {u} at {x}");
             assert!((a - u).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union {u}");
             // With the mesh: whole faces by their edges left.
-            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: &|i| tris[i as usize] }), delta, weighting, scale, false, &mut s).expect("not on trial");
+            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: &|i| tris[i as usize] }), delta, weighting, scale, &mut s);
             assert!((a - w).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union with whole faces {w}");
             worst = worst.max((a - u).abs()).max((a - w).abs());
         }

@@ -707,7 +707,8 @@ pub(crate) fn add_edge(edges: &mut KeyMap<EdgeKey, i32>, a: [f64; 2], b: [f64; 2
 /// an edge shared by two projections (two faces of a mesh seen from the same side, whatever
 /// the file's winding) appears once each way and cancels, so what remains is the silhouette
 /// from x, the boundary edges and the clipping's edges. The 2D difference is
-/// `i_overlay`'s, on a 61-bit integer grid over the rectangle (far below the tolerances).
+/// `i_overlay`'s, on an integer grid of [`UNION_GRID_BITS`] over the rectangle (a few ulps of
+/// the coordinates, far below the tolerances).
 ///
 /// With `prep` ([`prepare_union`] for the tile x belongs to), the faces it takes once add
 /// their edges left, and only the others are taken one by one (same sum of boundaries).
@@ -861,7 +862,7 @@ pub fn irradiance_union(
     }
     chain_loops(s, lo, hi);
     let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
-    let adapter = FloatPointAdapter::<[f64; 2], i64>::new_conservative(rect);
+    let adapter = FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, union_grid_bits());
     let mut ov = FloatOverlay::with_adapter(adapter, total as usize + lv.len());
     ov = ov.unsafe_add_contour(&lv, ShapeType::Subject);
     for l in &s.loops {
@@ -869,6 +870,21 @@ pub fn irradiance_union(
     }
     let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
     Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+}
+
+/// The bits of `i_overlay`'s integer grid over a union's window (i64 coordinates): a step of
+/// 2^-50 of the window, a few ulps of its f64 coordinates. The crate's conservative default (61
+/// bits) is finer than the coordinates themselves: vertices that differ by rounding alone (the
+/// same point projected through different clips, points a clip puts on the window's side)
+/// are then distinct, their near-crossings round onto new ones, and the solver repeats its
+/// snapping rounds. Measured on one 926-edge overlay of Conference's AO: 122 ms at 61 bits,
+/// 94 ms at 55, 1.4 ms at 50, the same area to 1e-15; on whole runs, see ARCHITECTURE.md.
+pub(crate) const UNION_GRID_BITS: u32 = 50;
+
+/// [`UNION_GRID_BITS`], or `LINESPACE_UNION_GRID_BITS` (read once; for comparisons).
+pub(crate) fn union_grid_bits() -> u32 {
+    static BITS: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *BITS.get_or_init(|| std::env::var("LINESPACE_UNION_GRID_BITS").ok().and_then(|v| v.parse().ok()).filter(|b| (8..=61).contains(b)).unwrap_or(UNION_GRID_BITS))
 }
 
 /// Vertices in homogeneous coordinates of a projection, each tagged with the sides of the

@@ -74,10 +74,6 @@ pub struct ShadeStats {
     /// silhouettes; `direct::irradiance_union`; for ambient occlusion, of their parts within
     /// δ, `ao_direct::occlusion_union`), the others cone by cone.
     pub direct_union_points: u64,
-    /// Ambient occlusion: tiles whose first point declined the union of what lies within δ
-    /// (too few of its edges cancel; `ao_direct::occlusion_union` on trial), then given a tree.
-    /// Their points are not among `direct_points`.
-    pub direct_union_declined: u64,
     /// Of their tiles, those prepared once for the union (`direct::prepare_union`); their
     /// faces taken once for the tile and point by point, and the edges each point projects
     /// for the faces taken once (summed over those tiles).
