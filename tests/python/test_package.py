@@ -242,6 +242,15 @@ def test_errors(cornell, tmp_path):
         linespace.Scene.from_arrays([[0, 0, 0], [1, 0, 0], [0, 0, 1e300]], [[0, 1, 2]])
     with pytest.raises(ValueError, match="up is parallel"):
         linespace.Scene.from_arrays(cornell.vertices, cornell.faces, camera={"eye": [0, 0, 5], "target": [0, 0, 0], "up": [0, 0, 1]})
+    # Positions past the range rays are traced in: queries, lights and cameras too.
+    pf = p.copy()
+    pf[1, 0] = 1e200
+    with pytest.raises(ValueError, match=r"position: row 1 at .* lies beyond"):
+        cornell.irradiance(t, pf, n)
+    with pytest.raises(ValueError, match=r"light 0 vertex 1 at .* lies beyond"):
+        linespace.Scene.from_arrays(cornell.vertices, cornell.faces, lights=[[[0, 2, 0], [1e200, 2, 0], [1e200, 2, 1e200], [0, 2, 1e200]]])
+    with pytest.raises(ValueError, match=r"camera.*eye at .* lies beyond"):
+        linespace.Scene.from_arrays(cornell.vertices, cornell.faces, camera={"eye": [0, 1, 1e200], "target": [0, 0, 0]})
     nolight = linespace.Scene.from_arrays(cornell.vertices, cornell.faces)
     with pytest.raises(ValueError, match="no light"):
         nolight.irradiance(t, p, n)

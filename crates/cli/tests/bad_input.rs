@@ -141,6 +141,9 @@ fn bad_lights_and_cameras() {
         ("[[0, 2, 0], [2, 2, 0], [1, 2, 0.3], [1, 2, 2]]", "not convex"),
         ("[[0, 2, 0], [1, 2, 0], [2, 2, 0]]", "zero area"),
         ("[[0, 2, 0], [1, 2, 0]]", "expected 3 or more"),
+        // Past the range rays are traced in (an area overflowing f64 said "zero area" before).
+        ("[[0, 2, 0], [1e200, 2, 0], [1e200, 2, 1e200], [0, 2, 1e200]]", "vertex 1 at (1e200"),
+        ("[[0, 2, 0], [1e13, 2, 0], [1e13, 2, 1e13], [0, 2, 1e13]]", "beyond"),
     ] {
         let scene = d.file("s.toml", format!("mesh = \"m.obj\"\n[[light]]\nvertices = {light}\nradiance = 1\n").as_bytes());
         fails(&["shade", s(&scene), "--queries", s(&q), "--out", s(&out)], &["s.toml", "light 0", needle]);
@@ -150,6 +153,13 @@ fn bad_lights_and_cameras() {
         format!("mesh = \"m.obj\"\n{LIGHT}[camera]\neye = [0, 5, 0]\ntarget = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 40\nwidth = 8\nheight = 8\n").as_bytes(),
     );
     fails(&["render", s(&cam), "--out", s(&d.path("i.exr"))], &["c.toml", "up is parallel"]);
+    for (eye, target, needle) in [("[0, 1, 1e200]", "[0, 0, 0]", "[camera] eye at (0e0, 1e0, 1e200)"), ("[0, 1, 3]", "[0, 0, -1e13]", "[camera] target")] {
+        let cam = d.file(
+            "c.toml",
+            format!("mesh = \"m.obj\"\n{LIGHT}[camera]\neye = {eye}\ntarget = {target}\nup = [0, 1, 0]\nfov_y = 40\nwidth = 8\nheight = 8\n").as_bytes(),
+        );
+        fails(&["render", s(&cam), "--out", s(&d.path("i.exr"))], &["c.toml", needle, "beyond"]);
+    }
     assert!(!d.path("i.exr").exists());
     let ao = d.file("a.toml", format!("mesh = \"m.obj\"\n{LIGHT}[ao]\ndelta = -1\n").as_bytes());
     fails(&["shade", s(&ao), "--queries", s(&q), "--out", s(&out)], &["a.toml", "delta"]);
@@ -171,6 +181,8 @@ fn bad_query_rows_are_named() {
     fails(&["shade", s(&scene), "--queries", s(&q), "--out", s(&out)], &["q3.npz", "row 2", "normal is zero"]);
     let q = npz(&d, "q4.npz", &[0], &[[0.0; 3]], &[[0.0, 1.0, 0.0]], Some("normal"));
     fails(&["shade", s(&scene), "--queries", s(&q), "--out", s(&out)], &["q4.npz", "'normal'"]);
+    let q = npz(&d, "q6.npz", &[0, 1, 0], &[[0.0; 3], [0.0; 3], [0.0, 1e300, 0.0]], &up, None);
+    fails(&["shade", s(&scene), "--queries", s(&q), "--out", s(&out)], &["q6.npz", "row 2: position at", "beyond"]);
     let junk = d.file("q5.npz", b"PK not really");
     fails(&["shade", s(&scene), "--queries", s(&junk), "--out", s(&out)], &["q5.npz"]);
     fails(&["shade", s(&scene), "--queries", s(&d.path("none.npz")), "--out", s(&out)], &["none.npz"]);

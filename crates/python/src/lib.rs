@@ -64,6 +64,15 @@ fn points(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<DV
     Ok(out)
 }
 
+/// [`points`] that are positions: within ±`MAX_COORDINATE` too (the error names the row).
+fn positions(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<DVec3>> {
+    let out = points(py, obj, name)?;
+    if let Some(e) = out.iter().enumerate().find_map(|(i, p)| linespace_scene::mesh::coordinate_out_of_range(*p, &format!("{name}: row {i}"))) {
+        return Err(value_err(e));
+    }
+    Ok(out)
+}
+
 /// An integer array (any integer dtype; a scalar is one element), flattened to the given shape.
 fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, cols: Option<usize>) -> PyResult<(Vec<i64>, Vec<usize>)> {
     let np = py.import("numpy")?;
@@ -93,7 +102,7 @@ fn integers(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, cols: Option<usi
 /// Query rows: triangle indices (N,), positions and normals (N, 3); errors name the row.
 fn queries(py: Python<'_>, scene: &Scene, triangle: &Bound<'_, PyAny>, position: &Bound<'_, PyAny>, normal: &Bound<'_, PyAny>) -> PyResult<Vec<Query>> {
     let (tri, _) = integers(py, triangle, "triangle", None)?;
-    let pos = points(py, position, "position")?;
+    let pos = positions(py, position, "position")?;
     let nrm = points(py, normal, "normal")?;
     if pos.len() != tri.len() || nrm.len() != tri.len() {
         return Err(value_err(format!(
@@ -668,7 +677,7 @@ impl PyScene {
         if !(light >= 0 && (light as usize) < nl) {
             return Err(value_err(format!("light {light} is out of range (the scene has {nl} lights)")));
         }
-        let x = points(py, point, "point")?;
+        let x = positions(py, point, "point")?;
         let n = points(py, normal, "normal")?;
         if x.len() != 1 || n.len() != 1 {
             return Err(value_err("point and normal must each be 3 numbers"));

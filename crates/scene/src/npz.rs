@@ -117,6 +117,9 @@ pub fn query_rows(path: &Path, arrays: &[Array], nt: usize) -> Result<Vec<QueryR
             if !p.is_finite() {
                 return Err(format!("{file}: row {i}: position is not finite"));
             }
+            if let Some(e) = crate::mesh::coordinate_out_of_range(p, &format!("{file}: row {i}: position")) {
+                return Err(e);
+            }
             if !m.is_finite() {
                 return Err(format!("{file}: row {i}: normal is not finite"));
             }

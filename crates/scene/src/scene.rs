@@ -381,6 +381,9 @@ pub fn make_light_polygon(v: &[DVec3], what: &str) -> Result<Polygon, String> {
     if let Some(k) = v.iter().position(|p| !p.is_finite()) {
         return Err(format!("{what} vertex {k} is not finite"));
     }
+    if let Some(e) = v.iter().enumerate().find_map(|(k, p)| crate::mesh::coordinate_out_of_range(*p, &format!("{what} vertex {k}"))) {
+        return Err(e);
+    }
     let poly = Polygon::from_slice(v);
     let c = poly.centroid();
     // Newell normal, robust for any planar polygon.
@@ -459,6 +462,9 @@ pub fn light_from_triangles(tris: &[[DVec3; 3]], what: &str) -> Result<Polygon, 
     let pts: Vec<DVec3> = tris.iter().flatten().copied().collect();
     if let Some(k) = pts.iter().position(|p| !p.is_finite()) {
         return Err(format!("{what}: vertex {k} is not finite"));
+    }
+    if let Some(e) = pts.iter().enumerate().find_map(|(k, p)| crate::mesh::coordinate_out_of_range(*p, &format!("{what}: vertex {k}"))) {
+        return Err(e);
     }
     let diameter = pts.iter().map(|p| (*p - pts[0]).length()).fold(0.0, f64::max) * 2.0;
     if !(area_vec.length() > 1e-12 * diameter * diameter) {
@@ -548,6 +554,9 @@ fn make_camera(c: &CameraSpec) -> Result<Camera, String> {
     let up = DVec3::from_array(c.up);
     if !(eye.is_finite() && target.is_finite() && up.is_finite() && c.fov_y.is_finite()) {
         return Err("[camera] has a non-finite value".into());
+    }
+    if let Some(e) = crate::mesh::coordinate_out_of_range(eye, "[camera] eye").or_else(|| crate::mesh::coordinate_out_of_range(target, "[camera] target")) {
+        return Err(e);
     }
     let f = target - eye;
     if f.length() == 0.0 {
