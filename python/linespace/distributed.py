@@ -52,7 +52,7 @@ _SUMMED = (
     "time_select_seconds", "time_init_seconds", "time_query_seconds", "trees", "clusters", "cluster_points",
     "tree_resets", "polytopes_total", "nodes_total", "expansions", "plane_tests", "splits", "fragments",
     "locate_tests", "depth_tests", "depth_pieces", "far_cutoffs", "edges_total", "event_edges_total", "probes",
-    "event_tests", "rays", "trees_warm", "units_run",
+    "event_tests", "rays", "trees_warm", "units_run", "trees_given_up", "given_up_points",
 )
 _MAXED = ("occluders_max", "nodes_max", "peak_tree_bytes")
 

@@ -193,9 +193,10 @@ struct EngineArgs {
     #[arg(long)]
     no_narrow_parts: bool,
     /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
-    /// light minus the cone through each candidate); 0: every tile grows a tree, as in the
-    /// thesis (the same values to rounding). Ambient occlusion: 0 also turns off the union
-    /// within δ of tiles under tessellated meshes.
+    /// light minus the cone through each candidate), and so are the rest of a tile's points
+    /// once its tree costs far more per point than that; 0: every tile grows a tree and keeps
+    /// it, as in the thesis (the same values to rounding). Ambient occlusion: 0 also turns off
+    /// the union within δ of tiles under tessellated meshes.
     #[arg(long, default_value_t = linespace_render::shade::DIRECT_MAX_POINTS)]
     direct_points: usize,
     /// Exact soft shadows, points answered without a tree: subtract every candidate, not only

@@ -571,8 +571,9 @@ impl PyScene {
     /// (`frame`, default the last + 1; see `Scene.warm_stats`): the values agree with a cold
     /// call to rounding.
     /// `direct_points` (default 8): tiles of at most this many points are answered without a
-    /// tree (the light minus the cone through each candidate, exact to rounding; 0: every tile
-    /// grows a tree, as in the thesis); `cull_closed=False` makes such points subtract every
+    /// tree (the light minus the cone through each candidate, exact to rounding), and so are
+    /// the rest of a tile's points once its tree costs far more per point; 0: every tile grows
+    /// a tree and keeps it, as in the thesis; `cull_closed=False` makes such points subtract every
     /// candidate (else back faces of closed surfaces they lie outside of are skipped). The
     /// same two arguments in `render`, `plan`, `shade_part` and `bake` (soft shadows).
     #[pyo3(signature = (triangle, position, normal, *, light=None, method="exact", samples=None, reuse=true, seed=0, threads=None, backface_culling=false, tree_budget_mb=None, occluders="auto", units=None, warm=false, frame=None, direct_points=None, cull_closed=true))]

@@ -107,8 +107,9 @@ pub struct ShadeOptions {
     /// tile). Off: the thesis's polytopes; the values agree to rounding.
     pub narrow_parts: bool,
     /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
-    /// light minus the cone through each candidate; see the `direct` module). 0: every tile
-    /// grows a tree, as in the thesis; the values agree to rounding. Ambient occlusion: 0 also
+    /// light minus the cone through each candidate; see the `direct` module), and so are the
+    /// rest of a tile's points once its tree costs far more per point ([`TREE_GIVE_UP_FACTOR`]).
+    /// 0: every tile grows a tree and keeps it, as in the thesis; the values agree to rounding. Ambient occlusion: 0 also
     /// turns off the union within δ of tiles under tessellated meshes (`ao_direct`).
     pub direct_points: usize,
     /// Exact soft shadows, tiles answered without a tree: a point skips the triangles it sees
@@ -901,7 +902,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         // Tree initialisation (Algorithm 3), for the tile's part of the light.
         let t1 = Instant::now();
         if tile.direct && !(warm.is_some() && tile.warm_key.is_some()) {
-            return run_direct(scene, bvh, queries, tile, opts, &total, t1);
+            return run_direct(scene, bvh, queries, tile, &tile.points, opts, &total, t1);
         }
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
@@ -964,7 +965,11 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             triangle: tile.triangle,
             ..Default::default()
         });
-        for &qi in &tile.points {
+        // A tree that costs far more per point than the points would without one hands the
+        // rest of its points to `run_direct` (not a warm tree, which later frames reuse).
+        let give_up = (opts.direct_points > 0 && !(warm.is_some() && tile.warm_key.is_some())).then(|| tree_give_up_work(tile.cands.len()));
+        let mut asked = tile.points.len();
+        for (k, &qi) in tile.points.iter().enumerate() {
             let tq = row.as_ref().map(|_| Instant::now());
             let q = &queries[qi as usize];
             let e = if let Some(slab) = &slab {
@@ -992,6 +997,13 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                 tree.reset();
                 resets += 1;
             }
+            if let Some(limit) = give_up {
+                let done = k + 1;
+                if done >= TREE_GIVE_UP_QUERIES && done < tile.points.len() && tree_work(&tree.stats().since(&before)) as f64 > limit * done as f64 {
+                    asked = done;
+                    break;
+                }
+            }
         }
         if let Some(r) = row {
             let mut t = trace.lock().unwrap();
@@ -1000,11 +1012,22 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             }
         }
         let times = [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
-        let who = (tile.light as u32, tile.triangle, tile.points.len() as u32);
-        let shaded = if tile.first_part { tile.points.len() as u64 } else { 0 };
+        let who = (tile.light as u32, tile.triangle, asked as u32);
+        let shaded = if tile.first_part { asked as u64 } else { 0 };
         record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, shaded)), &tree.stats().since(&before), tree.node_count(), who, times, resets);
         if let (Some(w), Some(k)) = (warm, tile.warm_key) {
             w.cache.put(k, tree);
+        } else {
+            drop(tree);
+        }
+        if asked < tile.points.len() {
+            let rest = &tile.points[asked..];
+            {
+                let mut t = total.lock().expect("stats lock");
+                t.trees_given_up += 1;
+                t.given_up_points += rest.len() as u64;
+            }
+            res.extend(run_direct(scene, bvh, queries, tile, rest, opts, &total, Instant::now()));
         }
         res
     };
@@ -1069,7 +1092,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
 
 /// A tile answered without a tree (see the `direct` module): its points' values, as
 /// `run_tile` returns them.
-fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opts: &ShadeOptions, total: &Mutex<ShadeStats>, t1: Instant) -> Vec<(u32, f32)> {
+#[allow(clippy::too_many_arguments)]
+fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, points: &[u32], opts: &ShadeOptions, total: &Mutex<ShadeStats>, t1: Instant) -> Vec<(u32, f32)> {
     thread_local! {
         static SCRATCH: std::cell::RefCell<crate::direct::Scratch> = Default::default();
         static USCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
@@ -1108,14 +1132,14 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     let forced = forced.is_some_and(|v| v == "1");
     // A cluster's point (its candidates are all that lies between the light and the
     // cluster's box, its slab's triangles included) on its own plane.
-    let at: Vec<(Plane, DVec3)> = tile.points.iter().map(|&qi| {
+    let at: Vec<(Plane, DVec3)> = points.iter().map(|&qi| {
         let q = &queries[qi as usize];
         let p = tile.point_plane(scene, q);
         (p, plane_point(&p, q.position))
     }).collect();
     // Not the point's own surface (a point on it is not off it), and only where the point is
     // on or outside the surface's box (winding number 0 just off it).
-    let own: Vec<Option<u32>> = tile.points.iter().map(|&qi| topo.and_then(|t| t.closed_component(queries[qi as usize].triangle))).collect();
+    let own: Vec<Option<u32>> = points.iter().map(|&qi| topo.and_then(|t| t.closed_component(queries[qi as usize].triangle))).collect();
     let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1));
     // Once the union is chosen, faces treated alike at every point are taken once for the
     // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
@@ -1126,7 +1150,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     let (mut fixed, mut dynamic, mut fixed_edges) = (0u64, 0u64, 0u64);
     let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
         s.culled = 0;
-        let r = tile.points
+        let r = points
             .iter()
             .enumerate()
             .map(|(k, &qi)| {
@@ -1165,13 +1189,13 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
         r
     });
     if let Some(p) = opts.progress.as_deref() {
-        p.points.fetch_add(if tile.first_part { tile.points.len() as u64 } else { 0 }, Ordering::Relaxed);
+        p.points.fetch_add(if tile.first_part { points.len() as u64 } else { 0 }, Ordering::Relaxed);
     }
     let seconds = t1.elapsed().as_secs_f64();
     let mut t = total.lock().expect("stats lock");
     t.time_select_seconds += tile.select_seconds;
     t.time_query_seconds += seconds;
-    t.direct_points += tile.points.len() as u64;
+    t.direct_points += points.len() as u64;
     t.direct_tiles += 1;
     t.direct_culled += culled;
     t.direct_union_points += union_points;
@@ -1182,7 +1206,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,
-        points: tile.points.len() as u32,
+        points: points.len() as u32,
         occluders: occluders.len() as u32,
         seconds: tile.select_seconds + seconds,
         seconds_split: [tile.select_seconds, 0.0, seconds],
@@ -1196,6 +1220,34 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, opt
 /// largest shaft), in point·occluder units.
 pub(crate) fn unit_cost(points: usize, candidates: usize) -> f64 {
     points as f64 * (1 + candidates) as f64
+}
+
+/// A tree's work in tests: its location, plane and event tests (each ~0.1 µs here).
+fn tree_work(ts: &linespace_visibility::occlusion::TreeStats) -> u64 {
+    ts.locate_tests + ts.plane_tests + ts.event_tests
+}
+
+/// A tree gives up once it has answered at least this many points ([`tree_give_up_work`]).
+pub const TREE_GIVE_UP_QUERIES: usize = 8;
+/// ... and its work per point answered passes this many times a point's estimated cost
+/// without a tree (`LINESPACE_TREE_GIVE_UP_FACTOR` overrides it; 0 or less never gives up).
+pub const TREE_GIVE_UP_FACTOR: f64 = 3.0;
+
+/// The work per point, in tree tests, past which a tile's tree hands its remaining points to
+/// [`run_direct`]: [`TREE_GIVE_UP_FACTOR`] times a point's cost without a tree, estimated
+/// from `cands` candidates. Fitted at 640×360 on Conference (2 threads, per tile): a point
+/// without a tree costs ~30 µs plus ~0.45 µs per candidate, a tree ~0.125 µs per test. Its
+/// floor under the chairs grew trees of 700–1,000 candidates for 53–212 points at 30k–90k
+/// tests (4–11 ms) per point, where a point without a tree takes ~0.4 ms: the coherence
+/// that pays for a tree is not there (~450 fragments per point). Decided on counters, not
+/// clocks, so that a run's values are the same bit for bit from one run to the next.
+fn tree_give_up_work(cands: usize) -> f64 {
+    let factor = std::env::var("LINESPACE_TREE_GIVE_UP_FACTOR").ok().and_then(|v| v.parse().ok()).unwrap_or(TREE_GIVE_UP_FACTOR);
+    if factor > 0.0 {
+        factor * (240.0 + 16.0 * cands as f64)
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The exact visible part of light `l` seen from the point `x` with normal `n` (which picks

@@ -67,6 +67,12 @@ pub struct ShadeStats {
     /// tiles answered by the union, see `ao_direct`).
     pub direct_points: u64,
     pub direct_tiles: u64,
+    /// Exact soft shadows: trees that handed the rest of their tile's points to the answer
+    /// without a tree, their work per point past a point's cost without one
+    /// (`shade::TREE_GIVE_UP_FACTOR`), and the points they handed over (counted in
+    /// `direct_points` too).
+    pub trees_given_up: u64,
+    pub given_up_points: u64,
     /// Of their candidates, the triangles skipped as seen from behind on closed surfaces
     /// (summed over points; `ShadeOptions::cull_closed`).
     pub direct_culled: u64,
