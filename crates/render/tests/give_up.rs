@@ -5,12 +5,11 @@
 
 use linespace_geom::bvh::SceneBvh;
 use linespace_geom::lambert::irradiance_factor;
-use linespace_geom::polygon::Polygon;
 use linespace_geom::DVec3;
 use linespace_render::{shade, Query, ShadeOptions};
-use linespace_scene::mesh::Mesh;
-use linespace_scene::scene::Light;
 use linespace_scene::Scene;
+
+mod common;
 
 /// A floor (triangle 0), a 1 × 1 light at y = 1 over the origin, and `n` leaves: small
 /// triangles at random heights and tilts between them (a fixed linear congruential sequence).
@@ -26,11 +25,7 @@ fn canopy(n: usize) -> Scene {
         let mut r = || DVec3::new(f() - 0.5, 0.4 * (f() - 0.5), f() - 0.5) * 0.12;
         tris.push([c + r(), c + r(), c + r()]);
     }
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
-    let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
-    Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None)
+    common::under_unit_light(&tris)
 }
 
 #[test]

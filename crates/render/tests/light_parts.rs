@@ -8,9 +8,9 @@ use linespace_geom::lambert::irradiance_factor;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::DVec3;
 use linespace_render::{shade, Occluders, Query, ShadeOptions};
-use linespace_scene::mesh::Mesh;
-use linespace_scene::scene::Light;
 use linespace_scene::Scene;
+
+mod common;
 
 /// A floor (triangle 0), a 1 × 1 light at y = 1 over the origin, and `n` slats (two triangles
 /// each) of width `w` spanning x ∈ [−1, 1], slat `k` at height and centre z `at(k)`.
@@ -22,11 +22,7 @@ fn slats(n: usize, w: f64, at: impl Fn(usize) -> (f64, f64)) -> Scene {
         tris.push([a, b, c]);
         tris.push([a, c, d]);
     }
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
-    let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
-    Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None)
+    common::under_unit_light(&tris)
 }
 
 #[test]
