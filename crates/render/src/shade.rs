@@ -109,8 +109,9 @@ pub struct ShadeOptions {
     /// Exact soft shadows: tiles of at most this many points are answered without a tree (the
     /// light minus the cone through each candidate; see the `direct` module), and so are the
     /// rest of a tile's points once its tree costs far more per point ([`TREE_GIVE_UP_FACTOR`]).
-    /// 0: every tile grows a tree and keeps it, as in the thesis; the values agree to rounding. Ambient occlusion: 0 also
-    /// turns off the union within δ of tiles under tessellated meshes (`ao_direct`).
+    /// 0: every tile grows a tree and keeps it, as in the thesis; the values agree to rounding.
+    /// Ambient occlusion: 0 also turns off the union within δ of tiles under tessellated meshes
+    /// (`ao_direct`).
     pub direct_points: usize,
     /// Exact soft shadows, tiles answered without a tree: a point skips the triangles it sees
     /// from behind on closed, consistently wound surfaces when it and the light lie outside
@@ -901,7 +902,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let tri = scene.triangle(tile.triangle as usize);
         // Tree initialisation (Algorithm 3), for the tile's part of the light.
         let t1 = Instant::now();
-        if tile.direct && !(warm.is_some() && tile.warm_key.is_some()) {
+        // A tree kept in the warm cache for later frames.
+        let kept_warm = warm.is_some() && tile.warm_key.is_some();
+        if tile.direct && !kept_warm {
             return run_direct(scene, bvh, queries, tile, &tile.points, opts, &total, t1);
         }
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
@@ -911,7 +914,6 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             trees_warm.fetch_add(1, Ordering::Relaxed);
         }
         let mut tree = cached.unwrap_or_else(|| {
-            let kept_warm = warm.is_some() && tile.warm_key.is_some();
             // The points as the queries below will ask (on the tile's or their own plane).
             let at = |qi: &u32| {
                 let q = &queries[*qi as usize];
@@ -967,7 +969,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         });
         // A tree that costs far more per point than the points would without one hands the
         // rest of its points to `run_direct` (not a warm tree, which later frames reuse).
-        let give_up = (opts.direct_points > 0 && !(warm.is_some() && tile.warm_key.is_some())).then(|| tree_give_up_work(tile.cands.len()));
+        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.len()));
         let mut asked = tile.points.len();
         for (k, &qi) in tile.points.iter().enumerate() {
             let tq = row.as_ref().map(|_| Instant::now());
@@ -1235,12 +1237,15 @@ pub const TREE_GIVE_UP_FACTOR: f64 = 3.0;
 
 /// The work per point, in tree tests, past which a tile's tree hands its remaining points to
 /// [`run_direct`]: [`TREE_GIVE_UP_FACTOR`] times a point's cost without a tree, estimated
-/// from `cands` candidates. Fitted at 640×360 on Conference (2 threads, per tile): a point
-/// without a tree costs ~30 µs plus ~0.45 µs per candidate, a tree ~0.125 µs per test. Its
-/// floor under the chairs grew trees of 700–1,000 candidates for 53–212 points at 30k–90k
-/// tests (4–11 ms) per point, where a point without a tree takes ~0.4 ms: the coherence
-/// that pays for a tree is not there (~450 fragments per point). Decided on counters, not
-/// clocks, so that a run's values are the same bit for bit from one run to the next.
+/// from `cands` candidates as 240 + 16 per candidate, in tests. Fitted per tile at 640×360
+/// (2 threads): a tree test costs ~0.125 µs; a point without a tree ~30 µs plus 0.45 µs per
+/// candidate on Conference but 1.5–1.7 µs on Sponza (its large occluders cut the light into
+/// more pieces), so the estimate takes 2 µs (at 0.45 µs, 89 of Sponza's trees gave up and it
+/// slowed 12.9 → 18.2 s). Conference's floor under the chairs grew trees of 700–1,000
+/// candidates for 53–212 points at 30k–90k tests (4–11 ms) per point, where a point without
+/// a tree takes ~0.4 ms: the coherence that pays for a tree is not there (~450 fragments per
+/// point). Decided on counters, not clocks, so that a run's values are the same bit for bit
+/// from one run to the next.
 fn tree_give_up_work(cands: usize) -> f64 {
     let factor = std::env::var("LINESPACE_TREE_GIVE_UP_FACTOR").ok().and_then(|v| v.parse().ok()).unwrap_or(TREE_GIVE_UP_FACTOR);
     if factor > 0.0 {

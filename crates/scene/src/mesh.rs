@@ -40,16 +40,19 @@ pub const MAX_COORDINATE: f64 = 1e12;
 /// A message naming `what` when `p` has a coordinate beyond ±[`MAX_COORDINATE`] (or one that
 /// is not finite), else `None`. Mesh vertices, light vertices and cameras are held to it.
 pub fn coordinate_out_of_range(p: DVec3, what: &str) -> Option<String> {
-    (!(p.abs().max_element() <= MAX_COORDINATE))
-        .then(|| format!("{what} at ({:e}, {:e}, {:e}) lies beyond ±{MAX_COORDINATE:e} (single-precision ray tracing cannot hold it; rescale the scene)", p.x, p.y, p.z))
+    beyond_range(&p).then(|| format!("{what} at ({:e}, {:e}, {:e}) lies beyond ±{MAX_COORDINATE:e} (single-precision ray tracing cannot hold it; rescale the scene)", p.x, p.y, p.z))
+}
+
+/// Whether `p` has a coordinate beyond ±[`MAX_COORDINATE`] or one that is not finite.
+fn beyond_range(p: &DVec3) -> bool {
+    !(p.abs().max_element() <= MAX_COORDINATE)
 }
 
 impl Mesh {
     /// The first vertex a triangle uses with a coordinate beyond ±[`MAX_COORDINATE`], and a
     /// message naming it as `vertex` names it (its 0-based index given), or `None`.
     pub fn out_of_range(&self, vertex: impl Fn(usize) -> String) -> Option<String> {
-        let far = |p: &DVec3| !(p.abs().max_element() <= MAX_COORDINATE);
-        let k = self.triangles.iter().flatten().map(|&k| k as usize).filter(|&k| self.positions.get(k).is_some_and(far)).min()?;
+        let k = self.triangles.iter().flatten().map(|&k| k as usize).filter(|&k| self.positions.get(k).is_some_and(beyond_range)).min()?;
         coordinate_out_of_range(self.positions[k], &vertex(k))
     }
 
