@@ -128,6 +128,32 @@ impl Polygon {
         }
     }
 
+    /// [`Polygon::split_affine`] into `pos` and `neg` (cleared first; both left empty unless
+    /// the polygon straddles), without moving polygons by value: a BSP query's fragments are
+    /// split millions of times.
+    pub fn split_affine_into(&self, w: DVec3, c: f64, tol: f64, pos: &mut Polygon, neg: &mut Polygon) -> Side {
+        pos.v.clear();
+        neg.v.clear();
+        let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(c - p.dot(w), tol)).collect();
+        let any_pos = f.iter().any(|&x| x > 0.0);
+        let any_neg = f.iter().any(|&x| x < 0.0);
+        match (any_pos, any_neg) {
+            (_, false) => Side::Positive,
+            (false, true) => Side::Negative,
+            (true, true) => {
+                split_by_values_into(&self.v, &f, true, true, &mut pos.v, &mut neg.v);
+                Side::Straddling
+            }
+        }
+    }
+
+    /// Replace the vertices by `other`'s (copying only the vertices in use).
+    #[inline]
+    pub fn assign(&mut self, other: &Polygon) {
+        self.v.clear();
+        self.v.extend_from_slice(&other.v);
+    }
+
     /// Split by a plane into (above, below) parts, either of which may be empty (fewer than 3
     /// vertices). Used to split the light by an occluder's support plane (Fig. 2.13).
     pub fn split_plane(&self, plane: &Plane, scale: f64) -> (Option<Polygon>, Option<Polygon>) {
@@ -161,6 +187,12 @@ fn snap(x: f64, tol: f64) -> f64 {
 fn split_by_values(v: &[DVec3], f: &[f64], want_pos: bool, want_neg: bool) -> (Vertices, Vertices) {
     let mut pos = Vertices::new();
     let mut neg = Vertices::new();
+    split_by_values_into(v, f, want_pos, want_neg, &mut pos, &mut neg);
+    (pos, neg)
+}
+
+/// [`split_by_values`] appending to `pos` and `neg` (no polygon moved by value).
+fn split_by_values_into(v: &[DVec3], f: &[f64], want_pos: bool, want_neg: bool, pos: &mut Vertices, neg: &mut Vertices) {
     let n = v.len();
     for i in 0..n {
         let j = if i + 1 == n { 0 } else { i + 1 };
@@ -182,7 +214,85 @@ fn split_by_values(v: &[DVec3], f: &[f64], want_pos: bool, want_neg: bool) -> (V
             }
         }
     }
-    (pos, neg)
+}
+
+/// A stack of polygons, each with a tag, that keeps its entries when they are popped: a push
+/// copies only the vertices in use, a pop copies them out. A `Vec` of polygons moves each
+/// whole inline buffer (~200 bytes) by value at every push, pop and split.
+#[derive(Debug)]
+pub struct PolygonStack<T> {
+    items: Vec<(T, Polygon)>,
+    len: usize,
+}
+
+impl<T> Default for PolygonStack<T> {
+    fn default() -> Self {
+        PolygonStack { items: Vec::new(), len: 0 }
+    }
+}
+
+impl<T: Copy> PolygonStack<T> {
+    /// Live entries.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// A new entry with tag `tag`, its polygon empty, to be filled in place.
+    #[inline]
+    pub fn push_empty(&mut self, tag: T) -> &mut Polygon {
+        if self.len == self.items.len() {
+            self.items.push((tag, Polygon::default()));
+        }
+        let e = &mut self.items[self.len];
+        self.len += 1;
+        e.0 = tag;
+        e.1.v.clear();
+        &mut e.1
+    }
+
+    /// Push a copy of `p` with tag `tag`.
+    #[inline]
+    pub fn push(&mut self, tag: T, p: &Polygon) {
+        self.push_empty(tag).v.extend_from_slice(&p.v);
+    }
+
+    /// Drop the last entry (one just pushed and found empty, say).
+    #[inline]
+    pub fn pop_discard(&mut self) {
+        self.len -= 1;
+    }
+
+    /// Pop the last entry into `out`, returning its tag.
+    #[inline]
+    pub fn pop_into(&mut self, out: &mut Polygon) -> Option<T> {
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        let e = &self.items[self.len];
+        out.assign(&e.1);
+        Some(e.0)
+    }
+
+    /// The live entries' tags, to change in place.
+    pub fn tags_mut(&mut self) -> impl Iterator<Item = &mut T> {
+        self.items[..self.len].iter_mut().map(|e| &mut e.0)
+    }
+
+    /// The live entries, bottom first.
+    pub fn iter(&self) -> impl Iterator<Item = &(T, Polygon)> {
+        self.items[..self.len].iter()
+    }
 }
 
 #[cfg(test)]
@@ -208,6 +318,37 @@ mod tests {
         assert!((p.area() - 0.3).abs() < 1e-12);
         assert!((n.area() - 0.7).abs() < 1e-12);
         assert!((p.area() + n.area() - s.area()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn split_into_matches_split_and_the_stack_keeps_copies() {
+        let s = square();
+        let (mut pos, mut neg) = (Polygon::default(), Polygon::default());
+        for (w, c) in [(DVec3::X, 0.3), (DVec3::new(1.0, 1.0, 0.0), 1.0), (DVec3::X, -1.0), (DVec3::Y, 2.0)] {
+            let (side, parts) = s.split_affine(w, c, 1e-12);
+            assert_eq!(s.split_affine_into(w, c, 1e-12, &mut pos, &mut neg), side);
+            match parts {
+                Some((p, n)) => assert_eq!((&pos, &neg), (&p, &n)),
+                None => assert!(pos.v.is_empty() && neg.v.is_empty()),
+            }
+        }
+        let mut st: PolygonStack<u8> = PolygonStack::default();
+        st.push(1, &s);
+        st.push_empty(2).v.push(DVec3::ONE);
+        st.pop_discard();
+        st.push(3, &pos);
+        st.tags_mut().for_each(|t| *t += 10);
+        assert_eq!(st.iter().map(|e| e.0).collect::<Vec<_>>(), [11, 13]);
+        let mut out = Polygon::default();
+        assert_eq!(st.pop_into(&mut out), Some(13));
+        assert_eq!(out, pos);
+        assert_eq!(st.pop_into(&mut out), Some(11));
+        assert_eq!(out, s);
+        assert!(st.is_empty() && st.pop_into(&mut out).is_none());
+        // Entries are reused with their old vertices gone.
+        st.push(4, &Polygon::default());
+        assert_eq!(st.len(), 1);
+        assert!(st.iter().all(|e| e.1.v.is_empty()));
     }
 
     #[test]

@@ -38,9 +38,9 @@ pub mod polytope;
 
 /// After a tree restarts within a query: every fragment still on the query's stack, and the one
 /// in hand, goes on from the new root (`root`, the tree's root slot).
-pub(crate) fn restart_from_root<S: Copy>(stack: &mut Vec<(S, linespace_geom::polygon::Polygon)>, root: S, frag: linespace_geom::polygon::Polygon) {
-    for e in stack.iter_mut() {
-        e.0 = root;
+pub(crate) fn restart_from_root<S: Copy>(stack: &mut linespace_geom::polygon::PolygonStack<S>, root: S, frag: &linespace_geom::polygon::Polygon) {
+    for t in stack.tags_mut() {
+        *t = root;
     }
-    stack.push((root, frag));
+    stack.push(root, frag);
 }

@@ -9,7 +9,7 @@ use crate::occlusion::TreeStats;
 use crate::polytope::{locate_in_chain, Polytope};
 use linespace_geom::plucker::PluckerLine;
 use linespace_geom::plane::{hull_planes, Plane};
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, PolygonStack};
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::tolerance::{band_plane, AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
 use linespace_geom::DVec3;
@@ -176,8 +176,10 @@ impl VisibilityTree {
             shaft_bytes: 0,
             rng: SplitMix64::new(seed),
             leaf_bytes: 0,
-            stack: Vec::new(),
-            hits: Vec::new(),
+            stack: PolygonStack::default(),
+            frag: Polygon::default(),
+            neg: Polygon::default(),
+            hits: PolygonStack::default(),
             reuse: true,
             cover_first: true,
             miss_cutoff: true,

@@ -31,9 +31,9 @@ pub const FALLOFF_NODES: usize = 24;
 const FAR_CUT: f64 = 1e3;
 
 /// A fragment of a hemisphere face, and the face's plane (positive on the point's side).
-#[derive(Clone, Debug)]
-pub struct Face {
-    pub frag: Polygon,
+#[derive(Clone, Copy, Debug)]
+pub struct Face<'a> {
+    pub frag: &'a Polygon,
     pub plane: Plane,
 }
 
@@ -61,10 +61,12 @@ pub fn visible_part(x: DVec3, face: &Face, hit: Plane, params: &AoParams, scale:
     let towards = Plane { n: hit.n * s, d: -(hit.n * s).dot(x) - hx.abs() / FAR_CUT };
     // Exact clip (no snapping tolerance: a vertex kept "on" this plane could project to
     // infinity when x is very near H's plane).
+    let clipped;
     let frag = if face.frag.v.iter().all(|p| towards.eval(*p) > 0.0) {
-        face.frag.clone()
+        face.frag
     } else {
-        face.frag.clip_above_within(&towards, 0.0)?
+        clipped = face.frag.clip_above_within(&towards, 0.0)?;
+        &clipped
     };
     let q = Polygon {
         v: frag
@@ -100,7 +102,7 @@ pub const FULL: Plane = Plane { n: DVec3::ZERO, d: 0.0 };
 pub fn occlusion(x: DVec3, face: &Face, hit: Plane, n: DVec3, params: &AoParams, scale: f64) -> f64 {
     if hit.n == DVec3::ZERO {
         debug_assert!(!params.falloff, "wholly occluded fragments are only made without falloff");
-        return measure(&face.frag, x, n, params.weighting);
+        return measure(face.frag, x, n, params.weighting);
     }
     visible_part(x, face, hit, params, scale).map_or(0.0, |p| part_occlusion(&p, x, n, params))
 }

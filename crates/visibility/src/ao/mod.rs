@@ -37,7 +37,7 @@ use crate::polytope::Polytope;
 use hemisphere::Hemisphere;
 use linespace_geom::plane::Plane;
 use linespace_geom::plucker::PluckerLine;
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, PolygonStack};
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
 use std::collections::HashMap;
@@ -197,9 +197,12 @@ pub struct VisibilityTree {
     leaf_bytes: usize,
     stats: TreeStats,
     /// Fragments still to push: where, the fragment, and whether in the near tree.
-    stack: Vec<(Slot, Polygon, bool)>,
+    stack: PolygonStack<(Slot, bool)>,
+    /// The fragment being pushed, and the negative part of its last split (reused buffers).
+    frag: Polygon,
+    neg: Polygon,
     /// Reused list of (fragment, hit occluder's plane, its scene index) of one face query.
-    hits: Vec<(Polygon, Plane, u32)>,
+    hits: PolygonStack<(Plane, u32)>,
     reuse: bool,
     cover_first: bool,
     /// Whether a fragment whose rays miss every occluder of its undefined leaf is answered by
@@ -377,9 +380,9 @@ impl VisibilityTree {
         for face in hemi.faces_at(xl, self.up.n, params.delta) {
             let plane = fragment::face_plane(&face, xl);
             hits.clear();
-            self.query_face(xl, face, &plane, &mut hits);
-            for (frag, hit, source) in hits.drain(..) {
-                f(xl, &fragment::Face { frag, plane }, hit, source);
+            self.query_face(xl, &face, &plane, &mut hits);
+            for ((hit, source), frag) in hits.iter() {
+                f(xl, &fragment::Face { frag, plane }, *hit, *source);
             }
         }
         self.hits = hits;

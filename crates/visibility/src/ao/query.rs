@@ -7,7 +7,7 @@
 use super::events::Step;
 use super::{fragment, Kind, Slot, VisibilityTree};
 use linespace_geom::plane::Plane;
-use linespace_geom::polygon::{Polygon, Side};
+use linespace_geom::polygon::{Polygon, PolygonStack, Side};
 use linespace_geom::tolerance::SIDE_REL_EPS;
 use linespace_geom::DVec3;
 
@@ -18,15 +18,20 @@ impl VisibilityTree {
     /// Push `face` (local frame; its plane `plane`, positive on x's side) from `x` (local, on
     /// the source) down the tree, appending each fragment that reaches a hit class, with its
     /// hit occluder's plane and scene index, to `hits`.
-    pub(super) fn query_face(&mut self, x: DVec3, face: Polygon, plane: &Plane, hits: &mut Vec<(Polygon, Plane, u32)>) {
+    pub(super) fn query_face(&mut self, x: DVec3, face: &Polygon, plane: &Plane, hits: &mut PolygonStack<(Plane, u32)>) {
         let reach = 2.0 * self.scale + x.abs().max_element();
+        // Fragments live in reused buffers (`PolygonStack`): one is split millions of times on
+        // a large view, and moving ~200-byte polygons by value cost 5–10% of the query.
         let mut stack = std::mem::take(&mut self.stack);
+        let mut frag = std::mem::take(&mut self.frag);
+        let mut neg = std::mem::take(&mut self.neg);
+        stack.clear();
         // With mesh events every face starts in the near occluders' tree (see `events`).
         let events = self.event_mode();
-        stack.push(if events { (Slot::NearRoot, face, true) } else { (Slot::Root, face, false) });
+        stack.push(if events { (Slot::NearRoot, true) } else { (Slot::Root, false) }, face);
         // Whether a fragment was settled since the tree was last (re)started.
         let mut settled = false;
-        'fragments: while let Some((mut slot, mut frag, mut in_near)) = stack.pop() {
+        'fragments: while let Some((mut slot, mut in_near)) = stack.pop_into(&mut frag) {
             let mut r = self.get_slot(slot);
             loop {
                 let i = match r.kind() {
@@ -41,7 +46,7 @@ impl VisibilityTree {
                     }
                     Kind::Hit(p) => {
                         self.stats.fragments += 1;
-                        hits.push((frag, self.planes[p as usize], self.polytopes[p as usize].source));
+                        hits.push((self.planes[p as usize], self.polytopes[p as usize].source), &frag);
                         settled = true;
                         break;
                     }
@@ -54,10 +59,10 @@ impl VisibilityTree {
                             self.reset();
                             self.stats.query_restarts += 1;
                             settled = false;
-                            for e in stack.iter_mut() {
-                                e.0 = if e.2 { Slot::NearRoot } else { Slot::Root };
+                            for e in stack.tags_mut() {
+                                e.0 = if e.1 { Slot::NearRoot } else { Slot::Root };
                             }
-                            stack.push((if in_near { Slot::NearRoot } else { Slot::Root }, frag, in_near));
+                            stack.push((if in_near { Slot::NearRoot } else { Slot::Root }, in_near), &frag);
                             continue 'fragments;
                         }
                         if in_near {
@@ -66,7 +71,7 @@ impl VisibilityTree {
                                 Step::Full(o, one) => {
                                     self.stats.fragments += 1;
                                     let plane = if one { self.planes[o as usize] } else { fragment::FULL };
-                                    hits.push((frag, plane, self.polytopes[o as usize].source));
+                                    hits.push((plane, self.polytopes[o as usize].source), &frag);
                                     settled = true;
                                     break;
                                 }
@@ -86,7 +91,7 @@ impl VisibilityTree {
                             let h = self.leaves[leaf].hit;
                             if h != super::NO_HIT {
                                 self.stats.fragments += 1;
-                                hits.push((frag, self.planes[h as usize], self.polytopes[h as usize].source));
+                                hits.push((self.planes[h as usize], self.polytopes[h as usize].source), &frag);
                             }
                             settled = true;
                             break;
@@ -103,7 +108,7 @@ impl VisibilityTree {
                 let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
                 // Side of x → p: p · w − c, the split function c' − p · w' with (w', c') = −(w, c).
-                // Classified first (splitting only when it straddles: fragments are moved by value).
+                // Classified first (splitting only when it straddles).
                 let mut cut = (-w, -c, tol);
                 let side = if on_line { None } else { frag.side_affine(-w, -c, tol) };
                 // x on the node's line, or every vertex within tolerance of its plane: decide as
@@ -129,21 +134,26 @@ impl VisibilityTree {
                     }
                     Side::Straddling => {
                         self.stats.splits += 1;
-                        let (_, parts) = frag.split_affine(cut.0, cut.1, cut.2);
-                        let (pos, neg) = parts.expect("split parts");
-                        if pos.len() >= 3 {
-                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos, in_near));
+                        // The positive part straight into a new stack entry, the negative one
+                        // into `neg`, then copied over the fragment (its vertices only).
+                        let pos = stack.push_empty((Slot::Child { node: i as u32, side: 1 }, in_near));
+                        let s = frag.split_affine_into(cut.0, cut.1, cut.2, pos, &mut neg);
+                        assert_eq!(s, Side::Straddling, "split parts");
+                        if pos.v.len() < 3 {
+                            stack.pop_discard();
                         }
-                        if neg.len() < 3 {
+                        if neg.v.len() < 3 {
                             break;
                         }
                         slot = Slot::Child { node: i as u32, side: 0 };
                         r = node.child[0];
-                        frag = neg;
+                        frag.assign(&neg);
                     }
                 }
             }
         }
         self.stack = stack;
+        self.frag = frag;
+        self.neg = neg;
     }
 }

@@ -6,7 +6,7 @@ use crate::polytope::{locate_in_chain, polytopes_for, FragmentCone, Narrowing, P
 use linespace_geom::plucker::PluckerLine;
 use smallvec::SmallVec;
 use linespace_geom::plane::Plane;
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, PolygonStack};
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
 
@@ -192,7 +192,9 @@ impl OcclusionTree {
             rng: SplitMix64::new(seed),
             leaf_bytes,
             static_bytes,
-            stack: Vec::new(),
+            stack: PolygonStack::default(),
+            frag: Polygon::default(),
+            neg: Polygon::default(),
             reuse: true,
             cover_first: true,
             validate_each_expansion: false,

@@ -22,7 +22,7 @@ mod validate;
 use crate::polytope::Polytope;
 use linespace_geom::plane::Plane;
 use linespace_geom::plucker::PluckerLine;
-use linespace_geom::polygon::Polygon;
+use linespace_geom::polygon::{Polygon, PolygonStack};
 use linespace_geom::rng::SplitMix64;
 use linespace_geom::DVec3;
 
@@ -152,7 +152,10 @@ pub struct OcclusionTree {
     static_bytes: usize,
     stats: TreeStats,
     /// Reused query stack.
-    stack: Vec<(Slot, Polygon)>,
+    stack: PolygonStack<Slot>,
+    /// The fragment being pushed, and the negative part of its last split (reused buffers).
+    frag: Polygon,
+    neg: Polygon,
     reuse: bool,
     /// Prefer an occluder that hides the whole queried fragment when growing the tree.
     cover_first: bool,

@@ -23,11 +23,15 @@ impl OcclusionTree {
             return;
         }
         let reach = self.scale + x.abs().max_element();
+        // Fragments live in reused buffers (`PolygonStack`, as in the AO query).
         let mut stack = std::mem::take(&mut self.stack);
-        stack.push((Slot::Root, self.light.clone()));
+        let mut frag = std::mem::take(&mut self.frag);
+        let mut neg = std::mem::take(&mut self.neg);
+        stack.clear();
+        stack.push(Slot::Root, &self.light);
         // Whether a fragment was settled since the tree was last (re)started.
         let mut settled = false;
-        'fragments: while let Some((mut slot, mut frag)) = stack.pop() {
+        'fragments: while let Some(mut slot) = stack.pop_into(&mut frag) {
             // Resolve the reference now: the subtree may have grown since the push.
             let mut r = self.get_slot(slot);
             loop {
@@ -48,7 +52,7 @@ impl OcclusionTree {
                         self.reset();
                         self.stats.query_restarts += 1;
                         settled = false;
-                        crate::restart_from_root(&mut stack, Slot::Root, frag);
+                        crate::restart_from_root(&mut stack, Slot::Root, &frag);
                         continue 'fragments;
                     }
                     // A silhouette tree may answer with a terminal (the fragment's class)
@@ -66,7 +70,7 @@ impl OcclusionTree {
                 let wl = w.length();
                 let on_line = wl <= ON_LINE_REL_EPS * node.line.d.length() * reach;
                 let tol = SIDE_REL_EPS * (c.abs() + wl * reach);
-                // Classified first (splitting only when it straddles: fragments are moved by value).
+                // Classified first (splitting only when it straddles).
                 let side = if on_line { Side::Negative } else { frag.side_affine(w, c, tol).unwrap_or(Side::Positive) };
                 match side {
                     Side::Positive => {
@@ -79,21 +83,24 @@ impl OcclusionTree {
                     }
                     Side::Straddling => {
                         self.stats.splits += 1;
-                        let (_, parts) = frag.split_affine(w, c, tol);
-                        let (pos, neg) = parts.expect("split parts");
-                        if pos.len() >= 3 {
-                            stack.push((Slot::Child { node: i as u32, side: 1 }, pos));
+                        let pos = stack.push_empty(Slot::Child { node: i as u32, side: 1 });
+                        let s = frag.split_affine_into(w, c, tol, pos, &mut neg);
+                        assert_eq!(s, Side::Straddling, "split parts");
+                        if pos.v.len() < 3 {
+                            stack.pop_discard();
                         }
-                        if neg.len() < 3 {
+                        if neg.v.len() < 3 {
                             break;
                         }
                         slot = Slot::Child { node: i as u32, side: 0 };
                         r = node.child[0];
-                        frag = neg;
+                        frag.assign(&neg);
                     }
                 }
             }
         }
         self.stack = stack;
+        self.frag = frag;
+        self.neg = neg;
     }
 }
