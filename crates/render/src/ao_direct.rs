@@ -110,8 +110,6 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
     use i_overlay::core::fill_rule::FillRule;
     use i_overlay::core::overlay::ShapeType;
     use i_overlay::core::overlay_rule::OverlayRule;
-    use i_overlay::float::overlay::FloatOverlay;
-    use i_overlay::i_float::adapter::FloatPointAdapter;
     use i_overlay::i_float::float::rect::FloatRect;
 
     let up = Plane { n, d: 0.0 };
@@ -230,8 +228,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         }
         let m = 0.01;
         let rect = FloatRect { min_x: f.lo[0] - 4.0 * m, max_x: f.hi[0] + 4.0 * m, min_y: f.lo[1] - 4.0 * m, max_y: f.hi[1] + 4.0 * m };
-        let adapter = FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, crate::direct::union_grid_bits());
-        let mut ov = FloatOverlay::with_adapter(adapter, total as usize);
+        let mut ov = crate::direct::union_overlay(rect, total as usize);
         for l in &s.loops {
             ov = ov.unsafe_add_contour(l, ShapeType::Subject);
         }

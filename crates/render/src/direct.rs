@@ -729,8 +729,6 @@ pub fn irradiance_union(
     use i_overlay::core::fill_rule::FillRule;
     use i_overlay::core::overlay::ShapeType;
     use i_overlay::core::overlay_rule::OverlayRule;
-    use i_overlay::float::overlay::FloatOverlay;
-    use i_overlay::i_float::adapter::FloatPointAdapter;
     use i_overlay::i_float::float::rect::FloatRect;
 
     let Some((lp, xp, part)) = at_point(light, light_plane, xplane, x, scale) else { return Some(0.0) };
@@ -862,8 +860,7 @@ pub fn irradiance_union(
     }
     chain_loops(s, lo, hi);
     let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
-    let adapter = FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, union_grid_bits());
-    let mut ov = FloatOverlay::with_adapter(adapter, total as usize + lv.len());
+    let mut ov = union_overlay(rect, total as usize + lv.len());
     ov = ov.unsafe_add_contour(&lv, ShapeType::Subject);
     for l in &s.loops {
         ov = ov.unsafe_add_contour(l, ShapeType::Clip);
@@ -880,6 +877,14 @@ pub fn irradiance_union(
 /// snapping rounds. Measured on one 926-edge overlay of Conference's AO: 122 ms at 61 bits,
 /// 94 ms at 55, 1.4 ms at 50, the same area to 1e-15; on whole runs, see ARCHITECTURE.md.
 pub(crate) const UNION_GRID_BITS: u32 = 50;
+
+/// The overlay of a union over `rect`, on the grid of [`UNION_GRID_BITS`] (`i_overlay`'s
+/// default solver: its strategies and snapping precisions made no measurable difference on
+/// Conference's AO).
+pub(crate) fn union_overlay(rect: i_overlay::i_float::float::rect::FloatRect<f64>, capacity: usize) -> i_overlay::float::overlay::FloatOverlay<[f64; 2], i64> {
+    let adapter = i_overlay::i_float::adapter::FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, union_grid_bits());
+    i_overlay::float::overlay::FloatOverlay::with_adapter(adapter, capacity)
+}
 
 /// [`UNION_GRID_BITS`], or `LINESPACE_UNION_GRID_BITS` (read once; for comparisons).
 pub(crate) fn union_grid_bits() -> u32 {
