@@ -75,7 +75,7 @@ pub fn write_glb(path: &Path, scene: &Scene, values: &[f32], grey: &[f32], per_v
     let mut push = |bytes: Vec<u8>, target: Option<u32>| {
         let offset = bin.len();
         bin.extend(&bytes);
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let mut v = serde_json::json!({"buffer": 0, "byteOffset": offset, "byteLength": bytes.len()});

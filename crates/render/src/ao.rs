@@ -479,8 +479,8 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
 
 /// Ambient Occlusion Volumes (McGuire 2010), on the CPU: every candidate polygon's analytic
 /// occlusion at `x` — clipped to the upper side of the tangent plane and to the δ ball,
-/// Lambert's formula (with the falloff integral when asked) — summed without visibility and clamped to
-/// 1. Occluders hidden behind others still count: the over-occlusion the thesis shows
+/// Lambert's formula (with the falloff integral when asked) — summed without visibility and
+/// clamped to 1. Occluders hidden behind others still count: the over-occlusion the thesis shows
 /// (Fig. 3.26).
 fn aov(scene: &Scene, cands: &[u32], x: DVec3, n: DVec3, ao: &AoOptions) -> f64 {
     let lift = COPLANAR_REL_EPS * ao.delta;

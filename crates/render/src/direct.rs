@@ -968,9 +968,8 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
     s.starts.clear();
     s.starts.extend(s.out.keys().copied());
     for &st in &s.starts {
-        loop {
-            // Pop one edge from `st`, then follow until back at `st`.
-            let Some(first) = pop_edge(&mut s.out, st) else { break };
+        // Pop one edge from `st`, then follow until back at `st`.
+        while let Some(first) = pop_edge(&mut s.out, st) {
             s.ring.clear();
             s.ring.push(point_of(st));
             let mut cur = first;

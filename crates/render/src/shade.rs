@@ -1045,7 +1045,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // Occluder selection and receiver tiling, then the unit's trees one by one.
             let mut tiles = match u {
                 Unit::Group(g) => tile_group(scene, bvh, queries, *l, &groups[*g], opts),
-                Unit::Cluster(k) => tile_cluster(scene, bvh, queries, *l, &clusters[*k].1, &groups, opts),
+                Unit::Cluster(k) => tile_cluster(scene, bvh, queries, *l, &clusters[*k].1, groups, opts),
             };
             if let Some((j, m)) = opts.piece_of(*k) {
                 // Pieces: a tile of points with its light parts (which follow its first part).
@@ -1570,7 +1570,7 @@ pub(crate) fn finish_stats(total: Mutex<ShadeStats>, peaks: &[AtomicUsize]) -> S
     if s.trees > 0 {
         s.occluders_mean /= s.trees as f64;
     }
-    s.per_tree.sort_by(|a, b| (a.light, a.triangle, a.points).cmp(&(b.light, b.triangle, b.points)));
+    s.per_tree.sort_by_key(|a| (a.light, a.triangle, a.points));
     s.peak_tree_bytes_per_thread = peaks.iter().map(|a| a.load(Ordering::Relaxed)).collect();
     s
 }

@@ -58,7 +58,7 @@ impl Sampler {
 /// The `nx × ny` strata for about `samples` samples (nx = round(√samples)).
 pub(crate) fn grid(samples: u32) -> (u32, u32) {
     let nx = ((samples.max(1) as f64).sqrt().round() as u32).max(1);
-    (nx, (samples.max(1) + nx - 1) / nx)
+    (nx, samples.max(1).div_ceil(nx))
 }
 
 /// One jittered sample per stratum, in stratum order, as (u, v) in the unit square.

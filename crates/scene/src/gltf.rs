@@ -104,7 +104,7 @@ pub fn parse_with(bytes: &[u8], path: &Path, read: &dyn Fn(&Path) -> std::io::Re
         let stride = view.byte_stride.map_or(elem, |s| s.0 as u64);
         let offset = a.byte_offset.map_or(0, |o| o.0);
         let end = (count - 1).checked_mul(stride).and_then(|x| x.checked_add(offset)).and_then(|x| x.checked_add(elem));
-        if !end.is_some_and(|e| e <= view.byte_length.0) {
+        if end.is_none_or(|e| e > view.byte_length.0) {
             return Err(SceneError::invalid(
                 path,
                 format!("accessor {i}: {count} elements of {elem} bytes (stride {stride}, offset {offset}) do not fit in its buffer view of {} bytes", view.byte_length.0),
@@ -285,7 +285,7 @@ fn add_primitive(
     }
     let tris: Vec<[u32; 3]> = match mode {
         Mode::Triangles => {
-            if idx.len() % 3 != 0 {
+            if !idx.len().is_multiple_of(3) {
                 out.warnings.push(format!("{}: {what}: {} indices is not a multiple of 3; the last are ignored", path.display(), idx.len()));
             }
             idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()

@@ -221,7 +221,7 @@ impl Scene {
 
     /// A TOML scene from its text (`path` names it and locates its files, read by `files`).
     pub fn parse_toml(text: &str, path: &Path, files: &Files) -> Result<Scene, SceneError> {
-        let spec: SceneSpec = toml::from_str(&text).map_err(|e| {
+        let spec: SceneSpec = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1).unwrap_or(0);
             SceneError::parse(path, line, e.message().to_string())
         })?;
