@@ -585,6 +585,34 @@ fn closed_majority(closed: usize, cands: usize) -> bool {
     cands >= DIRECT_UNION_MIN && 2 * closed >= cands
 }
 
+/// Past this many times the coplanar band, the parts of occluders within a point's band lie
+/// less than 1/30000 rad above its horizon: the segments grazing through them weigh less than
+/// 1e-8 in the point's Lambert integral.
+const BAND_NEAR_FACTOR: f64 = 3e4;
+
+/// The triangles of closed surfaces (`whole_v`, their vertices; `whole`, their ids and
+/// components) with a part in the coplanar band of plane `p` (above it, within the band's
+/// height, with margins): their components, centroids and radii.
+fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scale: f64) -> Vec<(u32, DVec3, f64)> {
+    let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
+    // Heights in the plane's units: twice the band and its margins (as `prepare_union`).
+    let top = 4.0 * (band + linespace_geom::tolerance::PLANE_REL_EPS * scale) * p.n.length();
+    let mut out = Vec::new();
+    for ((_, v), &(_, c)) in whole_v.iter().zip(whole) {
+        let (mut lo, mut hi) = (f64::MAX, f64::MIN);
+        for q in v.iter() {
+            let h = p.eval(*q);
+            lo = lo.min(h);
+            hi = hi.max(h);
+        }
+        if lo < top && hi > 0.0 {
+            let g = v.iter().copied().sum::<DVec3>() / v.len() as f64;
+            out.push((c, g, v.iter().map(|q| (*q - g).length()).fold(0.0, f64::max)));
+        }
+    }
+    out
+}
+
 /// Whether the polygon lies strictly outside the box (on the far side of one of its faces).
 fn light_outside(light: &Polygon, b: [DVec3; 2]) -> bool {
     (0..3).any(|i| light.v.iter().all(|y| y[i] < b[0][i]) || light.v.iter().all(|y| y[i] > b[1][i]))
@@ -1116,6 +1144,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
         }
     }
     let mut occluders = occluder_polygons(scene, bvh, &rest, opts.merges_coplanar());
+    let rest_len = occluders.len();
     let mut closed: Vec<Option<u32>> = vec![None; occluders.len()];
     occluders.extend(whole.iter().map(|&(i, _)| (i, Vertices::from_slice(&scene.triangle(i as usize)))));
     closed.extend(whole.iter().map(|&(_, c)| Some(c)));
@@ -1142,7 +1171,40 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     // Not the point's own surface (a point on it is not off it), and only where the point is
     // on or outside the surface's box (winding number 0 just off it).
     let own: Vec<Option<u32>> = points.iter().map(|&qi| topo.and_then(|t| t.closed_component(queries[qi as usize].triangle))).collect();
-    let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1));
+    // Nor where a triangle of the surface has a part in the point's coplanar band near it:
+    // the point skips or clips such parts (as the trees do), and a segment grazing in
+    // through one is then hidden only by a triangle the point sees from behind (a wall
+    // behind a box pressed against it, 1e-9 off: lit 0.18 instead of 0; `closed_culling`).
+    // (Looked for only where a surface would be culled; the points of a triangle's tile share
+    // one plane, and the triangles in its band are found once for it.)
+    let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).collect();
+    comps.sort_unstable();
+    comps.dedup();
+    let cullable = |k: usize| comps.iter().any(|&c| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1)));
+    let whole_v = &occluders[rest_len..];
+    let mut in_band: Vec<(Plane, Vec<(u32, DVec3, f64)>)> = Vec::new();
+    let banded: Vec<smallvec::SmallVec<[u32; 2]>> = (0..at.len()).map(|k| {
+        let (p, x) = at[k];
+        if !cullable(k) {
+            return smallvec::SmallVec::new();
+        }
+        let j = match in_band.iter().position(|(q, _)| q.n == p.n && q.d == p.d) {
+            Some(j) => j,
+            None => {
+                in_band.push((p, band_faces(whole_v, &whole, &p, tile.scale)));
+                in_band.len() - 1
+            }
+        };
+        let reach = BAND_NEAR_FACTOR * linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale;
+        let mut out = smallvec::SmallVec::new();
+        for &(c, g, r) in &in_band[j].1 {
+            if !out.contains(&c) && (g - x).length() - r < reach {
+                out.push(c);
+            }
+        }
+        out
+    }).collect();
+    let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1)) && !banded[k].contains(&c);
     // Once the union is chosen, faces treated alike at every point are taken once for the
     // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
     // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the

@@ -107,3 +107,48 @@ fn skipping_back_faces_of_closed_surfaces_changes_nothing() {
     }
     assert!(lit > 20 && shadowed > 100, "{lit} lit, {shadowed} shadowed");
 }
+
+/// A closed box pressed against a wall (1e-9 off it), under a light over the room: the box's
+/// face on the wall lies in the wall points' coplanar band (skipped there, as the trees skip
+/// it). A segment into the box through that face is then hidden only by faces the point sees
+/// from behind: the
+/// culling must not drop those: behind the box, 1e-9 off its face, it found 0.18 of light
+/// where the box hides it all.
+#[test]
+fn no_culling_past_faces_in_the_receiver_band() {
+    // The wall x = 0 (facing +x, the receivers), a box against it, its face on the wall
+    // 1e-9 off it (within the band).
+    let mut tris = vec![[DVec3::new(0.0, -1.0, -2.0), DVec3::new(0.0, 3.0, -2.0), DVec3::new(0.0, 3.0, 2.0)], [DVec3::new(0.0, -1.0, -2.0), DVec3::new(0.0, 3.0, 2.0), DVec3::new(0.0, -1.0, 2.0)]];
+    tris.extend(cube(DVec3::new(1e-9, 0.5, -0.3), DVec3::new(0.4, 0.9, 0.3), false, false));
+    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
+    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
+    // A light over the room, from the wall outwards, emitting down.
+    let light = Polygon::from_slice(&[DVec3::new(-0.5, 2.0, -0.5), DVec3::new(1.5, 2.0, -0.5), DVec3::new(1.5, 2.0, 0.5), DVec3::new(-0.5, 2.0, 0.5)]);
+    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let bvh = SceneBvh::build(&scene.triangles());
+    // Wall points beside the box (its +z face at z = 0.3), at distances from it down to
+    // 1e-5, each on the wall triangle that holds it (triangle 0 above the diagonal from
+    // (y, z) = (-1, -2) to (3, 2)).
+    let mut q = Vec::new();
+    for d in [1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 1e-2] {
+        for y in [0.55, 0.7, 0.85] {
+            let (z, triangle) = (0.3 + d, if 0.3 + d + 2.0 <= y + 1.0 { 0 } else { 1 });
+            q.push(Query { triangle, position: DVec3::new(0.0, y, z), normal: DVec3::X });
+        }
+    }
+    // And behind the box (1e-9 off its face on the wall, seen from the front).
+    for (y, z) in [(0.6, 0.0), (0.7, -0.2), (0.85, 0.25)] {
+        q.push(Query { triangle: if z + 2.0 <= y + 1.0 { 0 } else { 1 }, position: DVec3::new(0.0, y, z), normal: DVec3::X });
+    }
+    let direct = ShadeOptions { direct_points: usize::MAX, ..Default::default() };
+    let (a, _) = shade(&scene, &bvh, &q, &direct);
+    let (b, _) = shade(&scene, &bvh, &q, &ShadeOptions { cull_closed: false, ..direct.clone() });
+    let (c, _) = shade(&scene, &bvh, &q, &ShadeOptions { direct_points: 0, ..Default::default() });
+    let top = b.iter().copied().fold(0f32, f32::max);
+    assert!(top > 0.0);
+    for k in 0..q.len() {
+        assert!((b[k] - c[k]).abs() <= 1e-6 * top, "point {k} at {}: all {} against the tree {}", q[k].position, b[k], c[k]);
+        assert!((a[k] - b[k]).abs() <= 1e-6 * top, "point {k} at {}: culled {} against all {}", q[k].position, a[k], b[k]);
+    }
+}
