@@ -7,15 +7,13 @@
 //! box sunk into the floor with points inside it (not outside its box: nothing skipped).
 
 use linespace_geom::bvh::SceneBvh;
-use linespace_geom::polygon::Polygon;
 use linespace_geom::DVec3;
 use linespace_render::{shade, Query, ShadeOptions};
 use linespace_scene::mesh::Mesh;
-use linespace_scene::scene::Light;
 use linespace_scene::Scene;
 
 mod common;
-use common::sphere;
+use common::{soup_under, sphere};
 
 /// The 12 triangles of an axis-aligned box, wound outwards (or inwards), without the top
 /// face's two when `open`.
@@ -54,12 +52,8 @@ fn skipping_back_faces_of_closed_surfaces_changes_nothing() {
     // A box sunk into the floor: floor points inside it are inside a closed surface (its
     // winding number 1 there), which no culling may assume away.
     tris.extend(cube(DVec3::new(0.2, -0.2, -1.3), DVec3::new(0.9, 0.3, -0.8), false, false));
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
     // A light over them, emitting down.
-    let light = Polygon::from_slice(&[DVec3::new(-1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, 1.0), DVec3::new(-1.0, 2.0, 1.0)]);
-    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let scene = soup_under(&tris, &[DVec3::new(-1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, 1.0), DVec3::new(-1.0, 2.0, 1.0)]);
     let bvh = SceneBvh::build(&scene.triangles());
     // Points on the floor, a grid under and around everything, and points on the tops of the
     // outward box and of the sphere (on a closed surface: its own surface is never skipped).
@@ -120,12 +114,8 @@ fn no_culling_past_faces_in_the_receiver_band() {
     // 1e-9 off it (within the band).
     let mut tris = vec![[DVec3::new(0.0, -1.0, -2.0), DVec3::new(0.0, 3.0, -2.0), DVec3::new(0.0, 3.0, 2.0)], [DVec3::new(0.0, -1.0, -2.0), DVec3::new(0.0, 3.0, 2.0), DVec3::new(0.0, -1.0, 2.0)]];
     tris.extend(cube(DVec3::new(1e-9, 0.5, -0.3), DVec3::new(0.4, 0.9, 0.3), false, false));
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
     // A light over the room, from the wall outwards, emitting down.
-    let light = Polygon::from_slice(&[DVec3::new(-0.5, 2.0, -0.5), DVec3::new(1.5, 2.0, -0.5), DVec3::new(1.5, 2.0, 0.5), DVec3::new(-0.5, 2.0, 0.5)]);
-    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let scene = soup_under(&tris, &[DVec3::new(-0.5, 2.0, -0.5), DVec3::new(1.5, 2.0, -0.5), DVec3::new(1.5, 2.0, 0.5), DVec3::new(-0.5, 2.0, 0.5)]);
     let bvh = SceneBvh::build(&scene.triangles());
     // Wall points beside the box (its +z face at z = 0.3), at distances from it down to
     // 1e-5, each on the wall triangle that holds it (triangle 0 above the diagonal from

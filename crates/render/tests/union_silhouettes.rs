@@ -7,26 +7,18 @@
 //! inside their faces (their own surface is never skipped: its back faces hide too).
 
 use linespace_geom::bvh::SceneBvh;
-use linespace_geom::polygon::Polygon;
 use linespace_geom::DVec3;
 use linespace_render::{shade, Query, ShadeOptions};
-use linespace_scene::mesh::Mesh;
-use linespace_scene::scene::Light;
-use linespace_scene::Scene;
 
 mod common;
-use common::{floor_grid, on_faces, spheres_on_floor};
+use common::{floor_grid, on_faces, soup_under, spheres_on_floor};
 
 #[test]
 fn the_union_of_silhouettes_agrees_with_the_trees_and_the_cones() {
     // A floor, a finely subdivided sphere resting on it and a second one interpenetrating it
     // with a band of its faces wound the other way.
     let (tris, s0, s1) = spheres_on_floor();
-    let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
-    let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
-    let light = Polygon::from_slice(&[DVec3::new(-0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, 0.6), DVec3::new(-0.8, 2.5, 0.6)]);
-    let scene = Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None);
+    let scene = soup_under(&tris, &[DVec3::new(-0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, -0.6), DVec3::new(0.8, 2.5, 0.6), DVec3::new(-0.8, 2.5, 0.6)]);
     let bvh = SceneBvh::build(&scene.triangles());
     let mut q = Vec::new();
     // The floor: a grid through the shadow and its penumbra, and the contact point; the

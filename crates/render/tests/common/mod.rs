@@ -11,11 +11,16 @@ use linespace_scene::Scene;
 /// A triangle soup (no shared vertices, no materials) under a 1 × 1 light of radiance 1 at
 /// y = 1 over the origin, facing down.
 pub fn under_unit_light(tris: &[[DVec3; 3]]) -> Scene {
+    soup_under(tris, &[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)])
+}
+
+/// A triangle soup (no shared vertices, no materials) under one light of radiance 1 with
+/// these vertices.
+pub fn soup_under(tris: &[[DVec3; 3]], light: &[DVec3]) -> Scene {
     let positions: Vec<DVec3> = tris.iter().flatten().copied().collect();
     let triangles: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
     let mesh = Mesh { material: vec![u32::MAX; tris.len()], positions, triangles, ..Default::default() };
-    let light = Polygon::from_slice(&[DVec3::new(-0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, -0.5), DVec3::new(0.5, 1.0, 0.5), DVec3::new(-0.5, 1.0, 0.5)]);
-    Scene::from_parts(mesh, vec![Light { polygon: light, radiance: 1.0 }], None)
+    Scene::from_parts(mesh, vec![Light { polygon: Polygon::from_slice(light), radiance: 1.0 }], None)
 }
 
 /// An octahedron subdivided `levels` times and pushed onto the sphere (outward winding).
