@@ -381,10 +381,15 @@ pub fn shadows(data: &[u8]) {
             (0..3).any(|i| cfg.light.v.iter().all(|y| y[i] < b[0][i]) || cfg.light.v.iter().all(|y| y[i] > b[1][i]))
         };
         let tclosed: Vec<Option<u32>> = tocc.iter().map(|(i, _)| topo.closed_component(*i).filter(|&c| light_out(c))).collect();
+        // The culling's band condition (as `shade` applies it): no surface culled at a point
+        // with a triangle in the point's coplanar band near it.
+        let whole: Vec<(u32, u32)> = tocc.iter().zip(&tclosed).filter_map(|((i, _), c)| c.map(|c| (*i, c))).collect();
+        let whole_v: Vec<(u32, linespace_geom::polygon::Vertices)> = tocc.iter().zip(&tclosed).filter(|(_, c)| c.is_some()).map(|(o, _)| o.clone()).collect();
+        let in_band = linespace_render::shade::band_faces(&whole_v, &whole, &receiver, scale);
         let at: Vec<(Plane, DVec3)> = points.iter().map(|x| (receiver, *x)).collect();
         let mut marks = linespace_render::direct::FaceMarks::default();
         for culling in [true, false] {
-            let culls = |c: u32, x: DVec3| culling && outside(c, x);
+            let culls = |c: u32, x: DVec3| culling && outside(c, x) && !linespace_render::shade::banded_near(&in_band, x, scale).contains(&c);
             let same = |c: u32| {
                 let v = culls(c, at[0].1);
                 at.iter().all(|(_, x)| culls(c, *x) == v).then_some(v)

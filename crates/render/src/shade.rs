@@ -592,8 +592,10 @@ const BAND_NEAR_FACTOR: f64 = 3e4;
 
 /// The triangles of closed surfaces (`whole_v`, their vertices; `whole`, their ids and
 /// components) with a part in the coplanar band of plane `p` (above it, within the band's
-/// height, with margins): their components, centroids and radii.
-fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scale: f64) -> Vec<(u32, DVec3, f64)> {
+/// height, with margins): their components, centroids and radii. With [`banded_near`], the
+/// band condition of the culling of closed surfaces (see `run_direct`; public for the fuzz
+/// harness, which models the rule).
+pub fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scale: f64) -> Vec<(u32, DVec3, f64)> {
     let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
     // Heights in the plane's units: twice the band and its margins (as `prepare_union`).
     let top = 4.0 * (band + linespace_geom::tolerance::PLANE_REL_EPS * scale) * p.n.length();
@@ -608,6 +610,19 @@ fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scal
         if lo < top && hi > 0.0 {
             let g = v.iter().copied().sum::<DVec3>() / v.len() as f64;
             out.push((c, g, v.iter().map(|q| (*q - g).length()).fold(0.0, f64::max)));
+        }
+    }
+    out
+}
+
+/// The components of `faces` ([`band_faces`] of x's plane) with a triangle within
+/// [`BAND_NEAR_FACTOR`] coplanar bands of `x`: not culled at x.
+pub fn banded_near(faces: &[(u32, DVec3, f64)], x: DVec3, scale: f64) -> smallvec::SmallVec<[u32; 2]> {
+    let reach = BAND_NEAR_FACTOR * linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
+    let mut out = smallvec::SmallVec::new();
+    for &(c, g, r) in faces {
+        if !out.contains(&c) && (g - x).length() - r < reach {
+            out.push(c);
         }
     }
     out
@@ -1195,14 +1210,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
                 in_band.len() - 1
             }
         };
-        let reach = BAND_NEAR_FACTOR * linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale;
-        let mut out = smallvec::SmallVec::new();
-        for &(c, g, r) in &in_band[j].1 {
-            if !out.contains(&c) && (g - x).length() - r < reach {
-                out.push(c);
-            }
-        }
-        out
+        banded_near(&in_band[j].1, x, tile.scale)
     }).collect();
     let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1)) && !banded[k].contains(&c);
     // Once the union is chosen, faces treated alike at every point are taken once for the
