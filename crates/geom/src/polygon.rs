@@ -115,17 +115,9 @@ impl Polygon {
     /// Classify and, if needed, split the polygon by the affine function `g(y) = c − y · w`.
     /// Returns the side, and for `Straddling` the positive and negative parts.
     pub fn split_affine(&self, w: DVec3, c: f64, tol: f64) -> (Side, Option<(Polygon, Polygon)>) {
-        let f: SmallVec<[f64; 8]> = self.v.iter().map(|p| snap(c - p.dot(w), tol)).collect();
-        let any_pos = f.iter().any(|&x| x > 0.0);
-        let any_neg = f.iter().any(|&x| x < 0.0);
-        match (any_pos, any_neg) {
-            (_, false) => (Side::Positive, None),
-            (false, true) => (Side::Negative, None),
-            (true, true) => {
-                let (pos, neg) = split_by_values(&self.v, &f, true, true);
-                (Side::Straddling, Some((Polygon { v: pos }, Polygon { v: neg })))
-            }
-        }
+        let (mut pos, mut neg) = (Polygon::default(), Polygon::default());
+        let side = self.split_affine_into(w, c, tol, &mut pos, &mut neg);
+        (side, (side == Side::Straddling).then_some((pos, neg)))
     }
 
     /// [`Polygon::split_affine`] into `pos` and `neg` (cleared first; both left empty unless

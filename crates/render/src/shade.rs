@@ -1192,16 +1192,17 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     // behind a box pressed against it, 1e-9 off: lit 0.18 instead of 0; `closed_culling`).
     // (Looked for only where a surface would be culled; the points of a triangle's tile share
     // one plane, and the triangles in its band are found once for it.)
+    // Per point, the components culled there (decided once: `culls` runs per occluder).
     let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).collect();
     comps.sort_unstable();
     comps.dedup();
-    let cullable = |k: usize| comps.iter().any(|&c| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1)));
     let whole_v = &occluders[rest_len..];
     let mut in_band: Vec<(Plane, Vec<(u32, DVec3, f64)>)> = Vec::new();
-    let banded: Vec<smallvec::SmallVec<[u32; 2]>> = (0..at.len()).map(|k| {
+    let culls_at: Vec<smallvec::SmallVec<[u32; 2]>> = (0..at.len()).map(|k| {
         let (p, x) = at[k];
-        if !cullable(k) {
-            return smallvec::SmallVec::new();
+        let mut c: smallvec::SmallVec<[u32; 2]> = comps.iter().copied().filter(|&c| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), x))).collect();
+        if c.is_empty() {
+            return c;
         }
         let j = match in_band.iter().position(|(q, _)| q.n == p.n && q.d == p.d) {
             Some(j) => j,
@@ -1210,9 +1211,11 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
                 in_band.len() - 1
             }
         };
-        banded_near(&in_band[j].1, x, tile.scale)
+        let near = banded_near(&in_band[j].1, x, tile.scale);
+        c.retain(|c| !near.contains(c));
+        c
     }).collect();
-    let culls = |c: u32, k: usize| Some(c) != own[k] && topo.is_some_and(|t| outside(t.closed_box(c), at[k].1)) && !banded[k].contains(&c);
+    let culls = |c: u32, k: usize| culls_at[k].contains(&c);
     // Once the union is chosen, faces treated alike at every point are taken once for the
     // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
     // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the
@@ -1230,9 +1233,6 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
                 let cull = |c: u32| culls(c, k);
                 if let Some(t) = topo.filter(|_| union && prepares && prep.is_none()) {
                     // Each closed component's culling when the same at every point, once.
-                    let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).collect();
-                    comps.sort_unstable();
-                    comps.dedup();
                     let alike: Vec<Option<bool>> = comps.iter().map(|&c| {
                         let v = culls(c, 0);
                         (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
