@@ -222,6 +222,13 @@ pub(crate) fn irradiance_past_slab(frag: &Polygon, x: DVec3, xplane: &Plane, con
 /// The parts of convex `p` outside the convex cone given by its planes (inside positive), as
 /// convex pieces pushed to `out`.
 fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>) {
+    // Wholly outside one of the planes (the test `split_affine` makes): outside the cone,
+    // whole. Looked for first, so that planes it straddles before that one do not cut it into
+    // pieces that all end up outside (most fragments miss most cones).
+    if cone.iter().any(|&(w, c, tol)| p.side_affine(w, c, tol) == Some(Side::Negative)) {
+        out.push(p);
+        return;
+    }
     let mut rest = p;
     for &(w, c, tol) in cone {
         match rest.split_affine(w, c, tol) {

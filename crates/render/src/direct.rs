@@ -109,6 +109,12 @@ fn covers(planes: &Planes, p: &Polygon) -> bool {
 /// Cut the piece by the cone: its parts outside are pushed to `out` and true returned when the
 /// cone meets its interior; else the piece itself is pushed, whole, and false returned.
 fn cut(planes: &Planes, p: Polygon, out: &mut Vec<Polygon>) -> bool {
+    // Wholly outside one plane: disjoint, found before any split (the loop below would split
+    // it by the planes before that one, then put it back whole).
+    if planes.iter().any(|&(w, tol)| p.side_affine(w, 0.0, tol) == Some(Side::Negative)) {
+        out.push(p);
+        return false;
+    }
     let mark = out.len();
     let mut rest: Option<Polygon> = None;
     for &(w, tol) in planes {
