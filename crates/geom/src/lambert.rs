@@ -57,8 +57,15 @@ pub fn edge_term(a: DVec3, b: DVec3) -> DVec3 {
     let c = a.cross(b);
     let s = c.length();
     let d = a.dot(b);
-    // Θ / sin Θ: its series 1 + Θ²/6 once the angle is below 1e-4 rad (error < 1e-17).
-    let ratio = if s < 1e-4 && d > 0.0 { (1.0 + s * s / 6.0) / d.max(f64::MIN_POSITIVE) } else { s.atan2(d) / s.max(f64::MIN_POSITIVE) };
+    // Θ / |a × b| = atan(t) / s with t = s / d: its series (1 − t²/3) / d once the angle is
+    // below 1e-4 rad (the next term, t⁴/5, below 1e-17; the series also holds for directions
+    // not quite unit).
+    let ratio = if s < 1e-4 && d > 0.0 {
+        let t = s / d;
+        (1.0 - t * t / 3.0) / d
+    } else {
+        s.atan2(d) / s.max(f64::MIN_POSITIVE)
+    };
     c * ratio
 }
 
@@ -76,6 +83,22 @@ fn unit(v: DVec3) -> DVec3 {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn edge_term_of_small_angles_matches_the_arc_tangent() {
+        // Below 1e-4 rad the series answers; atan2 is accurate there too (no cancellation),
+        // so the two must agree to rounding. (The series had been (1 + s²/6) / d, off by s²/2
+        // relative: 5e-9 at 1e-4 rad.)
+        let a = DVec3::new(0.3, -0.4, 0.5).normalize();
+        let p = a.any_orthonormal_vector();
+        for theta in [9.9e-5f64, 5e-5, 1e-5, 1e-7, 1e-10] {
+            let b = (a * theta.cos() + p * theta.sin()).normalize();
+            let c = a.cross(b);
+            let want = c * (c.length().atan2(a.dot(b)) / c.length());
+            let got = edge_term(a, b);
+            assert!((got - want).length() <= 1e-15 * want.length(), "θ {theta}: {got} vs {want}");
+        }
+    }
 
     #[test]
     fn solid_angle_of_a_square_and_a_hemisphere() {
