@@ -62,6 +62,8 @@ def main() -> int:
     ap.add_argument("--mode", choices=["shadows", "ao"], help="only the rows of this mode")
     ap.add_argument("--no-rays", action="store_true", help="skip the 1024-ray stochastic runs")
     ap.add_argument("--label", default="", help="what the baseline is (for the report)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs of each build, alternating (base, candidate, rays, base, ...); the report gives medians")
     a = ap.parse_args()
     only = {s.lower() for s in a.only.split(",") if s}
     rows = []
@@ -72,13 +74,22 @@ def main() -> int:
                 continue
             w, h = w or a.width, h or a.height
             row = {"scene": name, "mode": mode, "delta": delta, "width": w, "height": h, "measured": time.strftime("%Y-%m-%d")}
-            tb, ib, sb = run(a.base, scene, mode, delta, w, h, [], tmp)
-            tc, ic, sc = run(a.binary, scene, mode, delta, w, h, [], tmp)
+            # Alternating runs, so that a slow spell of the shared machine falls on all three.
+            times = {"base": [], "candidate": [], "rays": []}
+            for _ in range(max(1, a.repeats)):
+                tb, ib, sb = run(a.base, scene, mode, delta, w, h, [], tmp)
+                tc, ic, sc = run(a.binary, scene, mode, delta, w, h, [], tmp)
+                times["base"].append(tb)
+                times["candidate"].append(tc)
+                if not a.no_rays:
+                    tr, _, sr = run(a.binary, scene, mode, delta, w, h, ["--method", "stochastic", "--samples", "1024"], tmp)
+                    times["rays"].append(tr)
+            tb, tc = float(np.median(times["base"])), float(np.median(times["candidate"]))
             top = float(np.abs(ib).max()) or 1.0
-            row.update(base_seconds=tb, seconds=tc, base=sb, candidate=sc, max_rel_diff=float(np.abs(ic - ib).max()) / top)
+            row.update(base_seconds=tb, seconds=tc, base=sb, candidate=sc, max_rel_diff=float(np.abs(ic - ib).max()) / top,
+                       runs={k: v for k, v in times.items() if v})
             if not a.no_rays:
-                tr, _, sr = run(a.binary, scene, mode, delta, w, h, ["--method", "stochastic", "--samples", "1024"], tmp)
-                row.update(rays_seconds=tr, tracer=sr["tracer"])
+                row.update(rays_seconds=float(np.median(times["rays"])), tracer=sr["tracer"])
             rows.append(row)
             print(f"{name} {mode} {delta or ''} {w}x{h}: base {tb:.2f} s, candidate {tc:.2f} s (x{tb / tc:.2f}), "
                   f"1024 rays {row.get('rays_seconds', float('nan')):.2f} s, max diff {row['max_rel_diff']:.1e}", flush=True)
@@ -87,9 +98,10 @@ def main() -> int:
     lines = [
         "# Two builds on the same points (bench/compare_builds.py)",
         "",
-        f"Baseline: {a.label or a.base}. The scene's camera view, 2 threads, one run each on a shared "
-        "2-core machine, in one run: per row the baseline, then the candidate, then the candidate's "
-        "stochastic baseline at 1024 rays per point (Embree 3 when linked).",
+        f"Baseline: {a.label or a.base}. The scene's camera view, 2 threads, on a shared 2-core machine, "
+        f"{'one run each' if a.repeats <= 1 else f'the median of {a.repeats} runs each'}, in one run: per row the baseline, "
+        "then the candidate, then the candidate's stochastic baseline at 1024 rays per point (Embree 3 when linked)"
+        f"{'' if a.repeats <= 1 else ', alternating, the whole range in results.json'}.",
         "",
         "| scene | mode | δ | size | baseline s | candidate s | candidate vs baseline | 1024 rays s | candidate vs 1024 rays | expansions base → candidate | max diff |",
         "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
