@@ -112,6 +112,22 @@ impl Polygon {
         }
     }
 
+    /// Whether [`Polygon::side_affine`] is `Negative` (every vertex at or below `tol`, one
+    /// below `−tol`), stopping at the first vertex above `tol`: cones test most pieces against
+    /// every plane before they split any, and most pieces are inside most planes.
+    #[inline]
+    pub fn outside_affine(&self, w: DVec3, c: f64, tol: f64) -> bool {
+        let mut any_neg = false;
+        for p in &self.v {
+            let g = c - p.dot(w);
+            if g > tol {
+                return false;
+            }
+            any_neg |= g < -tol;
+        }
+        any_neg
+    }
+
     /// Classify and, if needed, split the polygon by the affine function `g(y) = c − y · w`.
     /// Returns the side, and for `Straddling` the positive and negative parts.
     pub fn split_affine(&self, w: DVec3, c: f64, tol: f64) -> (Side, Option<(Polygon, Polygon)>) {
@@ -298,6 +314,22 @@ mod tests {
             DVec3::new(1.0, 1.0, 0.0),
             DVec3::new(0.0, 1.0, 0.0),
         ])
+    }
+
+    #[test]
+    fn outside_affine_is_side_affine_negative() {
+        // Planes x = c through, beside and on the unit square's vertices and edges, within and
+        // beyond the tolerance: the early exit decides as the full classification does.
+        let s = square();
+        for c in [-1.0, -1e-9, -1e-13, 0.0, 1e-13, 0.5, 1.0, 1.0 + 1e-13, 2.0] {
+            for w in [DVec3::X, -DVec3::X, DVec3::new(1.0, 1.0, 0.0), DVec3::Z] {
+                let want = s.side_affine(w, c, 1e-12) == Some(Side::Negative);
+                assert_eq!(s.outside_affine(w, c, 1e-12), want, "w {w}, c {c}");
+            }
+        }
+        // g = c − x: outside for c ≤ 0 (touching at c = 0), not for a plane through the square.
+        assert!(s.outside_affine(DVec3::X, -0.5, 1e-12) && s.outside_affine(DVec3::X, 0.0, 1e-12));
+        assert!(!s.outside_affine(DVec3::X, 0.5, 1e-12) && !s.outside_affine(DVec3::X, 1.0, 1e-12));
     }
 
     #[test]

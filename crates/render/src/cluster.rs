@@ -225,7 +225,7 @@ fn subtract_cone(p: Polygon, cone: &[(DVec3, f64, f64)], out: &mut Vec<Polygon>)
     // Wholly outside one of the planes (the test `split_affine` makes): outside the cone,
     // whole. Looked for first, so that planes it straddles before that one do not cut it into
     // pieces that all end up outside (most fragments miss most cones).
-    if cone.iter().any(|&(w, c, tol)| p.side_affine(w, c, tol) == Some(Side::Negative)) {
+    if cone.iter().any(|&(w, c, tol)| p.outside_affine(w, c, tol)) {
         out.push(p);
         return;
     }

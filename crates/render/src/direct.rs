@@ -111,7 +111,7 @@ fn covers(planes: &Planes, p: &Polygon) -> bool {
 fn cut(planes: &Planes, p: Polygon, out: &mut Vec<Polygon>) -> bool {
     // Wholly outside one plane: disjoint, found before any split (the loop below would split
     // it by the planes before that one, then put it back whole).
-    if planes.iter().any(|&(w, tol)| p.side_affine(w, 0.0, tol) == Some(Side::Negative)) {
+    if planes.iter().any(|&(w, tol)| p.outside_affine(w, 0.0, tol)) {
         out.push(p);
         return false;
     }
