@@ -5,14 +5,15 @@
 
 use crate::plane::Plane;
 use glam::{DVec3, Vec3A};
-use obvhs::bvh2::builder::build_bvh2_from_tris;
+use obvhs::bvh2::leaf_collapser::collapse;
+use obvhs::bvh2::reinsertion::ReinsertionOptimizer;
 use obvhs::bvh2::Bvh2;
-use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh;
 use obvhs::cwbvh::CwBvh;
+use obvhs::ploc::PlocBuilder;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
-use std::time::Duration;
 
 /// A triangle soup with both BVHs. Triangle ids are the caller's indices.
 pub struct SceneBvh {
@@ -90,10 +91,24 @@ impl SceneBvh {
                 planar: Default::default(),
             };
         }
-        let mut params = BvhBuildParams::medium_build();
-        params.pre_split = false;
-        let bvh2 = build_bvh2_from_tris(&f32_tris, params, &mut Duration::default());
-        let cw = build_cwbvh_from_tris(&f32_tris, params, &mut Duration::default());
+        // One PLOC build and reinsertion pass for both BVHs (`obvhs`'s `build_bvh2_from_tris`
+        // and `build_cwbvh_from_tris` each run the same two steps, the same way): the wide BVH
+        // is converted from it, then the BVH2's leaves are collapsed and reinserted again, as
+        // `build_bvh2_from_tris` does.
+        let params = BvhBuildParams::medium_build();
+        let mut bvh2 = PlocBuilder::with_capacity(f32_tris.len()).build(
+            params.ploc_search_distance,
+            &f32_tris,
+            (0..f32_tris.len() as u32).collect::<Vec<_>>(),
+            params.sort_precision,
+            params.search_depth_threshold,
+        );
+        bvh2.uses_spatial_splits = false;
+        ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
+        let cw = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
+        let mut reinsertion = ReinsertionOptimizer::default();
+        collapse(&mut bvh2, params.max_prims_per_leaf.clamp(1, 255), params.collapse_traversal_cost);
+        reinsertion.run(&mut bvh2, params.reinsertion_batch_ratio * params.post_collapse_reinsertion_batch_ratio_multiplier, None);
         let cw_ids = cw.primitive_indices.clone();
         let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
         // Every id is a primitive of the BVH2 (once: no pre-splits). Should the builder leave
@@ -241,6 +256,25 @@ mod tests {
             }
         }
         v
+    }
+
+    /// `obvhs`'s parallel build (its `parallel` feature: the sort, the AABBs and PLOC's
+    /// search in chunks per thread) gives the same BVHs whatever the number of threads, so that
+    /// candidate lists, and with them results, do not depend on it. Large enough for every
+    /// parallel path (over 100k nodes for the sort, 4k for the search), with duplicated
+    /// triangles (equal Morton codes, which the unstable sort may order either way).
+    #[test]
+    fn the_build_does_not_depend_on_the_number_of_threads() {
+        let mut tris = grid(330);
+        tris.extend_from_within(..3000);
+        let build = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| SceneBvh::build(&tris));
+        let (a, b) = (build(1), build(2));
+        assert_eq!(a.bvh2.primitive_indices, b.bvh2.primitive_indices);
+        assert_eq!(a.bvh2.nodes.len(), b.bvh2.nodes.len());
+        assert!(a.bvh2.nodes.iter().zip(&b.bvh2.nodes).all(|(p, q)| p.aabb().min == q.aabb().min && p.aabb().max == q.aabb().max && p.first_index == q.first_index && p.prim_count == q.prim_count));
+        assert_eq!(a.cw_ids, b.cw_ids);
+        assert_eq!(a.cw.nodes.len(), b.cw.nodes.len());
+        assert_eq!(a.tri_pos, b.tri_pos);
     }
 
     #[test]
