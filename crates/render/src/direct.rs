@@ -634,18 +634,21 @@ pub fn prepare_union(
             }
             // Seen from the same side from every point, never nearly edge-on: from the whole
             // box, or else from each point.
-            let (mid, spread) = (n.dot(centre - v[0]), n.abs().dot(half) + face_tol * nn);
-            let (tol, d) = (face_tol * nn, |x: &DVec3| n.dot(*x - v[0]));
-            let front = if mid > spread {
-                true
-            } else if mid < -spread {
-                false
-            } else if at.iter().all(|(_, x)| d(x) > tol) {
-                true
-            } else if at.iter().all(|(_, x)| d(x) < -tol) {
-                false
+            let tol = face_tol * nn;
+            let (mid, spread) = (n.dot(centre - v[0]), n.abs().dot(half) + tol);
+            let front = if mid.abs() > spread {
+                mid > 0.0
             } else {
-                return None;
+                // One pass: every point clear of the plane, on the first point's side.
+                let side = |x: &DVec3| {
+                    let d = n.dot(*x - v[0]);
+                    (d.abs() > tol).then_some(d > 0.0)
+                };
+                let first = side(&at[0].1)?;
+                if !at[1..].iter().all(|(_, x)| side(x) == Some(first)) {
+                    return None;
+                }
+                first
             };
             if !front && cv {
                 t.culled += 1;
