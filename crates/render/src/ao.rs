@@ -134,10 +134,13 @@ fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32,
     }
     let mut cands = Vec::new();
     let planar = bvh.planar(has_plane);
+    // (A triangle whose vertices are all within the sphere lies within it: the exact distance
+    // is needed only for the others.)
+    let r2 = r * r * (1.0 + 1e-9);
     bvh.query_convex_filtered(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, |i, t| {
         i != own
             && planar[i as usize]
-            && triangle_distance2(t, c) <= r * r * (1.0 + 1e-9)
+            && (t.iter().all(|v| (*v - c).length_squared() <= r2) || triangle_distance2(t, c) <= r2)
             && !(backface && region.iter().all(|y| tri_normal(t).dot(*y - t[0]) <= 0.0))
     });
     cands.sort_unstable();
