@@ -42,9 +42,13 @@ impl MeshTopology {
     /// `has_plane` says which triangles can occlude (the others link nothing).
     pub fn build(tris: &[[DVec3; 3]], has_plane: impl Fn(&[DVec3; 3]) -> bool) -> MeshTopology {
         // Vertices welded by sorting their positions' bits (faster than hashing them: the
-        // dragon's 2.6 M corners in a fraction of the time), ids in sorted order.
-        let mut corners: Vec<([u64; 3], u32)> = tris.iter().flatten().enumerate().map(|(c, p)| (key(*p), c as u32)).collect();
-        corners.sort_unstable();
+        // dragon's 2.6 M corners in a fraction of the time), ids in sorted order. The sorts
+        // run on the thread pool: their keys are unique, so the order, and the topology, is
+        // the same whatever the threads (the dragon's 0.65 s → 0.47 s on 2 threads, when the
+        // other thread is free: the renderer makes it before its tiles).
+        use rayon::prelude::*;
+        let mut corners: Vec<([u64; 3], u32)> = (0..3 * tris.len()).into_par_iter().map(|c| (key(tris[c / 3][c % 3]), c as u32)).collect();
+        corners.par_sort_unstable();
         let mut vid = vec![[0u32; 3]; tris.len()];
         let mut id = 0u32;
         for (j, (k, c)) in corners.iter().enumerate() {
@@ -69,7 +73,7 @@ impl MeshTopology {
                 uses.push((((a.min(b) as u64) << 32) | a.max(b) as u64, i as u32, k as u8, a < b));
             }
         }
-        uses.sort_unstable();
+        uses.par_sort_unstable();
         let mut neighbours = vec![[(NONE, false); 3]; tris.len()];
         let (mut interior, mut boundary) = (0, 0);
         for run in uses.chunk_by(|x, y| x.0 == y.0) {

@@ -340,6 +340,12 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     let groups = groups(scene, queries);
     let units_total = groups.len();
     let run: Vec<(usize, &Vec<u32>)> = groups.iter().enumerate().filter(|(k, _)| opts.runs_unit(*k)).collect();
+    // The mesh connectivity (the union's whole faces, the trees' mesh events), made before the
+    // tiles so that its sorts have the whole pool: made by the first tile that asks, the other
+    // threads would wait on it (the dragon: 0.65 s → 0.47 s on 2 threads).
+    if opts.method != Method::Aov {
+        bvh.topology(has_plane);
+    }
     let mut all: Vec<AoTile> = run
         .par_iter()
         .flat_map_iter(|(k, g)| {
