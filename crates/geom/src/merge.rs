@@ -12,7 +12,6 @@
 //! Sibenik: 40 % of the interior edges join exactly coplanar, consistently wound triangles;
 //! Dabrovic Sponza 22 %; scanned meshes none.
 
-use crate::polygon::Vertices;
 use crate::topology::MeshTopology;
 use crate::DVec3;
 
@@ -21,9 +20,13 @@ use crate::DVec3;
 pub struct CoplanarMerge {
     /// The group of each triangle.
     of: Vec<u32>,
-    /// Each group's polygon (counter-clockwise about its first triangle's normal) and that
-    /// triangle's scene index (the group's name in the trees).
-    polygons: Vec<(u32, Vertices)>,
+    /// Each group's first triangle's scene index (the group's name in the trees) and where its
+    /// polygon (counter-clockwise about that triangle's normal) starts in `points`.
+    polygons: Vec<(u32, u32)>,
+    /// The polygons' vertices, one after the other (each polygon's run ends where the next
+    /// one's starts): flat, since most polygons are single triangles (the dragon's 871 k: 73 MB
+    /// instead of 180 MB inline).
+    points: Vec<DVec3>,
     /// Groups of more than one triangle, and the triangles in them.
     pub merged_groups: usize,
     pub merged_triangles: usize,
@@ -47,7 +50,8 @@ impl CoplanarMerge {
     pub fn build(tris: &[[DVec3; 3]], topo: &MeshTopology, has_plane: impl Fn(&[DVec3; 3]) -> bool, tol: f64, max_vertices: usize) -> CoplanarMerge {
         let n = tris.len();
         let mut of = vec![u32::MAX; n];
-        let mut polygons = Vec::new();
+        let mut polygons = Vec::with_capacity(n);
+        let mut points: Vec<DVec3> = Vec::with_capacity(3 * n);
         let (mut merged_groups, mut merged_triangles) = (0, 0);
         // Boundary of the growing polygon: vertex i and the mesh edge (triangle, k) from it to
         // vertex i + 1.
@@ -60,7 +64,8 @@ impl CoplanarMerge {
             of[seed] = g;
             let t = &tris[seed];
             if !has_plane(t) {
-                polygons.push((seed as u32, Vertices::from_slice(t)));
+                polygons.push((seed as u32, points.len() as u32));
+                points.extend_from_slice(t);
                 continue;
             }
             let normal = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
@@ -113,9 +118,12 @@ impl CoplanarMerge {
                 merged_groups += 1;
                 merged_triangles += members;
             }
-            polygons.push((seed as u32, ring.iter().map(|(p, _)| *p).collect()));
+            polygons.push((seed as u32, points.len() as u32));
+            points.extend(ring.iter().map(|(p, _)| *p));
         }
-        CoplanarMerge { of, polygons, merged_groups, merged_triangles }
+        polygons.shrink_to_fit();
+        points.shrink_to_fit();
+        CoplanarMerge { of, polygons, points, merged_groups, merged_triangles }
     }
 
     /// The group of triangle `t`.
@@ -127,8 +135,9 @@ impl CoplanarMerge {
     /// Group `g`'s name (the scene index of its first triangle) and polygon.
     #[inline]
     pub fn polygon(&self, g: u32) -> (u32, &[DVec3]) {
-        let (id, v) = &self.polygons[g as usize];
-        (*id, v)
+        let (id, start) = self.polygons[g as usize];
+        let end = self.polygons.get(g as usize + 1).map_or(self.points.len(), |p| p.1 as usize);
+        (id, &self.points[start as usize..end])
     }
 
     pub fn group_count(&self) -> usize {
