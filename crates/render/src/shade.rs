@@ -937,6 +937,11 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
     let total = Mutex::new(ShadeStats { method: "exact".into(), occluders: occluder_model(opts).into(), ..Default::default() });
     let topology = (opts.occluders != Occluders::Triangles).then(|| bvh.topology(has_plane));
+    // The connectivity is also what the culling of closed surfaces reads: made here, before
+    // the tiles, its sorts have the whole pool (made by the first tile, the others would wait).
+    if opts.cull_closed {
+        bvh.topology(has_plane);
+    }
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
