@@ -111,8 +111,6 @@ struct AoTile {
     plane: Plane,
     degenerate: bool,
     select_seconds: f64,
-    /// The work unit (receiver group) the tile belongs to.
-    unit: u32,
 }
 
 /// The candidate occluders of a receiver region (Fig. 3.16): every triangle that comes within
@@ -252,7 +250,7 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
     let region = if degenerate { tiny_square(plane_point(&plane, q0.position), plane.n, 1e-7 * ao.delta) } else { rect_of(group) };
     if first_only {
         let (cands, _) = sel(&region);
-        return vec![AoTile { triangle: q0.triangle, index: 0, side, points: group.to_vec(), cands, region, plane, degenerate, select_seconds: 0.0, unit: 0 }];
+        return vec![AoTile { triangle: q0.triangle, index: 0, side, points: group.to_vec(), cands, region, plane, degenerate, select_seconds: 0.0 }];
     }
     let mut pieces = tile_points(queries, &tri, &plane, degenerate, group, region, ao_tile_extent() * ao.delta, Some(2), None, sel);
     if !degenerate && !moved.is_empty() {
@@ -284,7 +282,6 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
             plane,
             degenerate,
             select_seconds: 0.0,
-            unit: 0,
         })
         .collect();
     let dt = t0.elapsed().as_secs_f64() / out.len().max(1) as f64;
@@ -346,18 +343,6 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     if opts.method != Method::Aov {
         bvh.topology(has_plane);
     }
-    let mut all: Vec<AoTile> = run
-        .par_iter()
-        .flat_map_iter(|(k, g)| {
-            // A part of a unit (see `ShadeOptions::pieces`): its tiles with index % m == j.
-            let part = opts.piece_of(*k);
-            tiles(scene, bvh, queries, moved, g, ao, opts).into_iter().filter(move |t| part.is_none_or(|(j, m)| t.index % m == j)).map(move |mut t| {
-                t.unit = *k as u32;
-                t
-            })
-        })
-        .collect();
-    all.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.triangle, t.side, t.index));
     let hemi = Hemisphere::new(ao.rings);
     let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
@@ -450,35 +435,62 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
         record_tree(&total, &peaks, opts.progress.as_deref().map(|p| (p, tile.points.len() as u64)), &tree.stats(), tree.node_count(), who, times, resets);
         res
     };
-    let results: Vec<(Vec<(u32, f32)>, f64)> = all
+    // Unit by unit, the most points first; each unit's tiles are made, shaded (in parallel too,
+    // the most points first) and dropped before the thread takes another unit, so that the
+    // candidate lists in memory are those of the units in flight, not of the whole run (the
+    // dragon's AO at 640×360 held 23,681 tiles of ~10 k candidates each before any was shaded).
+    let mut order: Vec<&(usize, &Vec<u32>)> = run.iter().collect();
+    order.sort_by_key(|(k, g)| (std::cmp::Reverse(g.len()), *k));
+    let results: Vec<(Vec<(u32, f32)>, Option<UnitRow>)> = order
         .par_iter()
         .with_max_len(1)
-        .map(|tile| {
+        .map(|&&(k, g)| {
             if opts.cancelled() {
-                return (Vec::new(), 0.0);
+                return (Vec::new(), None);
             }
-            let t1 = Instant::now();
-            (tile_values(tile, t1), tile.select_seconds + t1.elapsed().as_secs_f64())
+            // A part of a unit (see `ShadeOptions::pieces`): its tiles with index % m == j.
+            let part = opts.piece_of(k);
+            let mut unit: Vec<AoTile> = tiles(scene, bvh, queries, moved, g, ao, opts).into_iter().filter(|t| part.is_none_or(|(j, m)| t.index % m == j)).collect();
+            if unit.is_empty() {
+                return (Vec::new(), None);
+            }
+            unit.sort_by_key(|t| (std::cmp::Reverse(t.points.len()), t.side, t.index));
+            let res: Vec<(Vec<(u32, f32)>, f64)> = unit
+                .par_iter()
+                .with_max_len(1)
+                .map(|tile| {
+                    if opts.cancelled() {
+                        return (Vec::new(), 0.0);
+                    }
+                    let t1 = Instant::now();
+                    (tile_values(tile, t1), tile.select_seconds + t1.elapsed().as_secs_f64())
+                })
+                .collect();
+            let row = UnitRow {
+                unit: k as u32,
+                points: unit.iter().map(|t| t.points.len() as u32).sum(),
+                cost: unit_cost(unit.iter().map(|t| t.points.len()).sum(), unit.iter().map(|t| t.cands.len()).max().unwrap_or(0)),
+                seconds: res.iter().map(|(_, s)| s).sum(),
+                ..Default::default()
+            };
+            (res.into_iter().flat_map(|(r, _)| r).collect(), Some(row))
         })
         .collect();
-    // Per unit: points, the largest shaft, seconds.
-    let mut rows: std::collections::BTreeMap<u32, UnitRow> = std::collections::BTreeMap::new();
+    let mut rows = Vec::new();
     let mut covered = Vec::new();
-    for (tile, (r, secs)) in all.iter().zip(results) {
+    for (r, row) in results {
         for (i, v) in r {
             out[i as usize] = v;
             if opts.partial() {
                 covered.push(i);
             }
         }
-        let row = rows.entry(tile.unit).or_insert(UnitRow { unit: tile.unit, ..Default::default() });
-        row.points += tile.points.len() as u32;
-        row.cost = row.cost.max(tile.cands.len() as f64);
-        row.seconds += secs;
+        rows.extend(row);
     }
+    rows.sort_by_key(|r| r.unit);
     let mut s = finish_stats(total, &peaks);
     s.hemisphere_faces = hemi.len();
-    s.per_unit = rows.into_values().map(|r| UnitRow { cost: unit_cost(r.points as usize, r.cost as usize), ..r }).collect();
+    s.per_unit = rows;
     (s.units_total, s.units_run) = (units_total, run.len());
     covered.sort_unstable();
     s.covered = covered;
