@@ -377,8 +377,8 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let c = tile.region.iter().fold(DVec3::ZERO, |a, v| a + *v) / tile.region.len() as f64;
             let scale = tile.region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + ao.delta;
             let t2 = Instant::now();
-            let triangle = |i: u32| scene.triangle(i as usize);
-            let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: &triangle });
+            // (`occluders` are the candidates' scene triangles as they are.)
+            let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: None });
             SCRATCH.with(|s| {
                 let s = &mut *s.borrow_mut();
                 for &qi in &tile.points {

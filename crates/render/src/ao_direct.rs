@@ -87,7 +87,11 @@ const HALF_CUBE: [CubeFace; 5] = {
 #[derive(Clone, Copy)]
 pub struct Mesh<'a> {
     pub topology: &'a MeshTopology,
-    pub triangle: &'a dyn Fn(u32) -> [DVec3; 3],
+    /// The scene's triangle by id, to tell an occluder given as its scene triangle from one
+    /// given otherwise (clipped, merged); `None` when every occluder with three vertices is its
+    /// scene triangle as it is (the renderer's AO tiles), which saves each point a lookup per
+    /// occluder in the scene's arrays (random accesses on a large mesh).
+    pub triangle: Option<&'a dyn Fn(u32) -> [DVec3; 3]>,
 }
 
 /// The ambient occlusion at `x` (normal `n`, unit) of the candidate occluders (world
@@ -130,7 +134,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
             continue;
         }
         if let Some(m) = mesh {
-            if v.len() == 3 && o3.v.iter().all(|p| p.length_squared() <= r2 && n.dot(*p) > margin) && v[..] == (m.triangle)(*id)[..] {
+            if v.len() == 3 && o3.v.iter().all(|p| p.length_squared() <= r2 && n.dot(*p) > margin) && m.triangle.is_none_or(|t| v[..] == t(*id)[..]) {
                 let av = o3.area_vector();
                 if !(av.length() > AREA_REL_EPS * scale * scale) || av.normalize_or_zero().dot(-o3.v[0]).abs() <= ON_LINE_REL_EPS * scale {
                     continue;
@@ -370,7 +374,7 @@ mod tests {
             assert!(u.is_finite() && (0.0..=1.0).contains(&u), "union {u} at {x}");
             assert!((a - u).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union {u}");
             // With the mesh: whole faces by their edges left.
-            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: &|i| tris[i as usize] }), delta, weighting, scale, &mut s);
+            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: Some(&|i| tris[i as usize]) }), delta, weighting, scale, &mut s);
             assert!((a - w).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union with whole faces {w}");
             worst = worst.max((a - u).abs()).max((a - w).abs());
         }
