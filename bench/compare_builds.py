@@ -76,18 +76,22 @@ def main() -> int:
             row = {"scene": name, "mode": mode, "delta": delta, "width": w, "height": h, "measured": time.strftime("%Y-%m-%d")}
             # Alternating runs, so that a slow spell of the shared machine falls on all three.
             times = {"base": [], "candidate": [], "rays": []}
+            rss = {"base": [], "candidate": [], "rays": []}
             for _ in range(max(1, a.repeats)):
                 tb, ib, sb = run(a.base, scene, mode, delta, w, h, [], tmp)
                 tc, ic, sc = run(a.binary, scene, mode, delta, w, h, [], tmp)
                 times["base"].append(tb)
                 times["candidate"].append(tc)
+                rss["base"].append(sb["peak_rss_mb"])
+                rss["candidate"].append(sc["peak_rss_mb"])
                 if not a.no_rays:
                     tr, _, sr = run(a.binary, scene, mode, delta, w, h, ["--method", "stochastic", "--samples", "1024"], tmp)
                     times["rays"].append(tr)
+                    rss["rays"].append(sr["peak_rss_mb"])
             tb, tc = float(np.median(times["base"])), float(np.median(times["candidate"]))
             top = float(np.abs(ib).max()) or 1.0
             row.update(base_seconds=tb, seconds=tc, base=sb, candidate=sc, max_rel_diff=float(np.abs(ic - ib).max()) / top,
-                       runs={k: v for k, v in times.items() if v})
+                       runs={k: v for k, v in times.items() if v}, peak_rss_mb={k: float(np.median(v)) for k, v in rss.items() if v})
             if not a.no_rays:
                 row.update(rays_seconds=float(np.median(times["rays"])), tracer=sr["tracer"])
             rows.append(row)
@@ -103,18 +107,21 @@ def main() -> int:
         "then the candidate, then the candidate's stochastic baseline at 1024 rays per point (Embree 3 when linked)"
         f"{'' if a.repeats <= 1 else ', alternating, the whole range in results.json'}.",
         "",
-        "| scene | mode | δ | size | baseline s | candidate s | candidate vs baseline | 1024 rays s | candidate vs 1024 rays | expansions base → candidate | max diff |",
-        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| scene | mode | δ | size | baseline s | candidate s | candidate vs baseline | 1024 rays s | candidate vs 1024 rays | peak RSS MB base → candidate (rays) | expansions base → candidate | max diff |",
+        "|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         rays = r.get("rays_seconds")
         vs_rays = "" if rays is None else f"×{rays / r['seconds']:.2f}"
+        m = r.get("peak_rss_mb", {})
+        mem = "" if not m else f"{m['base']:.0f} → {m['candidate']:.0f}" + (f" ({m['rays']:.0f})" if "rays" in m else "")
         lines.append(
             f"| {r['scene']} | {r['mode']} | {r['delta'] or ''} | {r['width']}×{r['height']} | {r['base_seconds']:.2f} | {r['seconds']:.2f} | "
-            f"×{r['base_seconds'] / r['seconds']:.2f} | {'' if rays is None else f'{rays:.2f}'} | {vs_rays} | "
+            f"×{r['base_seconds'] / r['seconds']:.2f} | {'' if rays is None else f'{rays:.2f}'} | {vs_rays} | {mem} | "
             f"{r['base']['expansions']} → {r['candidate']['expansions']} | {r['max_rel_diff']:.1e} |"
         )
-    lines += ["", "Max diff: the largest difference between the two builds' images, relative to the baseline image's largest value (float32 outputs).", ""]
+    lines += ["", "Max diff: the largest difference between the two builds' images, relative to the baseline image's largest value (float32 outputs). "
+              "Peak RSS: each process's own (the median of its runs).", ""]
     (a.out / "README.md").write_text("\n".join(lines))
     return 0
 

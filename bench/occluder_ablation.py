@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -73,10 +74,18 @@ def run(binary: Path, scene: str, mode: str, delta, width: int, height: int, fla
     if mode == "ao":
         cmd += ["--mode", "ao", "--delta", repr(delta)]
     t0 = time.perf_counter()
-    subprocess.run(cmd + flags, check=True, capture_output=True)
+    # wait4 gives this child's own peak resident set (Linux: KiB), not the largest of all.
+    p = subprocess.Popen(cmd + flags, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    err = p.stderr.read()
+    _, status, usage = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t0
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        raise subprocess.CalledProcessError(code, cmd + flags, stderr=err)
     s = json.loads(stats.read_text())
-    return wall, np.load(raw).astype(np.float64), {k: s.get(k) for k in keys}
+    out = {k: s.get(k) for k in keys}
+    out["peak_rss_mb"] = usage.ru_maxrss / 1024
+    return wall, np.load(raw).astype(np.float64), out
 
 
 def main() -> int:
