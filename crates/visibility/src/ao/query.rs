@@ -15,6 +15,24 @@ use linespace_geom::DVec3;
 use crate::polytope::ON_LINE_REL_EPS;
 
 impl VisibilityTree {
+    /// The plane a fragment whose rays all meet occluder `p` first is integrated on: its own,
+    /// or, settling (no falloff) with the occluder wholly within δ of `x`, [`fragment::FULL`]:
+    /// every ray then meets it within δ and the fragment counts whole, without its projection
+    /// onto the occluder's plane and the ball (the same value to rounding: Lambert's formula
+    /// depends only on the rays).
+    #[inline]
+    fn hit_plane(&self, p: u32, x: DVec3) -> Plane {
+        let within = self.settled_for.is_some_and(|d| {
+            let (c, r) = self.polytopes[p as usize].bounding_sphere();
+            (c - x).length() + r <= d * (1.0 - 1e-9)
+        });
+        if within {
+            fragment::FULL
+        } else {
+            self.planes[p as usize]
+        }
+    }
+
     /// Push `face` (local frame; its plane `plane`, positive on x's side) from `x` (local, on
     /// the source) down the tree, appending each fragment that reaches a hit class, with its
     /// hit occluder's plane and scene index, to `hits`.
@@ -46,7 +64,7 @@ impl VisibilityTree {
                     }
                     Kind::Hit(p) => {
                         self.stats.fragments += 1;
-                        hits.push((self.planes[p as usize], self.polytopes[p as usize].source), &frag);
+                        hits.push((self.hit_plane(p, x), self.polytopes[p as usize].source), &frag);
                         settled = true;
                         break;
                     }
@@ -70,7 +88,7 @@ impl VisibilityTree {
                                 Step::Grown(g) => r = g,
                                 Step::Full(o, one) => {
                                     self.stats.fragments += 1;
-                                    let plane = if one { self.planes[o as usize] } else { fragment::FULL };
+                                    let plane = if one { self.hit_plane(o, x) } else { fragment::FULL };
                                     hits.push((plane, self.polytopes[o as usize].source), &frag);
                                     settled = true;
                                     break;
@@ -91,7 +109,7 @@ impl VisibilityTree {
                             let h = self.leaves[leaf].hit;
                             if h != super::NO_HIT {
                                 self.stats.fragments += 1;
-                                hits.push((self.planes[h as usize], self.polytopes[h as usize].source), &frag);
+                                hits.push((self.hit_plane(h, x), self.polytopes[h as usize].source), &frag);
                             }
                             settled = true;
                             break;
