@@ -455,7 +455,7 @@ pub fn ao(data: &[u8]) {
             use linespace_render::ao_direct::{occlusion_union, Mesh};
             let scale = span * 2f64.sqrt() + delta;
             let mut s = linespace_render::direct::UnionScratch::default();
-            let mesh = Mesh { topology: &topo, triangle: &|i| shifted[i as usize] };
+            let mesh = Mesh { topology: &topo, triangle: Some(&|i| shifted[i as usize]) };
             for m in [None, Some(mesh)] {
                 let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, &mut s);
                 assert!((oa - u).abs() <= 1e-6, "the union disagrees with the trees at {x} (whole faces: {}): {u} against {oa}", m.is_some());
