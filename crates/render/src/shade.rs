@@ -797,17 +797,40 @@ pub(crate) fn tile_points(
         let p = queries[q as usize].position - tri[0];
         (p.dot(e1), p.dot(e2))
     };
+    // The rectangle of a half's points, in the receiver's plane.
+    let half_region = |half: &[u32]| {
+        let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
+        let corner = |u: f64, v: f64| plane_point(plane, tri[0] + e1 * u + e2 * v);
+        vec![corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)]
+    };
     let mut out = Vec::new();
-    let (cands, scale) = select(&region);
     let (max_occ, min_pts) = tile_limits();
     let min_pts = min_points.unwrap_or(min_pts);
     let narrowing = tile_narrowing();
-    let mut stack = vec![PointTile { points: group.to_vec(), cands, scale, region }];
-    while let Some(tile) = stack.pop() {
-        let points = &tile.points;
+    // A tile wider than `max_extent` is split whatever its candidates, so they are selected
+    // only for tiles that are not (a floor's first levels would otherwise select everything
+    // within δ of half the floor, twice per level: on the dragon's AO, 10 M of 21.5 M selected
+    // candidates). The tiles and their lists are the same.
+    let with_cands = |t: Pending| -> PointTile {
+        let (cands, scale) = t.sel.unwrap_or_else(|| select(&t.region));
+        PointTile { points: t.points, cands, scale, region: t.region }
+    };
+    let mut stack = vec![Pending { points: group.to_vec(), sel: None, region }];
+    while let Some(pending) = stack.pop() {
+        let points = &pending.points;
         let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
         let (lo, hi) = rect(&uv);
         let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
+        if wide && !degenerate && points.len() >= 2 {
+            if let Some(halves) = split_at_median(&pending.points, &uv, lo, hi) {
+                stack.extend(halves.into_iter().map(|half| Pending { region: half_region(&half), points: half, sel: None }));
+            } else {
+                out.push(with_cands(pending));
+            }
+            continue;
+        }
+        let tile = with_cands(pending);
+        let points = &tile.points;
         // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS
         // (single points past TILE_HUGE_FACTOR times it).
         let small = compact.is_some_and(|(c, r)| {
@@ -819,30 +842,14 @@ pub(crate) fn tile_points(
             out.push(tile);
             continue;
         }
-        // Split at the median of the longer side of the points' rectangle, keeping the order.
-        // Points equal to the median go to the upper half, or to the lower one when the upper
-        // would hold them all (duplicated points at the median: a wide tile must still split).
-        let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
-        let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
-        let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
-        let mid = points.len() / 2;
-        let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        let lower_has_median = !(0..points.len()).any(|k| key(k) < median);
-        let (mut a, mut b) = (Vec::new(), Vec::new());
-        for (k, &q) in points.iter().enumerate() {
-            let below = if lower_has_median { key(k) <= median } else { key(k) < median };
-            if below { a.push(q) } else { b.push(q) }
-        }
-        if a.is_empty() || b.is_empty() {
+        let Some(halves) = split_at_median(points, &uv, lo, hi) else {
             out.push(tile);
             continue;
-        }
-        let halves: Vec<PointTile> = [b, a]
+        };
+        let halves: Vec<PointTile> = halves
             .into_iter()
             .map(|half| {
-                let (lo, hi) = rect(&half.iter().map(|&q| in_plane(q)).collect::<Vec<_>>());
-                let corner = |u: f64, v: f64| plane_point(plane, tri[0] + e1 * u + e2 * v);
-                let region = vec![corner(lo.0, lo.1), corner(hi.0, lo.1), corner(hi.0, hi.1), corner(lo.0, hi.1)];
+                let region = half_region(&half);
                 let (cands, scale) = select(&region);
                 PointTile { points: half, cands, scale, region }
             })
@@ -859,9 +866,36 @@ pub(crate) fn tile_points(
             out.push(tile);
             continue;
         }
-        stack.extend(halves);
+        stack.extend(halves.into_iter().map(|h| Pending { points: h.points, sel: Some((h.cands, h.scale)), region: h.region }));
     }
     out
+}
+
+/// A tile of [`tile_points`] whose candidates may not be selected yet.
+struct Pending {
+    points: Vec<u32>,
+    sel: Option<(Vec<u32>, f64)>,
+    region: Vec<DVec3>,
+}
+
+/// `points` (plane coordinates `uv`, rectangle `lo`–`hi`) split at the median of the
+/// rectangle's longer side, keeping their order: the upper half first. Points equal to the
+/// median go to the upper half, or to the lower one when the upper would hold them all
+/// (duplicated points at the median: a wide tile must still split); `None` when one half
+/// would be empty.
+fn split_at_median(points: &[u32], uv: &[(f64, f64)], lo: (f64, f64), hi: (f64, f64)) -> Option<[Vec<u32>; 2]> {
+    let along_u = hi.0 - lo.0 >= hi.1 - lo.1;
+    let key = |k: usize| if along_u { uv[k].0 } else { uv[k].1 };
+    let mut sorted: Vec<f64> = (0..points.len()).map(key).collect();
+    let mid = points.len() / 2;
+    let (_, &mut median, _) = sorted.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let lower_has_median = !(0..points.len()).any(|k| key(k) < median);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (k, &q) in points.iter().enumerate() {
+        let below = if lower_has_median { key(k) <= median } else { key(k) < median };
+        if below { a.push(q) } else { b.push(q) }
+    }
+    (!a.is_empty() && !b.is_empty()).then_some([b, a])
 }
 
 /// The bounding rectangle (lower and upper corners) of points in a plane's coordinates.
