@@ -439,8 +439,13 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     // the most points first) and dropped before the thread takes another unit, so that the
     // candidate lists in memory are those of the units in flight, not of the whole run (the
     // dragon's AO at 640×360 held 23,681 tiles of ~10 k candidates each before any was shaded).
-    let mut order: Vec<&(usize, &Vec<u32>)> = run.iter().collect();
-    order.sort_by_key(|(k, g)| (std::cmp::Reverse(g.len()), *k));
+    // Units of equal size go in the Morton order of their first point: neighbouring points'
+    // selections read the same BVH nodes and triangles, which then stay in the caches.
+    let (lo, hi) = run.iter().map(|(_, g)| queries[g[0] as usize].position).fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)));
+    let inv = DVec3::splat(1023.0) / (hi - lo).max(DVec3::splat(f64::MIN_POSITIVE));
+    let mut order: Vec<(usize, u32, &(usize, &Vec<u32>))> = run.iter().map(|u| (u.1.len(), crate::cluster::morton(queries[u.1[0] as usize].position, lo, inv), u)).collect();
+    order.sort_by_key(|&(n, m, &(k, _))| (std::cmp::Reverse(n), m, k));
+    let order: Vec<&(usize, &Vec<u32>)> = order.into_iter().map(|(_, _, u)| u).collect();
     let results: Vec<(Vec<(u32, f32)>, Option<UnitRow>)> = order
         .par_iter()
         .with_max_len(1)

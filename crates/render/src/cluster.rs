@@ -51,7 +51,7 @@ pub(crate) struct Cluster {
 }
 
 /// The 30-bit Morton code of a point in a box (10 bits per axis).
-fn morton(p: DVec3, lo: DVec3, inv: DVec3) -> u32 {
+pub(crate) fn morton(p: DVec3, lo: DVec3, inv: DVec3) -> u32 {
     let q = ((p - lo) * inv).clamp(DVec3::ZERO, DVec3::splat(1023.0));
     let spread = |v: u32| {
         let mut x = v & 0x3ff;
