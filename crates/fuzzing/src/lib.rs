@@ -449,6 +449,15 @@ pub fn ao(data: &[u8]) {
     for &x in &cfg.points {
         let (oa, ob, oc) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi), c.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
+        // A fuzzed point that an occluder touches is a contact point (below): the renderer
+        // answers it 1e-7 δ inside, and literally the trees differ there.
+        let tau = linespace_render::limit::ON_BOUNDARY_REL * delta;
+        if occ.iter().any(|(_, t)| linespace_render::limit::touches(t, DVec3::Y, x, tau)) {
+            for o in [ob, oc] {
+                assert!(o.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&o), "AO {o} out of [0, 1] at touched point {x}");
+            }
+            continue;
+        }
         assert!((oa - ob).abs() <= 1e-6 && (oa - oc).abs() <= 1e-6, "trees disagree at {x}: {oa} (mesh events) {ob} (first hits) {oc} (settled)");
         // Without a tree: the union of the parts within δ, with and without whole faces.
         if params.settles() {

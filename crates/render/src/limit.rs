@@ -135,13 +135,18 @@ fn touched(scene: &Scene, bvh: &SceneBvh, own: usize, n: DVec3, x: DVec3, tau: f
         if i == own {
             return false;
         }
-        let t = scene.triangle(i);
-        if !has_plane(&t) {
-            return false;
-        }
-        let nt = tri_normal(&t).normalize();
-        nt.dot(n).abs() < 1.0 - 1e-9 && triangle_distance2(&t, x) <= tau * tau
+        touches(&scene.triangle(i), n, x, tau)
     })
+}
+
+/// Whether triangle `t`, with a plane not parallel to the plane of normal `n` (unit), comes
+/// within `tau` of `x`: the rule by which an occluder touches a query (see the module).
+pub fn touches(t: &[DVec3; 3], n: DVec3, x: DVec3, tau: f64) -> bool {
+    if !has_plane(t) {
+        return false;
+    }
+    let nt = tri_normal(t).normalize();
+    nt.dot(n).abs() < 1.0 - 1e-9 && triangle_distance2(t, x) <= tau * tau
 }
 
 #[cfg(test)]
