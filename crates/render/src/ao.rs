@@ -441,11 +441,10 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     // dragon's AO at 640×360 held 23,681 tiles of ~10 k candidates each before any was shaded).
     // Units of equal size go in the Morton order of their first point: neighbouring points'
     // selections read the same BVH nodes and triangles, which then stay in the caches.
-    let (lo, hi) = run.iter().map(|(_, g)| queries[g[0] as usize].position).fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(p), hi.max(p)));
-    let inv = DVec3::splat(1023.0) / (hi - lo).max(DVec3::splat(f64::MIN_POSITIVE));
-    let mut order: Vec<(usize, u32, &(usize, &Vec<u32>))> = run.iter().map(|u| (u.1.len(), crate::cluster::morton(queries[u.1[0] as usize].position, lo, inv), u)).collect();
-    order.sort_by_key(|&(n, m, &(k, _))| (std::cmp::Reverse(n), m, k));
-    let order: Vec<&(usize, &Vec<u32>)> = order.into_iter().map(|(_, _, u)| u).collect();
+    let codes = crate::cluster::morton_codes(&run.iter().map(|(_, g)| queries[g[0] as usize].position).collect::<Vec<_>>());
+    let mut order: Vec<(&(usize, &Vec<u32>), u32)> = run.iter().zip(codes).collect();
+    order.sort_by_key(|&(&(k, g), m)| (std::cmp::Reverse(g.len()), m, k));
+    let order: Vec<&(usize, &Vec<u32>)> = order.into_iter().map(|(u, _)| u).collect();
     let results: Vec<(Vec<(u32, f32)>, Option<UnitRow>)> = order
         .par_iter()
         .with_max_len(1)

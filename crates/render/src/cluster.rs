@@ -50,8 +50,15 @@ pub(crate) struct Cluster {
     pub plane: Plane,
 }
 
+/// The 30-bit Morton codes of points in their bounding box.
+pub(crate) fn morton_codes(points: &[DVec3]) -> Vec<u32> {
+    let (lo, hi) = points.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let inv = DVec3::splat(1023.0) / (hi - lo).max(DVec3::splat(f64::MIN_POSITIVE));
+    points.iter().map(|p| morton(*p, lo, inv)).collect()
+}
+
 /// The 30-bit Morton code of a point in a box (10 bits per axis).
-pub(crate) fn morton(p: DVec3, lo: DVec3, inv: DVec3) -> u32 {
+fn morton(p: DVec3, lo: DVec3, inv: DVec3) -> u32 {
     let q = ((p - lo) * inv).clamp(DVec3::ZERO, DVec3::splat(1023.0));
     let spread = |v: u32| {
         let mut x = v & 0x3ff;
@@ -83,9 +90,8 @@ pub(crate) fn clusters(scene: &Scene, queries: &[Query], groups: &[Vec<u32>], li
     if eligible.is_empty() {
         return (Vec::new(), singles);
     }
-    let (lo, hi) = eligible.iter().fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(lo, hi), e| (lo.min(e.1), hi.max(e.1)));
-    let inv = DVec3::splat(1023.0) / (hi - lo).max(DVec3::splat(f64::MIN_POSITIVE));
-    let mut order: Vec<(u32, usize)> = eligible.iter().enumerate().map(|(k, e)| (morton(e.1, lo, inv), k)).collect();
+    let codes = morton_codes(&eligible.iter().map(|e| e.1).collect::<Vec<_>>());
+    let mut order: Vec<(u32, usize)> = codes.into_iter().enumerate().map(|(k, m)| (m, k)).collect();
     order.sort_unstable();
     let lc = light.centroid();
     let light_size = light.v.iter().map(|v| (*v - lc).length()).fold(0.0, f64::max);

@@ -820,9 +820,10 @@ pub(crate) fn tile_points(
         let points = &pending.points;
         let uv: Vec<(f64, f64)> = points.iter().map(|&q| in_plane(q)).collect();
         let (lo, hi) = rect(&uv);
-        let wide = (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent;
-        if wide && !degenerate && points.len() >= 2 {
-            if let Some(halves) = split_at_median(&pending.points, &uv, lo, hi) {
+        // Too wide splits down to single points (a single point is never wide); too many
+        // candidates down to TILE_MIN_POINTS (single points past TILE_HUGE_FACTOR times it).
+        if !degenerate && (hi.0 - lo.0).max(hi.1 - lo.1) > max_extent {
+            if let Some(halves) = split_at_median(points, &uv, lo, hi) {
                 stack.extend(halves.into_iter().map(|half| Pending { region: half_region(&half), points: half, sel: None }));
             } else {
                 out.push(with_cands(pending));
@@ -831,14 +832,12 @@ pub(crate) fn tile_points(
         }
         let tile = with_cands(pending);
         let points = &tile.points;
-        // Too wide splits down to single points; too many candidates down to TILE_MIN_POINTS
-        // (single points past TILE_HUGE_FACTOR times it).
         let small = compact.is_some_and(|(c, r)| {
             let mid = plane_point(plane, tri[0] + e1 * (0.5 * (lo.0 + hi.0)) + e2 * (0.5 * (lo.1 + hi.1)));
             (hi.0 - lo.0).hypot(hi.1 - lo.1) <= r * (mid - c).length()
         });
         let few = tile.points.len() < min_pts && (small || tile.cands.len() <= TILE_HUGE_FACTOR * max_occ);
-        if degenerate || (tile.cands.len() <= max_occ && !wide) || (!wide && few) || tile.points.len() < 2 {
+        if degenerate || tile.cands.len() <= max_occ || few || tile.points.len() < 2 {
             out.push(tile);
             continue;
         }
@@ -861,7 +860,7 @@ pub(crate) fn tile_points(
         let work = |p: usize, c: usize| p as f64 * c as f64;
         let split_work: f64 = halves.iter().map(|h| work(h.points.len(), h.cands.len())).sum();
         let narrows = split_work <= narrowing * work(tile.points.len(), tile.cands.len());
-        let kept = !wide && !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
+        let kept = !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
         if kept {
             out.push(tile);
             continue;
