@@ -450,24 +450,28 @@ pub fn ao(data: &[u8]) {
         let (oa, ob, oc) = (a.occlusion(x, &params, &hemi), b.occlusion(x, &params, &hemi), c.occlusion(x, &params, &hemi));
         assert!(oa.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&oa), "AO {oa} out of [0, 1]");
         // A fuzzed point that an occluder touches is a contact point (below): the renderer
-        // answers it 1e-7 δ inside, and literally the trees differ there.
+        // answers it 1e-7 δ inside, and literally the trees differ there (the union of cones
+        // still agrees with itself, with and without whole faces).
         let tau = linespace_render::limit::ON_BOUNDARY_REL * delta;
-        if occ.iter().any(|(_, t)| linespace_render::limit::touches(t, DVec3::Y, x, tau)) {
+        let touched = occ.iter().any(|(_, t)| linespace_render::limit::touches(t, DVec3::Y, x, tau));
+        if touched {
             for o in [ob, oc] {
                 assert!(o.is_finite() && (-1e-9..=1.0 + 1e-9).contains(&o), "AO {o} out of [0, 1] at touched point {x}");
             }
-            continue;
+        } else {
+            assert!((oa - ob).abs() <= 1e-6 && (oa - oc).abs() <= 1e-6, "trees disagree at {x}: {oa} (mesh events) {ob} (first hits) {oc} (settled)");
         }
-        assert!((oa - ob).abs() <= 1e-6 && (oa - oc).abs() <= 1e-6, "trees disagree at {x}: {oa} (mesh events) {ob} (first hits) {oc} (settled)");
         // Without a tree: the union of the parts within δ, with and without whole faces.
         if params.settles() {
             use linespace_render::ao_direct::{occlusion_union, Mesh};
             let scale = span * 2f64.sqrt() + delta;
             let mut s = linespace_render::direct::UnionScratch::default();
             let mesh = Mesh { topology: &topo, triangle: Some(&|i| shifted[i as usize]) };
+            let reference = if touched { occlusion_union(x, DVec3::Y, &occ, None, delta, params.weighting, scale, &mut s) } else { oa };
             for m in [None, Some(mesh)] {
                 let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, &mut s);
-                assert!((oa - u).abs() <= 1e-6, "the union disagrees with the trees at {x} (whole faces: {}): {u} against {oa}", m.is_some());
+                assert!(u.is_finite() && (0.0..=1.0).contains(&u), "the union {u} out of [0, 1] at {x}");
+                assert!((reference - u).abs() <= 1e-6, "the union disagrees with {} at {x} (whole faces: {}): {u} against {reference}", if touched { "itself" } else { "the trees" }, m.is_some());
             }
         }
     }
