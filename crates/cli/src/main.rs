@@ -177,6 +177,11 @@ struct EngineArgs {
     /// rounding).
     #[arg(long)]
     no_mesh_events: bool,
+    /// Exact ambient occlusion by the union within δ: take every face one by one, not the
+    /// meshlets whole at a tile as one piece (to measure what meshlets buy; same values to
+    /// rounding).
+    #[arg(long)]
+    no_meshlets: bool,
     /// Exact soft shadows: clip occluders to each tree's shaft, not only by the light's and the
     /// receiver's planes as in the thesis (to measure what the shaft clip buys; same values to
     /// rounding).
@@ -257,8 +262,8 @@ impl EngineArgs {
         if self.method == MethodArg::Stochastic && self.samples == 0 {
             return Err("--samples must be at least 1".into());
         }
-        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts) {
-            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --shaft-clip, --no-lazy-location and --no-narrow-parts measure the local engine; they do not go with --ray".into());
+        if self.ray.is_some() && (self.no_merge_coplanar || self.no_settle_near || self.no_mesh_events || self.no_meshlets || self.shaft_clip || self.no_lazy_location || self.no_narrow_parts) {
+            return Err("--no-merge-coplanar, --no-settle-near, --no-mesh-events, --no-meshlets, --shaft-clip, --no-lazy-location and --no-narrow-parts measure the local engine; they do not go with --ray".into());
         }
         Ok(ShadeOptions {
             method: match self.method {
@@ -284,6 +289,7 @@ impl EngineArgs {
             merge_coplanar: !self.no_merge_coplanar,
             settle_near: !self.no_settle_near,
             mesh_events: !self.no_mesh_events,
+            meshlets: !self.no_meshlets,
             clip_to_shaft: self.shaft_clip,
             lazy_location: !self.no_lazy_location,
             narrow_parts: !self.no_narrow_parts,

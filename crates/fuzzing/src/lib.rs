@@ -438,6 +438,9 @@ pub fn ao(data: &[u8]) {
     // Tree a knows the occluders' mesh connectivity (grid coordinates share edges often):
     // mesh events when it settles cells.
     let topo = linespace_geom::topology::MeshTopology::build(&shifted, has_plane);
+    // The occluders' meshlets (for the union).
+    let meshlet_bvh = linespace_geom::bvh::SceneBvh::build(&shifted);
+    let meshlets = [1, 3].map(|max| meshlet_bvh.meshlets_of(has_plane, max));
     let mut a = VisibilityTree::with_mesh(&source, DVec3::Y, delta, occ.iter().copied(), 1, &topo, &|i| shifted[i as usize]);
     let mut b = VisibilityTree::new(&source, DVec3::Y, delta, occ.iter().copied(), 2);
     // A budget of a few KiB past the bare tree (from the last byte): restarts within queries.
@@ -466,12 +469,22 @@ pub fn ao(data: &[u8]) {
             use linespace_render::ao_direct::{occlusion_union, Mesh};
             let scale = span * 2f64.sqrt() + delta;
             let mut s = linespace_render::direct::UnionScratch::default();
-            let mesh = Mesh { topology: &topo, triangle: Some(&|i| shifted[i as usize]) };
+            let mesh = Mesh { topology: &topo, triangle: Some(&|i| shifted[i as usize]), meshlets: None };
             let reference = if touched { occlusion_union(x, DVec3::Y, &occ, None, delta, params.weighting, scale, &mut s) } else { oa };
             for m in [None, Some(mesh)] {
                 let u = occlusion_union(x, DVec3::Y, &occ, m, delta, params.weighting, scale, &mut s);
                 assert!(u.is_finite() && (0.0..=1.0).contains(&u), "the union {u} out of [0, 1] at {x}");
                 assert!((reference - u).abs() <= 1e-6, "the union disagrees with {} at {x} (whole faces: {}): {u} against {reference}", if touched { "itself" } else { "the trees" }, m.is_some());
+            }
+            // And with the meshlets whole at x taken by their boundaries, their faces left out
+            // (meshlets of one triangle or leaf and of a few, among so few occluders).
+            let test = linespace_render::ao_direct::whole_test(x, 0.0, linespace_geom::plane::Plane { n: DVec3::Y, d: -x.y }, delta, scale);
+            for ml in &meshlets {
+                let whole: Vec<(u32, i8)> = (0..ml.len() as u32).filter_map(|k| ml.whole(k, &test).map(|c| (k, c))).collect();
+                let rest: Vec<(u32, [DVec3; 3])> = occ.iter().filter(|(i, _)| !whole.iter().any(|&(k, _)| ml.of(*i) == k)).copied().collect();
+                let mesh = Mesh { topology: meshlet_bvh.topology(has_plane), triangle: Some(&|i| shifted[i as usize]), meshlets: Some((ml, &whole)) };
+                let u = occlusion_union(x, DVec3::Y, &rest, Some(mesh), delta, params.weighting, scale, &mut s);
+                assert!((reference - u).abs() <= 1e-6, "the union with {} whole meshlets disagrees with {} at {x}: {u} against {reference}", whole.len(), if touched { "itself" } else { "the trees" });
             }
         }
     }

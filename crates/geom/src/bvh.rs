@@ -33,6 +33,8 @@ pub struct SceneBvh {
     coplanar: std::sync::OnceLock<crate::merge::CoplanarMerge>,
     /// The triangles' mesh connectivity, made on first use.
     topology: std::sync::OnceLock<crate::topology::MeshTopology>,
+    /// The BVH2's meshlets, made on first use.
+    meshlets: std::sync::OnceLock<crate::meshlet::Meshlets>,
 }
 
 /// A closest hit: the caller's triangle id and the distance along the (unit or not) direction.
@@ -59,6 +61,25 @@ impl SceneBvh {
     /// `has_plane`).
     pub fn topology(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool) -> &crate::topology::MeshTopology {
         self.topology.get_or_init(|| crate::topology::MeshTopology::build(&self.by_id(), has_plane))
+    }
+
+    /// The BVH2's meshlets ([`crate::meshlet`]), with the topology and planar flags of
+    /// `has_plane`. Made once, by the first caller (every caller must pass the same
+    /// `has_plane`).
+    /// Of at most [`crate::meshlet::MESHLET_MAX`] triangles (`LINESPACE_MESHLET_MAX`
+    /// overrides it: a tuning knob).
+    pub fn meshlets(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool + Copy) -> &crate::meshlet::Meshlets {
+        self.meshlets.get_or_init(|| {
+            let max = std::env::var("LINESPACE_MESHLET_MAX").ok().and_then(|v| v.parse().ok()).filter(|&m: &usize| m > 0).unwrap_or(crate::meshlet::MESHLET_MAX);
+            self.meshlets_of(has_plane, max)
+        })
+    }
+
+    /// Meshlets of at most `max` triangles (a leaf holding more is one), made anew (not the
+    /// ones [`SceneBvh::meshlets`] keeps, which a query of this BVH needs).
+    pub fn meshlets_of(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool + Copy, max: usize) -> crate::meshlet::Meshlets {
+        let nodes: Vec<(u32, u32, bool)> = self.bvh2.nodes.iter().map(|n| (n.first_index, n.prim_count, n.is_leaf())).collect();
+        crate::meshlet::Meshlets::build(&nodes, &self.bvh2.primitive_indices, |id| self.tris[self.tri_pos[id as usize] as usize], self.topology(has_plane), self.planar(has_plane), max)
     }
 
     /// Whether each triangle (by id) satisfies `has_plane`, evaluated once, by the first caller
@@ -89,6 +110,7 @@ impl SceneBvh {
                 tris: Vec::new(),
                 tri_pos: Vec::new(),
                 planar: Default::default(),
+                meshlets: Default::default(),
             };
         }
         // One PLOC build and reinsertion pass for both BVHs (`obvhs`'s `build_bvh2_from_tris`
@@ -124,7 +146,7 @@ impl SceneBvh {
                 leaf_tris.push(tris[id]);
             }
         }
-        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: leaf_tris, tri_pos, planar: Default::default(), coplanar: Default::default(), topology: Default::default() }
+        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: leaf_tris, tri_pos, planar: Default::default(), coplanar: Default::default(), topology: Default::default(), meshlets: Default::default() }
     }
 
     pub fn len(&self) -> usize {
@@ -150,7 +172,24 @@ impl SceneBvh {
     /// holds (the triangle as given to [`SceneBvh::build`], read where the leaf test reads it),
     /// and with `ball = (c, r)` skipping the nodes whose (grown) box lies farther than `r`
     /// from `c` (`keep` then tests the triangles' own distance).
-    pub fn query_convex_filtered(&self, planes: &[Plane], tol: f64, ball: Option<(DVec3, f64)>, out: &mut Vec<u32>, mut keep: impl FnMut(u32, &[DVec3; 3]) -> bool) {
+    pub fn query_convex_filtered(&self, planes: &[Plane], tol: f64, ball: Option<(DVec3, f64)>, out: &mut Vec<u32>, keep: impl FnMut(u32, &[DVec3; 3]) -> bool) {
+        self.query_convex_meshlets(planes, tol, ball, out, keep, None, |_| false)
+    }
+
+    /// [`SceneBvh::query_convex_filtered`], where the root of each meshlet (`meshlets`, made
+    /// by [`SceneBvh::meshlets`]) that the query reaches is first offered to `take`: when it
+    /// takes it, none of the meshlet's triangles is tested or given.
+    #[allow(clippy::too_many_arguments)]
+    pub fn query_convex_meshlets(
+        &self,
+        planes: &[Plane],
+        tol: f64,
+        ball: Option<(DVec3, f64)>,
+        out: &mut Vec<u32>,
+        mut keep: impl FnMut(u32, &[DVec3; 3]) -> bool,
+        meshlets: Option<&crate::meshlet::Meshlets>,
+        mut take: impl FnMut(u32) -> bool,
+    ) {
         if self.tris.is_empty() {
             return;
         }
@@ -192,6 +231,12 @@ impl SceneBvh {
             }
             if outside {
                 continue;
+            }
+            if let Some(m) = meshlets {
+                let id = m.at_node[i as usize];
+                if id != crate::topology::NONE && take(id) {
+                    continue;
+                }
             }
             if node.is_leaf() {
                 for k in node.first_index..node.first_index + node.prim_count {

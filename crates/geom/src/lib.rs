@@ -23,6 +23,7 @@ pub mod ball;
 pub mod bvh;
 pub mod lambert;
 pub mod merge;
+pub mod meshlet;
 pub mod plane;
 pub mod plucker;
 pub mod polygon;

@@ -233,6 +233,7 @@ impl Engine {
             merge_coplanar: true,
             settle_near: true,
             mesh_events: true,
+            meshlets: true,
             clip_to_shaft: false,
             lazy_location: true,
             narrow_parts: true,

@@ -14,12 +14,13 @@
 //! back-face culling is asked. Receivers with more candidates than the tiling threshold are
 //! tiled as for soft shadows.
 
-use crate::shade::{Prepared, finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
+use crate::shade::{Candidates, Prepared, finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
 use crate::stats::UnitRow;
 use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
 use linespace_geom::ball::clip_to_ball;
 use linespace_geom::bvh::SceneBvh;
+use linespace_geom::meshlet::Meshlets;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::rng::SplitMix64;
@@ -106,20 +107,58 @@ struct AoTile {
     index: u32,
     side: u64,
     points: Vec<u32>,
-    cands: Vec<u32>,
+    cands: AoCands,
     region: Vec<DVec3>,
     plane: Plane,
     degenerate: bool,
     select_seconds: f64,
 }
 
+/// A tile's candidates: triangles one by one, and the meshlets ([`linespace_geom::meshlet`])
+/// whole at every point of it, each with its multiple (the side every point sees its faces
+/// from), which the union takes by their boundaries. Counted as all their triangles, so that
+/// the tiling and the choice of the union are those of the triangles alone.
+#[derive(Default)]
+pub(crate) struct AoCands {
+    tris: Vec<u32>,
+    whole: Vec<(u32, i8)>,
+    whole_faces: usize,
+}
+
+impl Candidates for AoCands {
+    fn count(&self) -> usize {
+        self.tris.len() + self.whole_faces
+    }
+}
+
+impl AoCands {
+    /// Every candidate triangle, in increasing order (the whole meshlets' faces included):
+    /// the list selected without meshlets.
+    fn triangles(&self, meshlets: Option<&Meshlets>) -> std::borrow::Cow<'_, [u32]> {
+        match meshlets {
+            Some(m) if !self.whole.is_empty() => {
+                let mut all = self.tris.clone();
+                for &(k, _) in &self.whole {
+                    all.extend_from_slice(m.faces(k));
+                }
+                all.sort_unstable();
+                all.into()
+            }
+            _ => self.tris[..].into(),
+        }
+    }
+}
+
 /// The candidate occluders of a receiver region (Fig. 3.16): every triangle that comes within
 /// `reach` of the region's bounding sphere, not entirely below the region's plane nor beyond
 /// the plane parallel to it at `reach`; minus the receiver itself and triangles without a
-/// plane; minus back faces when asked.
-fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32, backface: bool) -> (Vec<u32>, f64) {
+/// plane; minus back faces when asked. With `meshlets`, those whole at every point of the
+/// region (for the union of what lies within δ: [`crate::ao_direct::occlusion_union`]'s
+/// thresholds, doubled) are given as meshlets, their faces neither tested nor listed.
+fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32, backface: bool, meshlets: Option<&Meshlets>) -> (AoCands, f64) {
     let c = region.iter().fold(DVec3::ZERO, |a, v| a + *v) / region.len() as f64;
-    let r = region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + reach;
+    let rr = region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max);
+    let r = rr + reach;
     let scale = r;
     let tol = COPLANAR_REL_EPS * scale;
     let mut planes = vec![
@@ -135,14 +174,30 @@ fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32,
     // (A triangle whose vertices are all within the sphere lies within it: the exact distance
     // is needed only for the others.)
     let r2 = r * r * (1.0 + 1e-9);
-    bvh.query_convex_filtered(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, |i, t| {
+    let keep = |i: u32, t: &[DVec3; 3]| {
         i != own
             && planar[i as usize]
             && (t.iter().all(|v| (*v - c).length_squared() <= r2) || triangle_distance2(t, c) <= r2)
             && !(backface && region.iter().all(|y| tri_normal(t).dot(*y - t[0]) <= 0.0))
-    });
+    };
+    let mut whole = Vec::new();
+    let mut whole_faces = 0;
+    match meshlets.filter(|_| !backface) {
+        Some(m) => {
+            let test = crate::ao_direct::whole_test(c, rr, *plane, reach, scale);
+            bvh.query_convex_meshlets(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, keep, Some(m), |k| match m.whole(k, &test) {
+                Some(side) => {
+                    whole.push((k, side));
+                    whole_faces += m.faces(k).len();
+                    true
+                }
+                None => false,
+            });
+        }
+        None => bvh.query_convex_filtered(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, keep),
+    }
     cands.sort_unstable();
-    (cands, scale)
+    (AoCands { tris: cands, whole, whole_faces }, scale)
 }
 
 /// Squared distance from `p` to triangle `t` (Ericson, Real-Time Collision Detection 5.1.5).
@@ -226,7 +281,10 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
     let tri = scene.triangle(q0.triangle as usize);
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
-    let sel = |r: &[DVec3]| select(bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling);
+    // Meshlets for the union only (its whole faces; not a receiver without plane, whose
+    // points' planes differ).
+    let meshlets = (!degenerate && opts.meshlets && opts.method == Method::Exact && AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting }.settles()).then(|| bvh.meshlets(has_plane));
+    let sel = |r: &[DVec3]| select(bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling, meshlets);
     // The source of each tree is the rectangle of its own points (not the whole triangle): the
     // narrower the source, the fewer lines its polytopes hold and the better occluders are
     // located. It is grown by a hair so that it has an area even for one point.
@@ -294,7 +352,7 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
 /// The candidates of a receiver group's first shaft (its points' rectangle grown by δ), for
 /// the plan's cost estimate.
 pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> usize {
-    tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.len())
+    tiles_of(scene, bvh, queries, &[], group, ao, opts, true).first().map_or(0, |t| t.cands.count())
 }
 
 /// Whether a tile is answered without a tree, by the union of what lies within δ
@@ -309,7 +367,7 @@ fn union_tile(tile: &AoTile, opts: &ShadeOptions) -> bool {
         Some("0") => false,
         _ if opts.direct_points == 0 => false,
         _ => {
-            let n = tile.cands.len();
+            let n = tile.cands.count();
             n >= knob("LINESPACE_AO_UNION_MIN", AO_UNION_MIN) && n >= knob("LINESPACE_AO_UNION_PER_POINT", AO_UNION_PER_POINT) * tile.points.len()
         }
     }
@@ -343,6 +401,9 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     if opts.method != Method::Aov {
         bvh.topology(has_plane);
     }
+    // The meshlets likewise, when the union may take them (see `tiles_of`).
+    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
+    let meshlets = (opts.meshlets && opts.method == Method::Exact && params.settles()).then(|| bvh.meshlets(has_plane));
     let hemi = Hemisphere::new(ao.rings);
     let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
@@ -357,9 +418,10 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             (plane_point(&p, q.position), p.n)
         };
         if opts.method == Method::Aov {
+            let cands = tile.cands.triangles(meshlets);
             for &qi in &tile.points {
                 let (x, n) = point(qi);
-                res.push((qi, aov(scene, &tile.cands, x, n, ao) as f32));
+                res.push((qi, aov(scene, &cands, x, n, ao) as f32));
             }
             if let Some(p) = &opts.progress {
                 p.points.fetch_add(tile.points.len() as u64, Ordering::Relaxed);
@@ -369,7 +431,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
         if params.settles() && union_tile(tile, opts) {
             // The candidates as they are (no coplanar merge: the union's whole faces are
             // scene triangles).
-            let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
+            let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.tris.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
             // Without a tree: the union of what lies within δ, point by point.
             thread_local! {
                 static SCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
@@ -378,12 +440,20 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let scale = tile.region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + ao.delta;
             let t2 = Instant::now();
             // (`occluders` are the candidates' scene triangles as they are.)
-            let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: None });
+            let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: None, meshlets: meshlets.map(|m| (m, &tile.cands.whole[..])) });
+            // (Without the whole faces, the whole meshlets' faces one by one.)
+            let expanded: Vec<(u32, [DVec3; 3])>;
+            let occluders = if mesh.is_none() && !tile.cands.whole.is_empty() {
+                expanded = tile.cands.triangles(meshlets).iter().map(|&i| (i, scene.triangle(i as usize))).collect();
+                &expanded
+            } else {
+                &occluders
+            };
             SCRATCH.with(|s| {
                 let s = &mut *s.borrow_mut();
                 for &qi in &tile.points {
                     let (x, n) = point(qi);
-                    let v = crate::ao_direct::occlusion_union(x, n, &occluders, mesh, ao.delta, ao.weighting, scale, s);
+                    let v = crate::ao_direct::occlusion_union(x, n, occluders, mesh, ao.delta, ao.weighting, scale, s);
                     res.push((qi, v as f32));
                 }
             });
@@ -397,10 +467,14 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             t.direct_points += tile.points.len() as u64;
             t.direct_union_points += tile.points.len() as u64;
             t.direct_tiles += 1;
+            if mesh.is_some() {
+                t.union_meshlets += (tile.points.len() * tile.cands.whole.len()) as u64;
+                t.union_meshlet_faces += (tile.points.len() * tile.cands.whole_faces) as u64;
+            }
             t.per_tree.push(crate::stats::TreeRow {
                 triangle: tile.triangle,
                 points: tile.points.len() as u32,
-                occluders: occluders.len() as u32,
+                occluders: tile.cands.count() as u32,
                 seconds: tile.select_seconds + t1.elapsed().as_secs_f64(),
                 seconds_split: [tile.select_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()],
                 direct: true,
@@ -408,7 +482,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             });
             return res;
         }
-        let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands, opts.merge_coplanar);
+        let occluders = crate::shade::occluder_polygons(scene, bvh, &tile.cands.triangles(meshlets), opts.merge_coplanar);
         let seed = SplitMix64::from_parts(&[opts.seed, 0xa0, tile.triangle as u64, tile.side, tile.index as u64]).next_u64();
         let region = Polygon::from_slice(&tile.region);
         let occ = occluders.iter().map(|(i, v)| (*i, v));
@@ -473,7 +547,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let row = UnitRow {
                 unit: k as u32,
                 points: unit.iter().map(|t| t.points.len() as u32).sum(),
-                cost: unit_cost(unit.iter().map(|t| t.points.len()).sum(), unit.iter().map(|t| t.cands.len()).max().unwrap_or(0)),
+                cost: unit_cost(unit.iter().map(|t| t.points.len()).sum(), unit.iter().map(|t| t.cands.count()).max().unwrap_or(0)),
                 seconds: res.iter().map(|(_, s)| s).sum(),
                 ..Default::default()
             };

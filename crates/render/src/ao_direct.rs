@@ -23,6 +23,7 @@
 use crate::direct::{add_edge, chain_loops, clip_to_window, orient_positively, outgoing, window_point, window_side, Tagged, UnionScratch};
 use linespace_geom::ball::clip_to_ball;
 use linespace_geom::lambert::edge_term;
+use linespace_geom::meshlet::{Meshlets, WholeTest};
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::Polygon;
 use linespace_geom::tolerance::{band_plane, AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS};
@@ -92,6 +93,28 @@ pub struct Mesh<'a> {
     /// scene triangle as it is (the renderer's AO tiles), which saves each point a lookup per
     /// occluder in the scene's arrays (random accesses on a large mesh).
     pub triangle: Option<&'a dyn Fn(u32) -> [DVec3; 3]>,
+    /// The scene's meshlets and those whole at the point with their multiple
+    /// ([`linespace_geom::meshlet`]; none of their faces among the occluders).
+    pub meshlets: Option<(&'a Meshlets, &'a [(u32, i8)])>,
+}
+
+/// The test of meshlets whole at every point within `radius` of `centre` on `plane` (the
+/// points' tangent plane, unit normal) for [`occlusion_union`] with δ `delta` and tolerance
+/// scale `scale`: its thresholds for whole faces (margin above the tangent plane, distance
+/// seen edge on, smallest area), doubled, so that a meshlet it takes holds only faces the
+/// union would take whole one by one, and a slack far above rounding.
+pub fn whole_test(centre: DVec3, radius: f64, plane: Plane, delta: f64, scale: f64) -> WholeTest {
+    let band = COPLANAR_REL_EPS * scale;
+    WholeTest {
+        centre,
+        radius,
+        plane,
+        delta,
+        margin: 2.0 * 2.0 * (band + PLANE_REL_EPS * scale),
+        on_line: 2.0 * ON_LINE_REL_EPS * scale,
+        min_area: 2.0 * AREA_REL_EPS * scale * scale,
+        slack: 1e-9 * scale + 1e-12 * centre.abs().max_element(),
+    }
 }
 
 /// The ambient occlusion at `x` (normal `n`, unit) of the candidate occluders (world
@@ -171,26 +194,68 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         }
         s.parts.push(o.v.iter().map(|p| local(*p)).collect());
     }
-    if s.parts.is_empty() && s.whole.is_empty() {
+    let whole_meshlets = mesh.and_then(|m| m.meshlets).filter(|(_, w)| !w.is_empty());
+    if s.parts.is_empty() && s.whole.is_empty() && whole_meshlets.is_none() {
         return 0.0;
     }
     // The whole faces' edges left, chained into loops (tangent frame).
     s.loops3.clear();
     if let Some(m) = mesh {
         s.edges3.clear();
+        // The whole meshlets' multiples, by meshlet.
+        if let Some((_, w)) = whole_meshlets {
+            s.meshlet_marks.next();
+            for &(k, c) in w {
+                s.meshlet_marks.set(k, c);
+            }
+        }
+        let meshlet_mark = |s: &UnionScratch, g: u32| whole_meshlets.and_then(|(ml, _)| s.meshlet_marks.get(ml.of(g)));
         for &i in &s.whole {
             let (id, v) = &occluders[i as usize];
             let v = v.as_ref();
             let c = s.marks.get(*id).expect("marked") as i32;
             for k in 0..3 {
-                let e = match m.topology.neighbour(*id, k).and_then(|(g, same)| s.marks.get(g).map(|cg| (g, if same { cg as i32 } else { -(cg as i32) }))) {
-                    // Summed once, from the lower id.
-                    Some((g, _)) if g < *id => continue,
-                    Some((_, cg)) => c + cg,
+                let e = match m.topology.neighbour(*id, k) {
+                    Some((g, same)) => match s.marks.get(g) {
+                        // Summed once, from the lower id.
+                        Some(_) if g < *id => continue,
+                        Some(cg) => c + if same { cg as i32 } else { -(cg as i32) },
+                        // Across a whole meshlet's face: summed here.
+                        None => match meshlet_mark(s, g) {
+                            Some(cg) => c + if same { cg as i32 } else { -(cg as i32) },
+                            None => c,
+                        },
+                    },
                     None => c,
                 };
                 if e != 0 {
                     add_edge3(&mut s.edges3, local(v[k] - x), local(v[(k + 1) % 3] - x), e);
+                }
+            }
+        }
+        // The whole meshlets' boundaries: their faces' edges to faces outside them, as the
+        // faces would be summed one by one (an edge to a whole face is summed by the face, to
+        // another whole meshlet from the lower meshlet).
+        if let Some((ml, w)) = whole_meshlets {
+            for &(k, c) in w {
+                let c = c as i32;
+                let vs = ml.vertices(k);
+                for e in ml.boundary(k) {
+                    let m = if e.across == linespace_geom::topology::NONE {
+                        c
+                    } else if s.marks.get(e.across).is_some() {
+                        continue;
+                    } else {
+                        let g = ml.of(e.across);
+                        match s.meshlet_marks.get(g) {
+                            Some(_) if g < k => continue,
+                            Some(cg) => c + if e.same { cg as i32 } else { -(cg as i32) },
+                            None => c,
+                        }
+                    };
+                    if m != 0 {
+                        add_edge3(&mut s.edges3, local(vs[e.a as usize] - x), local(vs[e.b as usize] - x), m);
+                    }
                 }
             }
         }
@@ -374,7 +439,7 @@ mod tests {
             assert!(u.is_finite() && (0.0..=1.0).contains(&u), "union {u} at {x}");
             assert!((a - u).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union {u}");
             // With the mesh: whole faces by their edges left.
-            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: Some(&|i| tris[i as usize]) }), delta, weighting, scale, &mut s);
+            let w = occlusion_union(x, n, &occ, Some(Mesh { topology: &topo, triangle: Some(&|i| tris[i as usize]), meshlets: None }), delta, weighting, scale, &mut s);
             assert!((a - w).abs() <= tol, "at {x} ({weighting:?}, δ {delta}): tree {a}, union with whole faces {w}");
             worst = worst.max((a - u).abs()).max((a - w).abs());
         }

@@ -393,6 +393,8 @@ pub struct UnionScratch {
     pub(crate) parts: Vec<SmallVec<[[f64; 3]; 8]>>,
     /// Of the occluders, the whole faces, their edges left and the loops chained from them.
     pub(crate) whole: Vec<u32>,
+    /// The multiples of the meshlets whole at the point, by meshlet.
+    pub(crate) meshlet_marks: FaceMarks,
     pub(crate) edges3: crate::ao_direct::Edges3,
     pub(crate) loops3: Vec<Vec<[f64; 3]>>,
 }

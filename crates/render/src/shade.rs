@@ -91,6 +91,11 @@ pub struct ShadeOptions {
     /// `set_mesh_events`). Off: every edge of a near occluder is a hyperplane; the values agree
     /// to rounding.
     pub mesh_events: bool,
+    /// Exact ambient occlusion by the union of what lies within δ: meshlets whole at every
+    /// point of a tile are selected and summed as one piece (their boundaries;
+    /// [`linespace_geom::meshlet`]) instead of face by face. Off: face by face; the values
+    /// agree to rounding.
+    pub meshlets: bool,
     /// Exact soft shadows: occluders are clipped to the shaft from the tree's light part to
     /// the region of its points ([`clip_to_shaft`]). Off (the default): clipped only by the
     /// light's and the receiver's planes, as in the thesis; the values agree to rounding. It
@@ -162,6 +167,7 @@ impl Default for ShadeOptions {
             merge_coplanar: true,
             settle_near: true,
             mesh_events: true,
+            meshlets: true,
             clip_to_shaft: false,
             lazy_location: true,
             narrow_parts: true,
@@ -761,9 +767,9 @@ fn halves(p: &Polygon) -> (Option<Polygon>, Option<Polygon>) {
 }
 
 /// A set of points of one receiver with its candidate occluders and the region they lie in.
-pub(crate) struct PointTile {
+pub(crate) struct PointTile<C = Vec<u32>> {
     pub points: Vec<u32>,
-    pub cands: Vec<u32>,
+    pub cands: C,
     pub scale: f64,
     /// The receiver polygon (the triangle, or the rectangle of the tile's points).
     pub region: Vec<DVec3>,
@@ -778,7 +784,7 @@ pub(crate) struct PointTile {
 /// shafts are nearly its own, so the caller splits the light for it instead, and each part's
 /// tree still serves all its points (a penumbra on the floor under a dense mesh).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn tile_points(
+pub(crate) fn tile_points<C: Candidates>(
     queries: &[Query],
     tri: &[DVec3; 3],
     plane: &Plane,
@@ -788,8 +794,8 @@ pub(crate) fn tile_points(
     max_extent: f64,
     min_points: Option<usize>,
     compact: Option<(DVec3, f64)>,
-    select: impl Fn(&[DVec3]) -> (Vec<u32>, f64),
-) -> Vec<PointTile> {
+    select: impl Fn(&[DVec3]) -> (C, f64),
+) -> Vec<PointTile<C>> {
     // In-plane axes for the bounding rectangles of the points.
     let e1 = (tri[1] - tri[0]).normalize_or_zero();
     let e2 = plane.n.cross(e1);
@@ -811,7 +817,7 @@ pub(crate) fn tile_points(
     // only for tiles that are not (a floor's first levels would otherwise select everything
     // within δ of half the floor, twice per level: on the dragon's AO, 10 M of 21.5 M selected
     // candidates). The tiles and their lists are the same.
-    let with_cands = |t: Pending| -> PointTile {
+    let with_cands = |t: Pending<C>| -> PointTile<C> {
         let (cands, scale) = t.sel.unwrap_or_else(|| select(&t.region));
         PointTile { points: t.points, cands, scale, region: t.region }
     };
@@ -836,8 +842,8 @@ pub(crate) fn tile_points(
             let mid = plane_point(plane, tri[0] + e1 * (0.5 * (lo.0 + hi.0)) + e2 * (0.5 * (lo.1 + hi.1)));
             (hi.0 - lo.0).hypot(hi.1 - lo.1) <= r * (mid - c).length()
         });
-        let few = tile.points.len() < min_pts && (small || tile.cands.len() <= TILE_HUGE_FACTOR * max_occ);
-        if degenerate || tile.cands.len() <= max_occ || few || tile.points.len() < 2 {
+        let few = tile.points.len() < min_pts && (small || tile.cands.count() <= TILE_HUGE_FACTOR * max_occ);
+        if degenerate || tile.cands.count() <= max_occ || few || tile.points.len() < 2 {
             out.push(tile);
             continue;
         }
@@ -845,7 +851,7 @@ pub(crate) fn tile_points(
             out.push(tile);
             continue;
         };
-        let halves: Vec<PointTile> = halves
+        let halves: Vec<PointTile<C>> = halves
             .into_iter()
             .map(|half| {
                 let region = half_region(&half);
@@ -858,9 +864,9 @@ pub(crate) fn tile_points(
         // points times candidates of the halves against the tile's (a split that leaves most
         // candidates to one half but few to the other does pay).
         let work = |p: usize, c: usize| p as f64 * c as f64;
-        let split_work: f64 = halves.iter().map(|h| work(h.points.len(), h.cands.len())).sum();
-        let narrows = split_work <= narrowing * work(tile.points.len(), tile.cands.len());
-        let kept = !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.len() <= TILE_HUGE_FACTOR * max_occ;
+        let split_work: f64 = halves.iter().map(|h| work(h.points.len(), h.cands.count())).sum();
+        let narrows = split_work <= narrowing * work(tile.points.len(), tile.cands.count());
+        let kept = !narrows && tile.points.len() <= TILE_KEEP_MAX_FACTOR * min_pts && tile.cands.count() <= TILE_HUGE_FACTOR * max_occ;
         if kept {
             out.push(tile);
             continue;
@@ -871,10 +877,21 @@ pub(crate) fn tile_points(
 }
 
 /// A tile of [`tile_points`] whose candidates may not be selected yet.
-struct Pending {
+struct Pending<C> {
     points: Vec<u32>,
-    sel: Option<(Vec<u32>, f64)>,
+    sel: Option<(C, f64)>,
     region: Vec<DVec3>,
+}
+
+/// What [`tile_points`] selects per tile: its candidate occluders, counted as triangles.
+pub(crate) trait Candidates {
+    fn count(&self) -> usize;
+}
+
+impl Candidates for Vec<u32> {
+    fn count(&self) -> usize {
+        self.len()
+    }
 }
 
 /// `points` (plane coordinates `uv`, rectangle `lo`–`hi`) split at the median of the
@@ -1042,7 +1059,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let t2 = Instant::now();
         let mut res = Vec::with_capacity(tile.points.len());
         let mut resets = 0u64;
-        let key = (tile.points.len() * tile.cands.len().max(1), tile.light, tile.triangle, tile.index);
+        let key = (tile.points.len() * tile.cands.count().max(1), tile.light, tile.triangle, tile.index);
         let mut row = (opts.trace_largest_tree && trace.lock().unwrap().as_ref().is_none_or(|(k, _)| key > *k)).then(|| TreeTrace {
             light: tile.light as u32,
             triangle: tile.triangle,
@@ -1050,7 +1067,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         });
         // A tree that costs far more per point than the points would without one hands the
         // rest of its points to `run_direct` (not a warm tree, which later frames reuse).
-        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.len()));
+        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.count()));
         let mut asked = tile.points.len();
         for (k, &qi) in tile.points.iter().enumerate() {
             let tq = row.as_ref().map(|_| Instant::now());
@@ -1211,7 +1228,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let mut union = match forced.as_deref() {
         Some("1") => true,
         Some("0") => false,
-        _ => closed_majority(whole.len(), tile.cands.len()),
+        _ => closed_majority(whole.len(), tile.cands.count()),
     };
     let forced = forced.is_some_and(|v| v == "1");
     // A cluster's point (its candidates are all that lies between the light and the

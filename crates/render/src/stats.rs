@@ -87,6 +87,10 @@ pub struct ShadeStats {
     pub union_fixed_faces: u64,
     pub union_dynamic_faces: u64,
     pub union_fixed_edges: u64,
+    /// Ambient occlusion by the union: the meshlets taken whole, at every point of their tile,
+    /// and their faces (summed over points; `ShadeOptions::meshlets`).
+    pub union_meshlets: u64,
+    pub union_meshlet_faces: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

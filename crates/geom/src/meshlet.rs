@@ -1,0 +1,355 @@
+//! Meshlets: the scene's triangles in small clusters (the BVH2's subtrees of at most
+//! [`MESHLET_MAX`] triangles), each with what lets a query take it as one piece of surface.
+//!
+//! Ambient occlusion by the union of what lies within δ ([`SceneBvh::query_convex_meshlets`],
+//! the renderer's `ao_direct`) counts a face *whole* when it lies within δ of the point, well
+//! above its tangent plane and not seen edge on: its projection is then its boundary seen from
+//! the point, ± its edges in the scene's winding, and the edges between two whole faces cancel.
+//! A meshlet whose every face is whole at every point of a tile, all seen from the same side,
+//! adds ± the edges of its boundary: no face of it needs to be selected, tested or summed. The
+//! tests are conservative (its bounding sphere first, then its vertices and its faces' planes
+//! against the tile's ball) with margins far above rounding, so a meshlet taken whole holds
+//! exactly the faces the face-by-face tests would have taken whole.
+//!
+//! A meshlet is never taken whole when one of its faces has no plane, or when two of its faces
+//! meet across an edge with disagreeing windings.
+
+use crate::plane::Plane;
+use crate::polygon::Polygon;
+use crate::topology::{MeshTopology, NONE};
+use crate::DVec3;
+
+/// The most triangles in a meshlet (but a BVH2 leaf holding more is one). On the dragon's AO
+/// (160×90, one thread, three alternating runs) 16, 32 and 64 were within noise of each other,
+/// the union's thread time 4.0–4.3 s against 5.0–5.2 s face by face.
+pub const MESHLET_MAX: usize = 32;
+
+/// One edge of a meshlet's boundary: the directed edge `a → b` of one of its faces (that
+/// face's winding; indices into [`Meshlets::vertices`]) and the face across it (`NONE`:
+/// none), with whether it runs the edge the same way ([`MeshTopology::neighbour`]).
+#[derive(Clone, Copy, Debug)]
+pub struct BoundaryEdge {
+    pub a: u16,
+    pub b: u16,
+    pub same: bool,
+    pub across: u32,
+}
+
+/// One meshlet's bounds.
+#[derive(Clone, Copy, Debug)]
+struct Bounds {
+    /// Its bounding sphere (rounded outwards).
+    centre: DVec3,
+    radius: f64,
+    /// The smallest area (`Polygon::area_vector`'s length) of its faces.
+    min_area: f64,
+    /// False when the meshlet is never whole (a face without a plane, a flipped neighbour).
+    usable: bool,
+}
+
+/// The scene's meshlets (see the module's doc), by id.
+#[derive(Clone, Debug, Default)]
+pub struct Meshlets {
+    /// The meshlet of each triangle (by the caller's id).
+    of: Vec<u32>,
+    /// The meshlet rooted at each BVH2 node (`NONE`: none).
+    pub(crate) at_node: Vec<u32>,
+    bounds: Vec<Bounds>,
+    /// Per meshlet, its faces (`faces[face_start[m]..face_start[m + 1]]`, increasing ids) and
+    /// its boundary edges (likewise).
+    faces: Vec<u32>,
+    face_start: Vec<u32>,
+    edges: Vec<BoundaryEdge>,
+    edge_start: Vec<u32>,
+    /// Per meshlet, its distinct vertices (likewise) and its faces' planes (unit normal of the
+    /// winding, offset; in `faces` order).
+    verts: Vec<DVec3>,
+    vert_start: Vec<u32>,
+    planes: Vec<Plane>,
+}
+
+/// Where a query asks whether a meshlet is whole: every point within `radius` of `centre`,
+/// on the plane `plane` (the tangent plane of each; `plane.n` unit), with the union's
+/// thresholds for the tile's `scale` (its radius plus δ).
+#[derive(Clone, Copy, Debug)]
+pub struct WholeTest {
+    pub centre: DVec3,
+    pub radius: f64,
+    pub plane: Plane,
+    pub delta: f64,
+    /// The union's margin above the tangent plane, its distance for a face seen edge on, and
+    /// its smallest face area, each already doubled (see [`Meshlets::whole`]).
+    pub margin: f64,
+    pub on_line: f64,
+    pub min_area: f64,
+    /// Rounding slack, added to every bound.
+    pub slack: f64,
+}
+
+impl Meshlets {
+    /// The meshlets of a BVH2 (`nodes[i]`: `(first_index, prim_count, is_leaf)`, children of
+    /// an inner node at `first_index` and `first_index + 1`, leaves' triangles
+    /// `primitive_indices[first_index..first_index + prim_count]`), of the triangles `tris` (by
+    /// id: `tris(id)`) with their topology and the flags of those with a plane; at most `max`
+    /// triangles each (a leaf holding more is one).
+    pub(crate) fn build(nodes: &[(u32, u32, bool)], primitive_indices: &[u32], tris: impl Fn(u32) -> [DVec3; 3], topology: &MeshTopology, planar: &[bool], max: usize) -> Meshlets {
+        let mut m = Meshlets { of: vec![NONE; planar.len()], at_node: vec![NONE; nodes.len()], ..Default::default() };
+        if nodes.is_empty() {
+            return m;
+        }
+        // Triangles under each node, children before parents (nodes in an order where every
+        // inner node precedes its children: a depth-first order from the root).
+        let mut order = Vec::with_capacity(nodes.len());
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            order.push(i);
+            let (first, _, leaf) = nodes[i as usize];
+            if !leaf {
+                stack.push(first);
+                stack.push(first + 1);
+            }
+        }
+        let mut count = vec![0usize; nodes.len()];
+        for &i in order.iter().rev() {
+            let (first, n, leaf) = nodes[i as usize];
+            count[i as usize] = if leaf { n as usize } else { count[first as usize] + count[first as usize + 1] };
+        }
+        // Roots: nodes of at most MESHLET_MAX triangles whose parent holds more (or the root),
+        // and leaves holding more.
+        let mut stack = vec![0u32];
+        m.face_start.push(0);
+        m.edge_start.push(0);
+        while let Some(i) = stack.pop() {
+            let (first, _, leaf) = nodes[i as usize];
+            if count[i as usize] > max && !leaf {
+                stack.push(first + 1);
+                stack.push(first);
+                continue;
+            }
+            let id = m.bounds.len() as u32;
+            m.at_node[i as usize] = id;
+            let start = m.faces.len();
+            let mut sub = vec![i];
+            while let Some(j) = sub.pop() {
+                let (first, n, leaf) = nodes[j as usize];
+                if leaf {
+                    m.faces.extend_from_slice(&primitive_indices[first as usize..(first + n) as usize]);
+                } else {
+                    sub.push(first);
+                    sub.push(first + 1);
+                }
+            }
+            m.faces[start..].sort_unstable();
+            for &f in &m.faces[start..] {
+                m.of[f as usize] = id;
+            }
+            m.face_start.push(m.faces.len() as u32);
+            m.bounds.push(Bounds { centre: DVec3::ZERO, radius: 0.0, min_area: 0.0, usable: false });
+        }
+        // Bounds and boundaries (every triangle's meshlet known), in arrays of about the right
+        // size (a doubling vector's peak on the dragon's 871 k faces was a third above).
+        let n = m.faces.len();
+        m.planes.reserve_exact(n);
+        m.verts.reserve_exact(n);
+        m.edges.reserve_exact(n);
+        m.vert_start.push(0);
+        for id in 0..m.bounds.len() {
+            let faces = &m.faces[m.face_start[id] as usize..m.face_start[id + 1] as usize];
+            let mut usable = !faces.is_empty();
+            let mut min_area = f64::INFINITY;
+            // Its distinct vertices (by their bits), then its faces.
+            let v0 = m.verts.len();
+            let bits = |v: &DVec3| v.to_array().map(f64::to_bits);
+            let mut vs: Vec<[u64; 3]> = faces.iter().flat_map(|&f| tris(f).map(|v| bits(&v))).collect();
+            vs.sort_unstable();
+            vs.dedup();
+            usable &= vs.len() <= u16::MAX as usize;
+            m.verts.extend(vs.iter().map(|b| DVec3::from_array(b.map(f64::from_bits))));
+            let index = |v: &DVec3| vs.binary_search(&bits(v)).map_or(0, |k| k as u16);
+            for &f in faces {
+                let t = &tris(f);
+                usable &= planar[f as usize];
+                let av = Polygon::from_slice(t).area_vector();
+                min_area = min_area.min(av.length());
+                let n = av.normalize_or_zero();
+                m.planes.push(Plane { n, d: -n.dot(t[0]) });
+                for k in 0..3 {
+                    match topology.neighbour(f, k) {
+                        Some((g, same)) if m.of[g as usize] == id as u32 => usable &= !same,
+                        across => m.edges.push(BoundaryEdge { a: index(&t[k]), b: index(&t[(k + 1) % 3]), across: across.map_or(NONE, |(g, _)| g), same: across.is_some_and(|(_, s)| s) }),
+                    }
+                }
+            }
+            m.edge_start.push(m.edges.len() as u32);
+            m.vert_start.push(m.verts.len() as u32);
+            let vs = &m.verts[v0..];
+            let (lo, hi) = vs.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+            let centre = 0.5 * (lo + hi);
+            let radius = vs.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);
+            usable &= radius.is_finite() && centre.is_finite() && min_area.is_finite();
+            m.bounds[id] = Bounds { centre, radius: radius * (1.0 + 1e-9), min_area, usable };
+        }
+        m.verts.shrink_to_fit();
+        m.edges.shrink_to_fit();
+        m
+    }
+
+    /// The number of meshlets.
+    pub fn len(&self) -> usize {
+        self.bounds.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.bounds.is_empty()
+    }
+
+    /// The meshlet of triangle `t` (by id).
+    #[inline]
+    pub fn of(&self, t: u32) -> u32 {
+        self.of[t as usize]
+    }
+
+    /// The faces of meshlet `m` (increasing ids).
+    pub fn faces(&self, m: u32) -> &[u32] {
+        &self.faces[self.face_start[m as usize] as usize..self.face_start[m as usize + 1] as usize]
+    }
+
+    /// The distinct vertices of meshlet `m` (the scene's positions, bit for bit).
+    pub fn vertices(&self, m: u32) -> &[DVec3] {
+        &self.verts[self.vert_start[m as usize] as usize..self.vert_start[m as usize + 1] as usize]
+    }
+
+    /// The edges of meshlet `m`'s boundary: every edge of its faces whose neighbour is not
+    /// one of them (or that links nothing).
+    pub fn boundary(&self, m: u32) -> &[BoundaryEdge] {
+        &self.edges[self.edge_start[m as usize] as usize..self.edge_start[m as usize + 1] as usize]
+    }
+
+    /// Whether meshlet `m` is whole at every point of the test's ball (see [`WholeTest`]):
+    /// `Some(+1)` when every point lies strictly behind each of its faces (on the side opposite
+    /// the winding's normal), `Some(−1)` in front of each, the multiple of its boundary in the
+    /// union. Each of its faces then lies within δ of each point, above the tangent plane by
+    /// the margin, with at least the smallest area, and each point farther than `on_line` from
+    /// each face's plane. The bounding sphere settles what it can; the rest is tested on the
+    /// meshlet's vertices and faces' planes (the points lie on the tangent plane, so a vertex's
+    /// height above it is the same from each; the distance and side are bounded over the ball
+    /// by its radius).
+    #[inline]
+    pub fn whole(&self, m: u32, w: &WholeTest) -> Option<i8> {
+        let b = &self.bounds[m as usize];
+        if !b.usable || b.min_area <= w.min_area {
+            return None;
+        }
+        let reach = w.delta - w.radius - w.slack;
+        let l = (w.centre - b.centre).length();
+        let h = w.plane.eval(b.centre);
+        if l - b.radius > reach || h + b.radius <= w.margin + w.slack {
+            return None;
+        }
+        let i = m as usize;
+        let verts = &self.verts[self.vert_start[i] as usize..self.vert_start[i + 1] as usize];
+        if l + b.radius > reach && (reach <= 0.0 || verts.iter().any(|v| (*v - w.centre).length_squared() > reach * reach)) {
+            return None;
+        }
+        if h - b.radius <= w.margin + w.slack && verts.iter().any(|v| w.plane.eval(*v) <= w.margin + w.slack) {
+            return None;
+        }
+        let planes = &self.planes[self.face_start[i] as usize..self.face_start[i + 1] as usize];
+        let need = w.radius + w.on_line + w.slack;
+        let first = planes[0].eval(w.centre);
+        if first > need {
+            planes[1..].iter().all(|p| p.eval(w.centre) > need).then_some(-1)
+        } else if first < -need {
+            planes[1..].iter().all(|p| p.eval(w.centre) < -need).then_some(1)
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::SceneBvh;
+    use crate::rng::SplitMix64;
+
+    /// A bumpy height field z = f(x, y) over [0, n]², two triangles per cell, wound upwards.
+    fn field(n: usize) -> Vec<[DVec3; 3]> {
+        let h = |i: usize, j: usize| DVec3::new(i as f64, j as f64, 0.3 * ((i as f64) * 0.7).sin() * ((j as f64) * 0.5).cos());
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                v.push([h(i, j), h(i + 1, j), h(i + 1, j + 1)]);
+                v.push([h(i, j), h(i + 1, j + 1), h(i, j + 1)]);
+            }
+        }
+        v
+    }
+
+    /// Every triangle is in one meshlet; a meshlet's boundary is exactly its faces' edges
+    /// whose neighbour lies outside it; and `whole` says yes only when every face passes the
+    /// face-by-face tests, with the side it says.
+    #[test]
+    fn meshlets_partition_and_whole_is_conservative() {
+        let mut tris = field(24);
+        // A flipped face, a degenerate one.
+        tris[100] = [tris[100][0], tris[100][2], tris[100][1]];
+        tris[300] = [tris[300][0], tris[300][0], tris[300][1]];
+        let bvh = SceneBvh::build(&tris);
+        let has_plane = |t: &[DVec3; 3]| (t[1] - t[0]).cross(t[2] - t[0]).length() > 0.0;
+        let ml = bvh.meshlets(has_plane);
+        let topo = bvh.topology(has_plane);
+        let mut seen = vec![0; tris.len()];
+        for m in 0..ml.len() as u32 {
+            for &f in ml.faces(m) {
+                seen[f as usize] += 1;
+                assert_eq!(ml.of(f), m);
+            }
+            let mut want = 0;
+            for &f in ml.faces(m) {
+                for k in 0..3 {
+                    if topo.neighbour(f, k).is_none_or(|(g, _)| ml.of(g) != m) {
+                        want += 1;
+                    }
+                }
+            }
+            assert_eq!(ml.boundary(m).len(), want);
+            // Each boundary edge is an edge of one of its faces, in that face's winding.
+            let vs = ml.vertices(m);
+            for e in ml.boundary(m) {
+                let (a, b) = (vs[e.a as usize], vs[e.b as usize]);
+                assert!(ml.faces(m).iter().any(|&f| (0..3).any(|k| tris[f as usize][k] == a && tris[f as usize][(k + 1) % 3] == b)));
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1));
+        assert!(!ml.bounds[ml.of(100) as usize].usable && !ml.bounds[ml.of(300) as usize].usable);
+        let mut rng = SplitMix64::new(3);
+        let mut taken = 0;
+        let mut sides = [0; 2];
+        for _ in 0..400 {
+            let x = DVec3::new(rng.next_f64() * 24.0, rng.next_f64() * 24.0, 1.0 + rng.next_f64() * 2.0 - if rng.next_f64() < 0.3 { 4.0 } else { 0.0 });
+            // Mostly a ceiling's point over the field (or under it), some any way.
+            let tilt = DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5);
+            let n = if rng.next_f64() < 0.7 { (-x.z.signum() * DVec3::Z + 0.5 * tilt).normalize() } else { tilt.normalize() };
+            let w = WholeTest { centre: x, radius: rng.next_f64() * 0.5, plane: Plane { n, d: -n.dot(x) }, delta: 2.0 + rng.next_f64() * 8.0, margin: 1e-3, on_line: 1e-3, min_area: 1e-6, slack: 1e-9 };
+            for m in 0..ml.len() as u32 {
+                let Some(side) = ml.whole(m, &w) else { continue };
+                taken += 1;
+                sides[(side > 0) as usize] += 1;
+                // At the centre and at points of the ball on the plane.
+                let t0 = n.any_orthonormal_vector();
+                for y in [x, x + t0 * w.radius, x - t0 * w.radius, x + n.cross(t0) * w.radius] {
+                    for &f in ml.faces(m) {
+                        let t = &tris[f as usize];
+                        assert!(t.iter().all(|p| (*p - y).length() <= w.delta && n.dot(*p - y) > w.margin), "meshlet {m} face {f}");
+                        let av = Polygon::from_slice(t).area_vector();
+                        let s = av.dot(t[0] - y);
+                        assert!(av.length() > w.min_area && s.abs() / av.length() > w.on_line);
+                        assert_eq!(if s > 0.0 { 1 } else { -1 }, side, "meshlet {m} face {f}");
+                    }
+                }
+            }
+        }
+        assert!(taken > 500 && sides.iter().all(|&k| k > 50), "{taken} meshlets taken whole, {sides:?} by side");
+    }
+}
