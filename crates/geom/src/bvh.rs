@@ -232,9 +232,8 @@ impl SceneBvh {
             if outside {
                 continue;
             }
-            if let Some(m) = meshlets {
-                let id = m.at_node[i as usize];
-                if id != crate::topology::NONE && take(id) {
+            if let Some(id) = meshlets.and_then(|m| m.rooted_at(i)) {
+                if take(id) {
                     continue;
                 }
             }

@@ -52,8 +52,10 @@ struct Bounds {
 pub struct Meshlets {
     /// The meshlet of each triangle (by the caller's id).
     of: Vec<u32>,
-    /// The meshlet rooted at each BVH2 node (`NONE`: none).
+    /// The meshlet rooted at each BVH2 node (`NONE`: none), and a bit per node set at the
+    /// roots (small enough to stay in the caches: a query tests it at every node it visits).
     pub(crate) at_node: Vec<u32>,
+    pub(crate) roots: Vec<u64>,
     bounds: Vec<Bounds>,
     /// Per meshlet, its faces (`faces[face_start[m]..face_start[m + 1]]`, increasing ids) and
     /// its boundary edges (likewise).
@@ -93,7 +95,7 @@ impl Meshlets {
     /// id: `tris(id)`) with their topology and the flags of those with a plane; at most `max`
     /// triangles each (a leaf holding more is one).
     pub(crate) fn build(nodes: &[(u32, u32, bool)], primitive_indices: &[u32], tris: impl Fn(u32) -> [DVec3; 3], topology: &MeshTopology, planar: &[bool], max: usize) -> Meshlets {
-        let mut m = Meshlets { of: vec![NONE; planar.len()], at_node: vec![NONE; nodes.len()], ..Default::default() };
+        let mut m = Meshlets { of: vec![NONE; planar.len()], at_node: vec![NONE; nodes.len()], roots: vec![0; nodes.len().div_ceil(64)], ..Default::default() };
         if nodes.is_empty() {
             return m;
         }
@@ -128,6 +130,7 @@ impl Meshlets {
             }
             let id = m.bounds.len() as u32;
             m.at_node[i as usize] = id;
+            m.roots[i as usize / 64] |= 1 << (i % 64);
             let start = m.faces.len();
             let mut sub = vec![i];
             while let Some(j) = sub.pop() {
@@ -192,6 +195,12 @@ impl Meshlets {
         m.verts.shrink_to_fit();
         m.edges.shrink_to_fit();
         m
+    }
+
+    /// The meshlet rooted at BVH2 node `i`, if one is.
+    #[inline]
+    pub(crate) fn rooted_at(&self, i: u32) -> Option<u32> {
+        (self.roots[i as usize / 64] & (1 << (i % 64)) != 0).then(|| self.at_node[i as usize])
     }
 
     /// The number of meshlets.
