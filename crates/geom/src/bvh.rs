@@ -63,11 +63,10 @@ impl SceneBvh {
         self.topology.get_or_init(|| crate::topology::MeshTopology::build(&self.by_id(), has_plane))
     }
 
-    /// The BVH2's meshlets ([`crate::meshlet`]), with the topology and planar flags of
-    /// `has_plane`. Made once, by the first caller (every caller must pass the same
-    /// `has_plane`).
-    /// Of at most [`crate::meshlet::MESHLET_MAX`] triangles (`LINESPACE_MESHLET_MAX`
-    /// overrides it: a tuning knob).
+    /// The BVH2's meshlets ([`crate::meshlet`]) of at most [`crate::meshlet::MESHLET_MAX`]
+    /// triangles (`LINESPACE_MESHLET_MAX` overrides it: a tuning knob), with the topology and
+    /// planar flags of `has_plane`. Made once, by the first caller (every caller must pass the
+    /// same `has_plane`).
     pub fn meshlets(&self, has_plane: impl Fn(&[DVec3; 3]) -> bool + Copy) -> &crate::meshlet::Meshlets {
         self.meshlets.get_or_init(|| {
             let max = std::env::var("LINESPACE_MESHLET_MAX").ok().and_then(|v| v.parse().ok()).filter(|&m: &usize| m > 0).unwrap_or(crate::meshlet::MESHLET_MAX);

@@ -116,8 +116,8 @@ impl Meshlets {
             let (first, n, leaf) = nodes[i as usize];
             count[i as usize] = if leaf { n as usize } else { count[first as usize] + count[first as usize + 1] };
         }
-        // Roots: nodes of at most MESHLET_MAX triangles whose parent holds more (or the root),
-        // and leaves holding more.
+        // Roots: nodes of at most `max` triangles whose parent holds more (or the root), and
+        // leaves holding more.
         let mut stack = vec![0u32];
         m.face_start.push(0);
         m.edge_start.push(0);
@@ -128,7 +128,7 @@ impl Meshlets {
                 stack.push(first);
                 continue;
             }
-            let id = m.bounds.len() as u32;
+            let id = (m.face_start.len() - 1) as u32;
             m.at_node[i as usize] = id;
             m.roots[i as usize / 64] |= 1 << (i % 64);
             let start = m.faces.len();
@@ -147,7 +147,6 @@ impl Meshlets {
                 m.of[f as usize] = id;
             }
             m.face_start.push(m.faces.len() as u32);
-            m.bounds.push(Bounds { centre: DVec3::ZERO, radius: 0.0, min_area: 0.0, usable: false });
         }
         // Bounds and boundaries (every triangle's meshlet known), in arrays of about the right
         // size (a doubling vector's peak on the dragon's 871 k faces was a third above).
@@ -156,7 +155,7 @@ impl Meshlets {
         m.verts.reserve_exact(n);
         m.edges.reserve_exact(n);
         m.vert_start.push(0);
-        for id in 0..m.bounds.len() {
+        for id in 0..m.face_start.len() - 1 {
             let faces = &m.faces[m.face_start[id] as usize..m.face_start[id + 1] as usize];
             let mut usable = !faces.is_empty();
             let mut min_area = f64::INFINITY;
@@ -190,7 +189,7 @@ impl Meshlets {
             let centre = 0.5 * (lo + hi);
             let radius = vs.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);
             usable &= radius.is_finite() && centre.is_finite() && min_area.is_finite();
-            m.bounds[id] = Bounds { centre, radius: radius * (1.0 + 1e-9), min_area, usable };
+            m.bounds.push(Bounds { centre, radius: radius * (1.0 + 1e-9), min_area, usable });
         }
         m.verts.shrink_to_fit();
         m.edges.shrink_to_fit();

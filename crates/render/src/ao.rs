@@ -118,7 +118,6 @@ struct AoTile {
 /// whole at every point of it, each with its multiple (the side every point sees its faces
 /// from), which the union takes by their boundaries. Counted as all their triangles, so that
 /// the tiling and the choice of the union are those of the triangles alone.
-#[derive(Default)]
 pub(crate) struct AoCands {
     tris: Vec<u32>,
     whole: Vec<(u32, i8)>,
@@ -281,9 +280,8 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
     let tri = scene.triangle(q0.triangle as usize);
     let (plane, degenerate) = receiver_plane(&tri, q0);
     let side = (plane.n.dot(tri_normal(&tri)) < 0.0) as u64;
-    // Meshlets for the union only (its whole faces; not a receiver without plane, whose
-    // points' planes differ).
-    let meshlets = (!degenerate && opts.meshlets && opts.method == Method::Exact && AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting }.settles()).then(|| bvh.meshlets(has_plane));
+    // (Not for a receiver without plane, whose points' planes differ.)
+    let meshlets = union_meshlets(bvh, ao, opts).filter(|_| !degenerate);
     let sel = |r: &[DVec3]| select(bvh, r, &plane, ao.delta, q0.triangle, opts.backface_culling, meshlets);
     // The source of each tree is the rectangle of its own points (not the whole triangle): the
     // narrower the source, the fewer lines its polytopes hold and the better occluders are
@@ -349,6 +347,13 @@ fn tiles_of(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], gro
     out
 }
 
+/// The scene's meshlets when the run's union may take them whole (exact AO without falloff,
+/// the true sphere as depth limit, `ShadeOptions::meshlets`).
+fn union_meshlets<'a>(bvh: &'a SceneBvh, ao: &AoOptions, opts: &ShadeOptions) -> Option<&'a Meshlets> {
+    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
+    (opts.meshlets && opts.method == Method::Exact && params.settles()).then(|| bvh.meshlets(has_plane))
+}
+
 /// The candidates of a receiver group's first shaft (its points' rectangle grown by δ), for
 /// the plan's cost estimate.
 pub(crate) fn group_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], group: &[u32], ao: &AoOptions, opts: &ShadeOptions) -> usize {
@@ -401,9 +406,8 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
     if opts.method != Method::Aov {
         bvh.topology(has_plane);
     }
-    // The meshlets likewise, when the union may take them (see `tiles_of`).
-    let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
-    let meshlets = (opts.meshlets && opts.method == Method::Exact && params.settles()).then(|| bvh.meshlets(has_plane));
+    // The meshlets likewise, when the union may take them.
+    let meshlets = union_meshlets(bvh, ao, opts);
     let hemi = Hemisphere::new(ao.rings);
     let params = AoParams { delta: ao.delta, falloff: ao.falloff, depth: ao.depth, weighting: ao.weighting };
     let peaks: Vec<AtomicUsize> = (0..rayon::current_num_threads()).map(|_| AtomicUsize::new(0)).collect();
@@ -429,9 +433,6 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             return res;
         }
         if params.settles() && union_tile(tile, opts) {
-            // The candidates as they are (no coplanar merge: the union's whole faces are
-            // scene triangles).
-            let occluders: Vec<(u32, [DVec3; 3])> = tile.cands.tris.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
             // Without a tree: the union of what lies within δ, point by point.
             thread_local! {
                 static SCRATCH: std::cell::RefCell<crate::direct::UnionScratch> = Default::default();
@@ -439,21 +440,16 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             let c = tile.region.iter().fold(DVec3::ZERO, |a, v| a + *v) / tile.region.len() as f64;
             let scale = tile.region.iter().map(|v| (*v - c).length()).fold(0.0, f64::max) + ao.delta;
             let t2 = Instant::now();
-            // (`occluders` are the candidates' scene triangles as they are.)
             let mesh = (!std::env::var("LINESPACE_AO_UNION_WHOLE").is_ok_and(|v| v == "0")).then(|| crate::ao_direct::Mesh { topology: bvh.topology(has_plane), triangle: None, meshlets: meshlets.map(|m| (m, &tile.cands.whole[..])) });
-            // (Without the whole faces, the whole meshlets' faces one by one.)
-            let expanded: Vec<(u32, [DVec3; 3])>;
-            let occluders = if mesh.is_none() && !tile.cands.whole.is_empty() {
-                expanded = tile.cands.triangles(meshlets).iter().map(|&i| (i, scene.triangle(i as usize))).collect();
-                &expanded
-            } else {
-                &occluders
-            };
+            // The candidates as they are (no coplanar merge: the union's whole faces are
+            // scene triangles); without whole faces, the whole meshlets' faces one by one.
+            let ids = if mesh.is_some() { tile.cands.tris[..].into() } else { tile.cands.triangles(meshlets) };
+            let occluders: Vec<(u32, [DVec3; 3])> = ids.iter().map(|&i| (i, scene.triangle(i as usize))).collect();
             SCRATCH.with(|s| {
                 let s = &mut *s.borrow_mut();
                 for &qi in &tile.points {
                     let (x, n) = point(qi);
-                    let v = crate::ao_direct::occlusion_union(x, n, occluders, mesh, ao.delta, ao.weighting, scale, s);
+                    let v = crate::ao_direct::occlusion_union(x, n, &occluders, mesh, ao.delta, ao.weighting, scale, s);
                     res.push((qi, v as f32));
                 }
             });

@@ -104,17 +104,30 @@ pub struct Mesh<'a> {
 /// seen edge on, smallest area), doubled, so that a meshlet it takes holds only faces the
 /// union would take whole one by one, and a slack far above rounding.
 pub fn whole_test(centre: DVec3, radius: f64, plane: Plane, delta: f64, scale: f64) -> WholeTest {
-    let band = COPLANAR_REL_EPS * scale;
     WholeTest {
         centre,
         radius,
         plane,
         delta,
-        margin: 2.0 * 2.0 * (band + PLANE_REL_EPS * scale),
+        margin: 2.0 * whole_margin(scale).1,
         on_line: 2.0 * ON_LINE_REL_EPS * scale,
         min_area: 2.0 * AREA_REL_EPS * scale * scale,
         slack: 1e-9 * scale + 1e-12 * centre.abs().max_element(),
     }
+}
+
+/// The tangent plane's coplanar band at tolerance scale `scale`, and the margin above it a
+/// whole face's vertices keep.
+fn whole_margin(scale: f64) -> (f64, f64) {
+    let band = COPLANAR_REL_EPS * scale;
+    (band, 2.0 * (band + PLANE_REL_EPS * scale))
+}
+
+/// An edge's multiple from a whole face (or meshlet) of multiple `c` and the one across it of
+/// multiple `cg`, which runs the edge the same way when `same`.
+#[inline]
+fn across(c: i32, cg: i8, same: bool) -> i32 {
+    c + if same { cg as i32 } else { -(cg as i32) }
 }
 
 /// The ambient occlusion at `x` (normal `n`, unit) of the candidate occluders (world
@@ -143,8 +156,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
     let t = n.any_orthonormal_vector();
     let b = n.cross(t);
     let local = |p: DVec3| [t.dot(p), b.dot(p), n.dot(p)];
-    let band = COPLANAR_REL_EPS * scale;
-    let margin = 2.0 * (band + PLANE_REL_EPS * scale);
+    let (band, margin) = whole_margin(scale);
     let r2 = delta * delta;
     // The parts within δ, x at the origin, and the whole faces.
     s.parts.clear();
@@ -219,12 +231,9 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
                     Some((g, same)) => match s.marks.get(g) {
                         // Summed once, from the lower id.
                         Some(_) if g < *id => continue,
-                        Some(cg) => c + if same { cg as i32 } else { -(cg as i32) },
+                        Some(cg) => across(c, cg, same),
                         // Across a whole meshlet's face: summed here.
-                        None => match meshlet_mark(s, g) {
-                            Some(cg) => c + if same { cg as i32 } else { -(cg as i32) },
-                            None => c,
-                        },
+                        None => meshlet_mark(s, g).map_or(c, |cg| across(c, cg, same)),
                     },
                     None => c,
                 };
@@ -249,7 +258,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
                         let g = ml.of(e.across);
                         match s.meshlet_marks.get(g) {
                             Some(_) if g < k => continue,
-                            Some(cg) => c + if e.same { cg as i32 } else { -(cg as i32) },
+                            Some(cg) => across(c, cg, e.same),
                             None => c,
                         }
                     };

@@ -1059,7 +1059,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let t2 = Instant::now();
         let mut res = Vec::with_capacity(tile.points.len());
         let mut resets = 0u64;
-        let key = (tile.points.len() * tile.cands.count().max(1), tile.light, tile.triangle, tile.index);
+        let key = (tile.points.len() * tile.cands.len().max(1), tile.light, tile.triangle, tile.index);
         let mut row = (opts.trace_largest_tree && trace.lock().unwrap().as_ref().is_none_or(|(k, _)| key > *k)).then(|| TreeTrace {
             light: tile.light as u32,
             triangle: tile.triangle,
@@ -1067,7 +1067,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         });
         // A tree that costs far more per point than the points would without one hands the
         // rest of its points to `run_direct` (not a warm tree, which later frames reuse).
-        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.count()));
+        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.len()));
         let mut asked = tile.points.len();
         for (k, &qi) in tile.points.iter().enumerate() {
             let tq = row.as_ref().map(|_| Instant::now());
@@ -1228,7 +1228,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let mut union = match forced.as_deref() {
         Some("1") => true,
         Some("0") => false,
-        _ => closed_majority(whole.len(), tile.cands.count()),
+        _ => closed_majority(whole.len(), tile.cands.len()),
     };
     let forced = forced.is_some_and(|v| v == "1");
     // A cluster's point (its candidates are all that lies between the light and the
