@@ -177,9 +177,9 @@ struct EngineArgs {
     /// rounding).
     #[arg(long)]
     no_mesh_events: bool,
-    /// Exact ambient occlusion by the union within δ: take every face one by one, not the
-    /// meshlets whole at a tile as one piece (to measure what meshlets buy; same values to
-    /// rounding).
+    /// Exact ambient occlusion by the union within δ, and exact soft shadows' tiles answered
+    /// without a tree: take every face one by one, not meshlets as one piece (to measure what
+    /// meshlets buy; same values to rounding).
     #[arg(long)]
     no_meshlets: bool,
     /// Exact soft shadows: clip occluders to each tree's shaft, not only by the light's and the

@@ -308,7 +308,7 @@ pub fn shadows(data: &[u8]) {
         assert!((ea - ed).abs() <= tol, "the direct answer disagrees at {x}: {ed} against {ea} (unoccluded {e0})");
         // The union of the occluders' projections (their silhouettes; grid coordinates make
         // shared edges that cancel).
-        let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, false, None, &mut union_scratch).expect("not on trial");
+        let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ_v, &[], |_| false, scale, None, &mut union_scratch);
         assert!((ea - eu).abs() <= tol, "the union of silhouettes disagrees at {x}: {eu} against {ea} (unoccluded {e0})");
         // The point's own silhouette tree (its silhouette edges only, narrowed to it).
         let mut own = OcclusionTree::with_topology_from(&cfg.light, receiver, scale, occ.iter().copied(), 7, &topo, &[x], true);
@@ -388,24 +388,64 @@ pub fn shadows(data: &[u8]) {
         let in_band = linespace_render::shade::band_faces(&whole_v, &whole, &receiver, scale);
         let at: Vec<(Plane, DVec3)> = points.iter().map(|x| (receiver, *x)).collect();
         let mut marks = linespace_render::direct::FaceMarks::default();
+        // Meshlets of one and of four triangles over the tetrahedra, taken whole where they
+        // may be (`direct::meshlet_taken`), the others' faces one by one.
+        let tbvh = linespace_geom::bvh::SceneBvh::build(&tets);
+        let meshlets = [tbvh.meshlets_of(has_plane, 1), tbvh.meshlets_of(has_plane, 4)];
+        // The same tile prepared with the meshlets taken whole where they may be
+        // (`direct::meshlet_taken`), the others' faces one by one: its occluders, their
+        // components and the tile.
+        let mut mmarks = linespace_render::direct::FaceMarks::default();
+        let mut with_meshlets = |ml: &linespace_geom::meshlet::Meshlets, at: &[(Plane, DVec3)], same: &dyn Fn(u32) -> Option<bool>, marks: &mut linespace_render::direct::FaceMarks| {
+            let tt = linespace_render::direct::TileTests::new(&light_plane, at, scale)?;
+            let (mut taken, mut rest, mut culled) = (Vec::new(), Vec::new(), 0);
+            for m in 0..ml.len() as u32 {
+                let cv = ml.component(m).filter(|&c| light_out(c)).and_then(same);
+                match linespace_render::direct::meshlet_taken(&tt, at, &light_plane, ml, m, cv) {
+                    Some((c, k)) => {
+                        taken.push((m, c));
+                        culled += k;
+                    }
+                    None => rest.extend(ml.faces(m).iter().copied().filter(|&i| has_plane(&tets[i as usize]))),
+                }
+            }
+            rest.sort_unstable();
+            let occ: Vec<(u32, linespace_geom::polygon::Vertices)> = rest.iter().map(|&i| (i, linespace_geom::polygon::Vertices::from_slice(&tets[i as usize]))).collect();
+            let cl: Vec<Option<u32>> = rest.iter().map(|&i| topo.closed_component(i).filter(|&c| light_out(c))).collect();
+            let w = linespace_render::direct::WholeMeshlets { meshlets: ml, taken: &taken, culled, marks: &mut mmarks };
+            let p = linespace_render::direct::prepare_union(&light_plane, at, &occ, &cl, same, |i, e| topo.neighbour(i, e), scale, marks, Some(w));
+            Some((occ, cl, p, taken.len()))
+        };
         for culling in [true, false] {
             let culls = |c: u32, x: DVec3| culling && outside(c, x) && !linespace_render::shade::banded_near(&in_band, x, scale).contains(&c);
             let same = |c: u32| {
                 let v = culls(c, at[0].1);
                 at.iter().all(|(_, x)| culls(c, *x) == v).then_some(v)
             };
-            let prep = linespace_render::direct::prepare_union(&light_plane, &at, &tocc, &tclosed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            let prep = linespace_render::direct::prepare_union(&light_plane, &at, &tocc, &tclosed, same, |i, e| topo.neighbour(i, e), scale, &mut marks, None);
             for &x in &points {
                 let e0 = free.irradiance_factor(x, DVec3::Y);
                 let tol = 1e-6 * e0 + 1e-300;
                 let cull = |c: u32| culls(c, x);
                 // And the point as a tile of its own (most faces taken once).
-                let alone = linespace_render::direct::prepare_union(&light_plane, &[(receiver, x)], &tocc, &tclosed, |c| Some(culls(c, x)), |i, e| topo.neighbour(i, e), scale, &mut marks);
-                let ea = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&alone), &mut union_scratch).expect("not on trial");
-                let ep = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, Some(&prep), &mut union_scratch).expect("not on trial");
-                let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, false, None, &mut union_scratch).expect("not on trial");
+                let alone = linespace_render::direct::prepare_union(&light_plane, &[(receiver, x)], &tocc, &tclosed, |c| Some(culls(c, x)), |i, e| topo.neighbour(i, e), scale, &mut marks, None);
+                let ea = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, Some(&alone), &mut union_scratch);
+                // And with meshlets taken whole, for the whole tile and for the point alone.
+                for ml in &meshlets {
+                    let tiles: [(&[(Plane, DVec3)], &dyn Fn(u32) -> Option<bool>, &linespace_render::direct::UnionTile); 2] = [(&at, &same, &prep), (&[(receiver, x)], &|c| Some(culls(c, x)), &alone)];
+                    for (at, same, without) in tiles {
+                        let Some((occ, cl, p, _)) = with_meshlets(ml, at, same, &mut marks) else { continue };
+                        assert_eq!(p.fixed(), without.fixed(), "tetrahedra at {x}: faces taken once with meshlets");
+                        let em = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &occ, &cl, cull, scale, Some(&p), &mut union_scratch);
+                        let ew = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, Some(without), &mut union_scratch);
+                        assert!((em - ew).abs() <= tol, "tetrahedra at {x}: the union prepared with meshlets {em}, without {ew} (unoccluded {e0})");
+                    }
+                }
+                let ep = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, Some(&prep), &mut union_scratch);
+                let eu = linespace_render::direct::irradiance_union(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, None, &mut union_scratch);
                 let ed = linespace_render::direct::irradiance(&cfg.light, &light_plane, &receiver, x, &tocc, &tclosed, cull, scale, &mut scratch);
                 assert!((ep - eu).abs() <= tol && (ep - ed).abs() <= tol && (ea - ed).abs() <= tol, "tetrahedra at {x}: the union prepared for all points {ep}, for this one {ea}, each point's {eu}, the cones {ed} (unoccluded {e0})");
+
             }
         }
     }

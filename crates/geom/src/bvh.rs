@@ -172,12 +172,15 @@ impl SceneBvh {
     /// and with `ball = (c, r)` skipping the nodes whose (grown) box lies farther than `r`
     /// from `c` (`keep` then tests the triangles' own distance).
     pub fn query_convex_filtered(&self, planes: &[Plane], tol: f64, ball: Option<(DVec3, f64)>, out: &mut Vec<u32>, keep: impl FnMut(u32, &[DVec3; 3]) -> bool) {
-        self.query_convex_meshlets(planes, tol, ball, out, keep, None, |_| false)
+        self.query_convex_meshlets(planes, tol, ball, out, keep, None, |_, _, _| false)
     }
 
     /// [`SceneBvh::query_convex_filtered`], where the root of each meshlet (`meshlets`, made
     /// by [`SceneBvh::meshlets`]) that the query reaches is first offered to `take`: when it
-    /// takes it, none of the meshlet's triangles is tested or given.
+    /// takes it, none of the meshlet's triangles is tested or given. `take` is also told
+    /// whether the root's box lies inside every plane (within `tol`; the ball aside): every
+    /// triangle of the meshlet would then pass the planes' test; and how many triangles `out`
+    /// holds then.
     #[allow(clippy::too_many_arguments)]
     pub fn query_convex_meshlets(
         &self,
@@ -187,7 +190,7 @@ impl SceneBvh {
         out: &mut Vec<u32>,
         mut keep: impl FnMut(u32, &[DVec3; 3]) -> bool,
         meshlets: Option<&crate::meshlet::Meshlets>,
-        mut take: impl FnMut(u32) -> bool,
+        mut take: impl FnMut(u32, bool, usize) -> bool,
     ) {
         if self.tris.is_empty() {
             return;
@@ -232,7 +235,7 @@ impl SceneBvh {
                 continue;
             }
             if let Some(id) = meshlets.and_then(|m| m.rooted_at(i)) {
-                if take(id) {
+                if take(id, active == 0 && planes.len() <= 64, out.len()) {
                     continue;
                 }
             }

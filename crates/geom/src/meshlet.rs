@@ -31,8 +31,21 @@ pub const MESHLET_MAX: usize = 32;
 pub struct BoundaryEdge {
     pub a: u16,
     pub b: u16,
+    /// The face it is an edge of (an index into [`Meshlets::faces`]).
+    pub face: u16,
     pub same: bool,
     pub across: u32,
+}
+
+/// One edge between two faces of a meshlet, once: the directed edge `a → b` of face `f` (its
+/// winding; indices into [`Meshlets::vertices`]) and the face `g` across it, which runs it the
+/// other way (the meshlet is usable); faces as indices into [`Meshlets::faces`].
+#[derive(Clone, Copy, Debug)]
+pub struct InnerEdge {
+    pub a: u16,
+    pub b: u16,
+    pub f: u16,
+    pub g: u16,
 }
 
 /// One meshlet's bounds.
@@ -61,13 +74,21 @@ pub struct Meshlets {
     /// its boundary edges (likewise).
     faces: Vec<u32>,
     face_start: Vec<u32>,
+    /// Per meshlet, its faces in the order a query of the BVH2 meets them (likewise).
+    order: Vec<u32>,
     edges: Vec<BoundaryEdge>,
     edge_start: Vec<u32>,
+    /// Per meshlet, the edges between its faces (likewise; empty when it is not usable).
+    inner: Vec<InnerEdge>,
+    inner_start: Vec<u32>,
     /// Per meshlet, its distinct vertices (likewise) and its faces' planes (unit normal of the
     /// winding, offset; in `faces` order).
     verts: Vec<DVec3>,
     vert_start: Vec<u32>,
     planes: Vec<Plane>,
+    /// Per meshlet, the closed component ([`MeshTopology::closed_component`]) all its faces
+    /// belong to (`NONE`: none, or not all the same one).
+    component: Vec<u32>,
 }
 
 /// Where a query asks whether a meshlet is whole: every point within `radius` of `centre`,
@@ -121,6 +142,7 @@ impl Meshlets {
         let mut stack = vec![0u32];
         m.face_start.push(0);
         m.edge_start.push(0);
+        m.inner_start.push(0);
         while let Some(i) = stack.pop() {
             let (first, _, leaf) = nodes[i as usize];
             if count[i as usize] > max && !leaf {
@@ -142,6 +164,7 @@ impl Meshlets {
                     sub.push(first + 1);
                 }
             }
+            m.order.extend_from_slice(&m.faces[start..]);
             m.faces[start..].sort_unstable();
             for &f in &m.faces[start..] {
                 m.of[f as usize] = id;
@@ -154,11 +177,15 @@ impl Meshlets {
         m.planes.reserve_exact(n);
         m.verts.reserve_exact(n);
         m.edges.reserve_exact(n);
+        m.inner.reserve_exact(3 * n / 2);
         m.vert_start.push(0);
         for id in 0..m.face_start.len() - 1 {
             let faces = &m.faces[m.face_start[id] as usize..m.face_start[id + 1] as usize];
             let mut usable = !faces.is_empty();
             let mut min_area = f64::INFINITY;
+            let c0 = faces.first().and_then(|&f| topology.closed_component(f));
+            let one = c0.is_some() && faces.iter().all(|&f| topology.closed_component(f) == c0);
+            m.component.push(if one { c0.unwrap_or(NONE) } else { NONE });
             // Its distinct vertices (by their bits), then its faces.
             let v0 = m.verts.len();
             let bits = |v: &DVec3| v.to_array().map(f64::to_bits);
@@ -168,7 +195,9 @@ impl Meshlets {
             usable &= vs.len() <= u16::MAX as usize;
             m.verts.extend(vs.iter().map(|b| DVec3::from_array(b.map(f64::from_bits))));
             let index = |v: &DVec3| vs.binary_search(&bits(v)).map_or(0, |k| k as u16);
-            for &f in faces {
+            let i0 = m.inner.len();
+            usable &= faces.len() <= u16::MAX as usize;
+            for (fi, &f) in faces.iter().enumerate() {
                 let t = &tris(f);
                 usable &= planar[f as usize];
                 let av = Polygon::from_slice(t).area_vector();
@@ -176,13 +205,24 @@ impl Meshlets {
                 let n = av.normalize_or_zero();
                 m.planes.push(Plane { n, d: -n.dot(t[0]) });
                 for k in 0..3 {
+                    let (a, b) = (index(&t[k]), index(&t[(k + 1) % 3]));
                     match topology.neighbour(f, k) {
-                        Some((g, same)) if m.of[g as usize] == id as u32 => usable &= !same,
-                        across => m.edges.push(BoundaryEdge { a: index(&t[k]), b: index(&t[(k + 1) % 3]), across: across.map_or(NONE, |(g, _)| g), same: across.is_some_and(|(_, s)| s) }),
+                        Some((g, same)) if m.of[g as usize] == id as u32 => {
+                            usable &= !same;
+                            if f < g {
+                                let gi = faces.binary_search(&g).map_or(0, |j| j as u16);
+                                m.inner.push(InnerEdge { a, b, f: fi as u16, g: gi });
+                            }
+                        }
+                        across => m.edges.push(BoundaryEdge { a, b, face: fi as u16, across: across.map_or(NONE, |(g, _)| g), same: across.is_some_and(|(_, s)| s) }),
                     }
                 }
             }
+            if !usable {
+                m.inner.truncate(i0);
+            }
             m.edge_start.push(m.edges.len() as u32);
+            m.inner_start.push(m.inner.len() as u32);
             m.vert_start.push(m.verts.len() as u32);
             let vs = &m.verts[v0..];
             let (lo, hi) = vs.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
@@ -193,6 +233,7 @@ impl Meshlets {
         }
         m.verts.shrink_to_fit();
         m.edges.shrink_to_fit();
+        m.inner.shrink_to_fit();
         m
     }
 
@@ -222,6 +263,45 @@ impl Meshlets {
         &self.faces[self.face_start[m as usize] as usize..self.face_start[m as usize + 1] as usize]
     }
 
+    /// The closed component ([`MeshTopology::closed_component`]) every face of meshlet `m`
+    /// belongs to, if they all belong to one.
+    #[inline]
+    pub fn component(&self, m: u32) -> Option<u32> {
+        Some(self.component[m as usize]).filter(|&c| c != NONE)
+    }
+
+    /// Whether meshlet `m` may be taken whole at all: each of its faces has a plane, and no
+    /// two of them meet with disagreeing windings.
+    #[inline]
+    pub fn usable(&self, m: u32) -> bool {
+        self.bounds[m as usize].usable
+    }
+
+    /// The smallest area (`Polygon::area_vector`'s length) of meshlet `m`'s faces.
+    #[inline]
+    pub fn min_area(&self, m: u32) -> f64 {
+        self.bounds[m as usize].min_area
+    }
+
+    /// The bounding sphere of meshlet `m` (centre, radius; rounded outwards).
+    #[inline]
+    pub fn sphere(&self, m: u32) -> (DVec3, f64) {
+        let b = &self.bounds[m as usize];
+        (b.centre, b.radius)
+    }
+
+    /// The planes of meshlet `m`'s faces (unit normal of the winding, offset; in
+    /// [`Meshlets::faces`] order).
+    pub fn planes(&self, m: u32) -> &[Plane] {
+        &self.planes[self.face_start[m as usize] as usize..self.face_start[m as usize + 1] as usize]
+    }
+
+    /// The faces of meshlet `m` in the order a query of the BVH2 that tests them one by one
+    /// gives them ([`crate::bvh::SceneBvh::query_convex_meshlets`]).
+    pub fn faces_in_query_order(&self, m: u32) -> &[u32] {
+        &self.order[self.face_start[m as usize] as usize..self.face_start[m as usize + 1] as usize]
+    }
+
     /// The distinct vertices of meshlet `m` (the scene's positions, bit for bit).
     pub fn vertices(&self, m: u32) -> &[DVec3] {
         &self.verts[self.vert_start[m as usize] as usize..self.vert_start[m as usize + 1] as usize]
@@ -231,6 +311,11 @@ impl Meshlets {
     /// one of them (or that links nothing).
     pub fn boundary(&self, m: u32) -> &[BoundaryEdge] {
         &self.edges[self.edge_start[m as usize] as usize..self.edge_start[m as usize + 1] as usize]
+    }
+
+    /// The edges between meshlet `m`'s faces, each once (none when it is not usable).
+    pub fn inner(&self, m: u32) -> &[InnerEdge] {
+        &self.inner[self.inner_start[m as usize] as usize..self.inner_start[m as usize + 1] as usize]
     }
 
     /// Whether meshlet `m` is whole at every point of the test's ball (see [`WholeTest`]):
@@ -322,6 +407,22 @@ mod tests {
                 }
             }
             assert_eq!(ml.boundary(m).len(), want);
+            // A usable meshlet's edges are its boundary's and its inner ones, each inner once
+            // (its two faces run it both ways).
+            if ml.usable(m) {
+                assert_eq!(ml.boundary(m).len() + 2 * ml.inner(m).len(), 3 * ml.faces(m).len());
+                let vs = ml.vertices(m);
+                for e in ml.inner(m) {
+                    let (a, b) = (vs[e.a as usize], vs[e.b as usize]);
+                    let runs = |fi: u16, a: DVec3, b: DVec3| (0..3).any(|k| tris[ml.faces(m)[fi as usize] as usize][k] == a && tris[ml.faces(m)[fi as usize] as usize][(k + 1) % 3] == b);
+                    assert!(runs(e.f, a, b) && runs(e.g, b, a));
+                }
+            }
+            for e in ml.boundary(m) {
+                let f = ml.faces(m)[e.face as usize] as usize;
+                let (a, b) = (ml.vertices(m)[e.a as usize], ml.vertices(m)[e.b as usize]);
+                assert!((0..3).any(|k| tris[f][k] == a && tris[f][(k + 1) % 3] == b));
+            }
             // Each boundary edge is an edge of one of its faces, in that face's winding.
             let vs = ml.vertices(m);
             for e in ml.boundary(m) {

@@ -14,7 +14,7 @@
 //! back-face culling is asked. Receivers with more candidates than the tiling threshold are
 //! tiled as for soft shadows.
 
-use crate::shade::{Candidates, Prepared, finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
+use crate::shade::{Candidates, PackedCands as AoCands, Prepared, finish_stats, groups, has_plane, plane_point, receiver_plane, record_tree, rect, tile_points, tri_normal, unit_cost, Method, Query, ShadeOptions};
 use crate::stats::UnitRow;
 use crate::stats::ShadeStats;
 use crate::stochastic::{grid, jittered, Tracer};
@@ -114,40 +114,6 @@ struct AoTile {
     select_seconds: f64,
 }
 
-/// A tile's candidates: triangles one by one, and the meshlets ([`linespace_geom::meshlet`])
-/// whole at every point of it, each with its multiple (the side every point sees its faces
-/// from), which the union takes by their boundaries. Counted as all their triangles, so that
-/// the tiling and the choice of the union are those of the triangles alone.
-pub(crate) struct AoCands {
-    tris: Vec<u32>,
-    whole: Vec<(u32, i8)>,
-    whole_faces: usize,
-}
-
-impl Candidates for AoCands {
-    fn count(&self) -> usize {
-        self.tris.len() + self.whole_faces
-    }
-}
-
-impl AoCands {
-    /// Every candidate triangle, in increasing order (the whole meshlets' faces included):
-    /// the list selected without meshlets.
-    fn triangles(&self, meshlets: Option<&Meshlets>) -> std::borrow::Cow<'_, [u32]> {
-        match meshlets {
-            Some(m) if !self.whole.is_empty() => {
-                let mut all = self.tris.clone();
-                for &(k, _) in &self.whole {
-                    all.extend_from_slice(m.faces(k));
-                }
-                all.sort_unstable();
-                all.into()
-            }
-            _ => self.tris[..].into(),
-        }
-    }
-}
-
 /// The candidate occluders of a receiver region (Fig. 3.16): every triangle that comes within
 /// `reach` of the region's bounding sphere, not entirely below the region's plane nor beyond
 /// the plane parallel to it at `reach`; minus the receiver itself and triangles without a
@@ -184,7 +150,7 @@ fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32,
     match meshlets.filter(|_| !backface) {
         Some(m) => {
             let test = crate::ao_direct::whole_test(c, rr, *plane, reach, scale);
-            bvh.query_convex_meshlets(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, keep, Some(m), |k| match m.whole(k, &test) {
+            bvh.query_convex_meshlets(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, keep, Some(m), |k, _, _| match m.whole(k, &test) {
                 Some(side) => {
                     whole.push((k, side));
                     whole_faces += m.faces(k).len();
@@ -196,7 +162,7 @@ fn select(bvh: &SceneBvh, region: &[DVec3], plane: &Plane, reach: f64, own: u32,
         None => bvh.query_convex_filtered(&planes, tol, Some((c, r * (1.0 + 1e-9))), &mut cands, keep),
     }
     cands.sort_unstable();
-    (AoCands { tris: cands, whole, whole_faces }, scale)
+    (AoCands { tris: cands, whole, whole_faces, at: Vec::new() }, scale)
 }
 
 /// Squared distance from `p` to triangle `t` (Ericson, Real-Time Collision Detection 5.1.5).

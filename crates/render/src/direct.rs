@@ -19,6 +19,7 @@
 //! silhouettes from the point instead: the light part minus the union of their central
 //! projections onto the light's plane, whose shared edges cancel (see ARCHITECTURE.md).
 
+use linespace_geom::meshlet::Meshlets;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Side, Vertices};
 use linespace_geom::tolerance::{AREA_REL_EPS, COPLANAR_REL_EPS, PLANE_REL_EPS, SIDE_REL_EPS};
@@ -399,15 +400,6 @@ pub struct UnionScratch {
     pub(crate) loops3: Vec<Vec<[f64; 3]>>,
 }
 
-/// A tile's first point tries [`irradiance_union`] with `trial`: with fewer edges than this
-/// left after the pyramid's rejection, or more than [`UNION_TRIAL_LEFT`] of them left once
-/// shared ones cancel, the tile goes cone by cone ([`irradiance`]). Measured at 320×180 (the
-/// dragon 128×72), per point of tiles past 1,024 candidates: the dragon's median is 4,123
-/// edges with 9% left; Conference's 89 edges with 37% left, where the union was 3× slower.
-pub const UNION_TRIAL_EDGES: u64 = 1024;
-/// See [`UNION_TRIAL_EDGES`].
-pub const UNION_TRIAL_LEFT: f64 = 0.25;
-
 /// The light's plane's frame at a point (at the origin): origin at the light's centroid, axes
 /// along its first edge, and a rectangle 1% larger than the light around it (it holds the
 /// light part of every point, so the rectangle does not depend on the point).
@@ -497,10 +489,10 @@ pub struct UnionTile {
     dynamic: Vec<u32>,
     /// Edges with the same multiplicity at every point: their ends (world) and multiplicity.
     edges: Vec<(DVec3, DVec3, i32)>,
-    /// The faces taken once that count (not culled or skipped), for the trial, and the back
-    /// faces culled among them.
-    faces: Vec<u32>,
+    /// The back faces culled among the faces taken once.
     culled: u64,
+    /// The meshlets taken whole that count (not all culled or skipped).
+    meshlets: Vec<u32>,
     /// Faces taken once for the tile (those that count and those culled or skipped).
     fixed: u64,
 }
@@ -520,6 +512,144 @@ impl UnionTile {
     pub fn edges(&self) -> usize {
         self.edges.len()
     }
+
+    /// Meshlets taken whole for the tile (those that count).
+    pub fn meshlets(&self) -> usize {
+        self.meshlets.len()
+    }
+}
+
+/// What [`prepare_union`] tests a tile's faces against: the box around its points (centre,
+/// half-extents), their least distance from the light's plane, their receiver planes, and the
+/// margins.
+pub struct TileTests {
+    ln: f64,
+    centre: DVec3,
+    half: DVec3,
+    near: f64,
+    planes: SmallVec<[Plane; 4]>,
+    band: f64,
+    ml: f64,
+    face_tol: f64,
+    scale: f64,
+}
+
+impl TileTests {
+    /// The tests for points `at` (receiver planes and positions, world) and the light's plane;
+    /// `None` without points or with one not strictly on the light's emitting side (nothing
+    /// is taken once then).
+    pub fn new(light_plane: &Plane, at: &[(Plane, DVec3)], scale: f64) -> Option<TileTests> {
+        let ln = light_plane.n.length();
+        let (mut blo, mut bhi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
+        for (_, x) in at {
+            blo = blo.min(*x);
+            bhi = bhi.max(*x);
+        }
+        let near = at.iter().map(|(_, x)| light_plane.eval(*x)).fold(f64::INFINITY, f64::min) / ln;
+        if at.is_empty() || !(near > 0.0) {
+            return None;
+        }
+        let mut planes: SmallVec<[Plane; 4]> = SmallVec::new();
+        for (p, _) in at {
+            if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
+                planes.push(*p);
+            }
+        }
+        let band = COPLANAR_REL_EPS * scale;
+        Some(TileTests {
+            ln,
+            centre: 0.5 * (blo + bhi),
+            half: 0.5 * (bhi - blo),
+            near,
+            planes,
+            band,
+            ml: 4.0 * (band + PLANE_REL_EPS * scale) * ln,
+            face_tol: 4.0 * PLANE_REL_EPS.max(ON_LINE_REL_EPS) * scale,
+            scale,
+        })
+    }
+
+    /// Whether heights `h` above the light's plane (its units) are all well off its band and
+    /// well between every point and the light (at least a thousandth of the way).
+    #[inline]
+    fn between(&self, h: impl Iterator<Item = f64>) -> bool {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for h in h {
+            lo = lo.min(h);
+            hi = hi.max(h);
+        }
+        lo > self.ml && hi / self.ln < 0.999 * self.near
+    }
+}
+
+/// A meshlet's multiples in a tile's union ([`meshlet_taken`]): one for all its faces (its
+/// boundary counts it), or one per face (in [`Meshlets::faces`] order; the edges between
+/// faces of different multiples count too).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Multiple {
+    Whole(i8),
+    Faces(SmallVec<[i8; 32]>),
+}
+
+/// Whether meshlet `m` (of `meshlets`) is taken once for a tile by [`prepare_union`] as one
+/// piece: `Some((multiples, culled))` when each of its faces would be taken once, with the
+/// multiple the face-by-face tests give it (0 when skipped or culled, ±1 seen from the front
+/// or from behind), and how many of its faces are culled; `cv` is the culling of its closed
+/// component when the same at every point of the tile. Its vertices are tested as the faces'
+/// would be (the same values bit for bit); the faces' sides against the tile's box, or else
+/// against each of its points `at` (`TileTests::new`'s), with a slack for the planes'
+/// rounding.
+pub fn meshlet_taken(tt: &TileTests, at: &[(Plane, DVec3)], light_plane: &Plane, meshlets: &Meshlets, m: u32, cv: Option<bool>) -> Option<(Multiple, u64)> {
+    let cv = cv?;
+    if !meshlets.usable(m) || !(meshlets.min_area(m) > 4.0 * AREA_REL_EPS * tt.scale * tt.scale) {
+        return None;
+    }
+    let verts = meshlets.vertices(m);
+    if !tt.between(verts.iter().map(|v| light_plane.eval(*v))) {
+        return None;
+    }
+    let (mut skipped, mut kept) = (true, true);
+    for p in &tt.planes {
+        let xband = tt.band * p.n.length();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for v in verts {
+            let e = p.eval(*v);
+            lo = lo.min(e);
+            hi = hi.max(e);
+        }
+        skipped &= hi <= 0.5 * xband;
+        kept &= lo > 2.0 * xband;
+    }
+    if skipped {
+        return Some((Multiple::Whole(0), 0));
+    }
+    if !kept {
+        return None;
+    }
+    let slack = 1e-12 * (tt.centre.abs().max_element() + tt.scale);
+    // Front: +1; from behind: culled (0) or −1.
+    let back = if cv { 0 } else { -1 };
+    let mut c: SmallVec<[i8; 32]> = SmallVec::new();
+    for p in meshlets.planes(m) {
+        let (mid, spread) = (p.eval(tt.centre), p.n.abs().dot(tt.half) + tt.face_tol + slack);
+        let front = if mid.abs() > spread {
+            mid > 0.0
+        } else {
+            // Each point clear of the plane, on the first point's side.
+            let side = |x: &DVec3| {
+                let d = p.eval(*x);
+                (d.abs() > tt.face_tol + slack).then_some(d > 0.0)
+            };
+            let first = side(&at[0].1)?;
+            if !at[1..].iter().all(|(_, x)| side(x) == Some(first)) {
+                return None;
+            }
+            first
+        };
+        c.push(if front { 1 } else { back });
+    }
+    let culled = if cv { c.iter().filter(|&&c| c == 0).count() as u64 } else { 0 };
+    Some((if c.iter().all(|&k| k == c[0]) { Multiple::Whole(c[0]) } else { Multiple::Faces(c) }, culled))
 }
 
 /// Faces' multiples of their boundary for one tile, by scene triangle (a stamp per tile, so
@@ -577,32 +707,14 @@ pub fn prepare_union(
     neighbour: impl Fn(u32, usize) -> Option<(u32, bool)>,
     scale: f64,
     marks: &mut FaceMarks,
+    whole: Option<WholeMeshlets>,
 ) -> UnionTile {
     let mut t = UnionTile::default();
-    let ln = light_plane.n.length();
-    // The box around the points: its centre and half-extents.
-    let (mut blo, mut bhi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
-    for (_, x) in at {
-        blo = blo.min(*x);
-        bhi = bhi.max(*x);
-    }
-    let (centre, half) = (0.5 * (blo + bhi), 0.5 * (bhi - blo));
-    // The least distance of a point from the light's plane (on its emitting side).
-    let near = at.iter().map(|(_, x)| light_plane.eval(*x)).fold(f64::INFINITY, f64::min) / ln;
-    if at.is_empty() || !(near > 0.0) {
+    let Some(tt) = TileTests::new(light_plane, at, scale) else {
         t.dynamic.extend(0..occluders.len() as u32);
         return t;
-    }
-    // The receiver planes of the tile's points (one for a triangle's tile).
-    let mut planes: SmallVec<[Plane; 4]> = SmallVec::new();
-    for (p, _) in at {
-        if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
-            planes.push(*p);
-        }
-    }
-    let band = COPLANAR_REL_EPS * scale;
-    let ml = 4.0 * (band + PLANE_REL_EPS * scale) * ln;
-    let face_tol = 4.0 * PLANE_REL_EPS.max(ON_LINE_REL_EPS) * scale;
+    };
+    let (centre, half, band, face_tol, planes) = (tt.centre, tt.half, tt.band, tt.face_tol, &tt.planes);
     marks.next();
     let mut fixed: Vec<u32> = Vec::new();
     for (i, (id, v)) in occluders.iter().enumerate() {
@@ -612,9 +724,7 @@ pub fn prepare_union(
             let nn = n.length();
             // Off the area threshold, well off the light's band, and well between every point
             // and the light (at least a thousandth of the way: no large projections).
-            let h = [light_plane.eval(v[0]), light_plane.eval(v[1]), light_plane.eval(v[2])];
-            let (hmin, hmax) = (h[0].min(h[1]).min(h[2]), h[0].max(h[1]).max(h[2]));
-            if !(nn > 4.0 * AREA_REL_EPS * scale * scale) || !(hmin > ml) || !(hmax / ln < 0.999 * near) {
+            if !(nn > 4.0 * AREA_REL_EPS * scale * scale) || !tt.between(v.iter().map(|p| light_plane.eval(*p))) {
                 return None;
             }
             // Wholly below (or within the coplanar band of) every point's plane: skipped at
@@ -622,7 +732,7 @@ pub fn prepare_union(
             // kept (what is below x's plane projects below its horizon, outside its light
             // part: the point's own test skipping it or not makes no difference).
             let (mut skipped, mut kept) = (true, true);
-            for p in &planes {
+            for p in planes {
                 let xband = band * p.n.length();
                 let e = [p.eval(v[0]), p.eval(v[1]), p.eval(v[2])];
                 skipped &= e.iter().all(|&d| d <= 0.5 * xband);
@@ -672,14 +782,47 @@ pub fn prepare_union(
             }
         }
     }
+    // The meshlets taken whole: marked by meshlet when one multiple is all their faces',
+    // else their faces marked one by one (those that count).
+    let mut mixed: Vec<(u32, &[i8])> = Vec::new();
+    let whole = whole.map(|w| {
+        w.marks.next();
+        t.culled += w.culled;
+        for (m, c) in w.taken {
+            let faces = w.meshlets.faces(*m);
+            t.fixed += faces.len() as u64;
+            match c {
+                Multiple::Whole(0) => {}
+                Multiple::Whole(c) => {
+                    w.marks.set(*m, *c);
+                    t.meshlets.push(*m);
+                }
+                Multiple::Faces(c) => {
+                    for (&f, &c) in faces.iter().zip(c) {
+                        if c != 0 {
+                            marks.set(f, c);
+                        }
+                    }
+                    mixed.push((*m, c));
+                }
+            }
+        }
+        (w.meshlets, &*w.marks)
+    });
+    // The multiple of the face across an edge, in the edge's direction, and whether it is a
+    // face taken once (else a meshlet taken whole).
+    let across = |g: u32, same: bool| {
+        let sign = |c: i8| if same { c as i32 } else { -(c as i32) };
+        marks.get(g).map(|c| (true, sign(c))).or_else(|| whole.and_then(|(ml, wm)| wm.get(ml.of(g))).map(|c| (false, sign(c))))
+    };
     for &i in &fixed {
         let (id, v) = &occluders[i as usize];
         let c = marks.get(*id).expect("marked") as i32;
         for k in 0..3 {
-            let m = match neighbour(*id, k).and_then(|(g, same)| marks.get(g).map(|cg| (g, if same { cg as i32 } else { -(cg as i32) }))) {
-                // Summed once, from the lower id.
-                Some((g, _)) if g < *id => continue,
-                Some((_, cg)) => c + cg,
+            let m = match neighbour(*id, k).and_then(|(g, same)| across(g, same).map(|a| (g, a))) {
+                // Summed once, from the lower id (a face always sums its edges to meshlets).
+                Some((g, (true, _))) if g < *id => continue,
+                Some((_, (_, cg))) => c + cg,
                 None => c,
             };
             if m != 0 {
@@ -687,8 +830,60 @@ pub fn prepare_union(
             }
         }
     }
-    t.faces = fixed;
+    if let Some((ml, wm)) = whole {
+        for &m in &t.meshlets {
+            let c = wm.get(m).expect("marked") as i32;
+            let vs = ml.vertices(m);
+            for e in ml.boundary(m) {
+                let n = match (e.across != linespace_geom::topology::NONE).then(|| across(e.across, e.same)).flatten() {
+                    // A face taken once sums it; between two meshlets, the lower id.
+                    Some((true, _)) => continue,
+                    Some((false, _)) if ml.of(e.across) < m => continue,
+                    Some((false, cg)) => c + cg,
+                    None => c,
+                };
+                if n != 0 {
+                    t.edges.push((vs[e.a as usize], vs[e.b as usize], n));
+                }
+            }
+        }
+        // Faces of different multiples: their boundary edges as faces taken once sum theirs,
+        // and the edges between them with the difference of their multiples.
+        for &(m, c) in &mixed {
+            let (vs, faces) = (ml.vertices(m), ml.faces(m));
+            for e in ml.boundary(m) {
+                let cf = c[e.face as usize] as i32;
+                if cf == 0 {
+                    continue;
+                }
+                let n = match (e.across != linespace_geom::topology::NONE).then(|| across(e.across, e.same)).flatten() {
+                    Some((true, _)) if e.across < faces[e.face as usize] => continue,
+                    Some((_, cg)) => cf + cg,
+                    None => cf,
+                };
+                if n != 0 {
+                    t.edges.push((vs[e.a as usize], vs[e.b as usize], n));
+                }
+            }
+            for e in ml.inner(m) {
+                let n = c[e.f as usize] as i32 - c[e.g as usize] as i32;
+                if n != 0 {
+                    t.edges.push((vs[e.a as usize], vs[e.b as usize], n));
+                }
+            }
+            t.meshlets.push(m);
+        }
+    }
     t
+}
+
+/// The meshlets a tile takes whole for [`prepare_union`]: their multiples ([`meshlet_taken`]),
+/// the faces culled among them (for the count), and a table to mark them in.
+pub struct WholeMeshlets<'a> {
+    pub meshlets: &'a Meshlets,
+    pub taken: &'a [(u32, Multiple)],
+    pub culled: u64,
+    pub marks: &'a mut FaceMarks,
 }
 
 /// Add `n` times the edge from `a` to `b` to the sum (an edge and its reverse cancel; cancelled
@@ -741,16 +936,15 @@ pub fn irradiance_union(
     closed: &[Option<u32>],
     cull: impl Fn(u32) -> bool,
     scale: f64,
-    trial: bool,
     prep: Option<&UnionTile>,
     s: &mut UnionScratch,
-) -> Option<f64> {
+) -> f64 {
     use i_overlay::core::fill_rule::FillRule;
     use i_overlay::core::overlay::ShapeType;
     use i_overlay::core::overlay_rule::OverlayRule;
     use i_overlay::i_float::float::rect::FloatRect;
 
-    let Some((lp, xp, part)) = at_point(light, light_plane, xplane, x, scale) else { return Some(0.0) };
+    let Some((lp, xp, part)) = at_point(light, light_plane, xplane, x, scale) else { return 0.0 };
     let f = Frame::new(&light.translated(-x), &lp);
     let (lo, hi, m) = (f.lo, f.hi, f.m);
     let lv: Vec<[f64; 2]> = part.v.iter().map(|q| f.to2(*q)).collect();
@@ -762,20 +956,12 @@ pub fn irradiance_union(
 
     let ml = 2.0 * (band + PLANE_REL_EPS * scale) * lp.n.length();
     s.edges.clear();
-    // The projections' edges (for the trial).
-    let mut projected = 0u64;
     // The faces taken once for the tile: their edges left.
     if let Some(t) = prep {
         for &(a, b, n) in &t.edges {
             add_edge(&mut s.edges, f.point(&f.hom(a - x)), f.point(&f.hom(b - x)), n);
         }
         s.culled += t.culled;
-        // On trial, the faces taken once count as the point would take them: those not wholly
-        // outside one side of its pyramid (the trial was measured so).
-        if trial {
-            let outside = |v: &Vertices| f.outside(v.iter().map(|p| f.hom(*p - x)).collect::<SmallVec<[[f64; 3]; 3]>>().iter());
-            projected += 3 * t.faces.iter().filter(|&&i| !outside(&occluders[i as usize].1)).count() as u64;
-        }
     }
     let mut ring: Vec<[f64; 2]> = Vec::new();
     let mut every = 0..occluders.len() as u32;
@@ -830,17 +1016,13 @@ pub fn irradiance_union(
             continue;
         }
         let k = ring.len();
-        projected += k as u64;
         for j in 0..k {
             add_edge(&mut s.edges, ring[j], ring[(j + 1) % k], 1);
         }
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
     s.out.clear();
-    // All the edges, and those that count for the trial (edges wholly outside the rectangle,
-    // of faces taken once and not clipped, do not).
-    let within = |p: [f64; 2]| p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1];
-    let (mut total, mut count) = (0u32, 0u32);
+    let mut total = 0u32;
     for (&EdgeKey(ka, kb), &n) in &s.edges {
         let (a, b) = (point_of(ka), point_of(kb));
         if n > 0 {
@@ -848,14 +1030,7 @@ pub fn irradiance_union(
         } else if n < 0 {
             s.out.entry(kb).or_default().push((a, n.unsigned_abs()));
         }
-        if within(a) || within(b) {
-            count += n.unsigned_abs();
-        }
         total += n.unsigned_abs();
-    }
-    // On trial, the union goes on only where it pays: enough edges, most of them cancelled.
-    if trial && (projected < UNION_TRIAL_EDGES || count as f64 > UNION_TRIAL_LEFT * projected as f64) {
-        return None;
     }
     let lambert_of = |rings: &mut dyn Iterator<Item = &[[f64; 2]]>| {
         let mut sum = DVec3::ZERO;
@@ -875,7 +1050,7 @@ pub fn irradiance_union(
         0.5 * xplane.n.dot(sum).abs()
     };
     if total == 0 {
-        return Some(lambert_of(&mut std::iter::once(&lv[..])));
+        return lambert_of(&mut std::iter::once(&lv[..]));
     }
     chain_loops(s, lo, hi);
     let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
@@ -885,7 +1060,7 @@ pub fn irradiance_union(
         ov = ov.unsafe_add_contour(l, ShapeType::Clip);
     }
     let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
-    Some(lambert_of(&mut shapes.iter().flatten().map(|c| &c[..])))
+    lambert_of(&mut shapes.iter().flatten().map(|c| &c[..]))
 }
 
 /// The bits of `i_overlay`'s integer grid over a union's window (i64 coordinates): a step of
@@ -1105,7 +1280,7 @@ mod tests {
         let mut free = OcclusionTree::new(&l, receiver, scale, std::iter::empty::<(u32, [DVec3; 3])>(), 0);
         let v: Vec<(u32, Vertices)> = ids.iter().map(|(i, t)| (*i, Vertices::from_slice(t))).collect();
         let d = irradiance(&l, &lp, &receiver, x, &v, &[], |_| false, scale, &mut Scratch::default());
-        let du = irradiance_union(&l, &lp, &receiver, x, &v, &[], |_| false, scale, false, None, &mut UnionScratch::default()).expect("not on trial");
+        let du = irradiance_union(&l, &lp, &receiver, x, &v, &[], |_| false, scale, None, &mut UnionScratch::default());
         let e0 = free.irradiance_factor(x, DVec3::Y);
         assert!((d - du).abs() <= 1e-9 * e0, "at {x}: cones {d}, union {du} (unoccluded {e0})");
         (d, tree.irradiance_factor(x, DVec3::Y), free.irradiance_factor(x, DVec3::Y))
@@ -1230,19 +1405,89 @@ mod tests {
                 let v = culls(c, 0);
                 (1..tile.len()).all(|k| culls(c, k) == v).then_some(v)
             };
-            let prep = prepare_union(&lp, &at, &occ, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks);
+            let prep = prepare_union(&lp, &at, &occ, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks, None);
             fixed += prep.fixed();
             for (k, (p, x, _)) in tile.iter().enumerate() {
                 let cull = |c: u32| culls(c, k);
                 let e0 = irradiance(&l, &lp, p, *x, &[], &[], |_| false, scale, &mut Scratch::default());
-                let with = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, false, Some(&prep), &mut us).expect("not on trial");
-                let without = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, false, None, &mut us).expect("not on trial");
+                let with = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, Some(&prep), &mut us);
+                let without = irradiance_union(&l, &lp, p, *x, &occ, &closed, cull, scale, None, &mut us);
                 let cones = irradiance(&l, &lp, p, *x, &occ, &closed, cull, scale, &mut Scratch::default());
                 assert!((with - without).abs() <= 1e-9 * e0 && (with - cones).abs() <= 1e-9 * e0, "at {x}: prepared {with}, each point {without}, cones {cones} (unoccluded {e0})");
             }
         }
         // Most faces taken once for their tile.
         assert!(fixed as usize > tiles.len() * tris.len(), "{fixed} faces taken once");
+    }
+
+    /// Meshlets taken whole for a tile ([`meshlet_taken`], [`prepare_union`] with
+    /// [`WholeMeshlets`]) give the same edges with the same multiples as their faces taken one
+    /// by one, exactly: bumpy closed spheres (meshlets seen from one side, straddling the
+    /// silhouette with back faces culled or counted, next to faces taken one by one and to
+    /// other meshlets), tiles on the floor small and wide, and on a sphere.
+    #[test]
+    fn meshlets_taken_whole_give_the_faces_edges() {
+        use linespace_geom::bvh::SceneBvh;
+        let bump = |c: DVec3, r: f64, levels: u32, a: f64| -> Vec<[DVec3; 3]> {
+            sphere(DVec3::ZERO, 1.0, levels).into_iter().map(|t| t.map(|p| c + p * r * (1.0 + a * (9.0 * p.x).sin() * (7.0 * p.y).cos() * (5.0 * p.z + 1.0).sin()))).collect()
+        };
+        let mut tris = bump(DVec3::new(0.0, 0.8, 0.0), 0.6, 5, 0.02);
+        tris.extend(bump(DVec3::new(0.6, 1.1, 0.3), 0.35, 4, 0.05));
+        let has_plane = |t: &[DVec3; 3]| (t[1] - t[0]).cross(t[2] - t[0]).length() > 0.0;
+        let bvh = SceneBvh::build(&tris);
+        let topo = bvh.topology(has_plane);
+        let ml = bvh.meshlets_of(has_plane, 32);
+        let l = light();
+        let lp = Plane::from_point_normal(l.v[0], l.area_vector().normalize());
+        let floor = Plane::from_point_normal(DVec3::ZERO, DVec3::Y);
+        let scale = 8.0;
+        let closed: Vec<Option<u32>> = (0..tris.len() as u32).map(|i| topo.closed_component(i)).collect();
+        assert!(closed.iter().all(|c| c.is_some()));
+        let mut r = Lcg(5);
+        let mut tiles: Vec<Vec<(Plane, DVec3)>> = Vec::new();
+        for (c, w, n) in [(DVec3::new(0.1, 0.0, 0.05), 0.02, 3), (DVec3::new(0.3, 0.0, -0.2), 0.1, 12), (DVec3::new(-0.5, 0.0, 0.4), 0.4, 12), (DVec3::new(0.0, 0.0, 0.0), 1.5, 20)] {
+            tiles.push((0..n).map(|_| (floor, c + DVec3::new(w * (r.f() - 0.5), 0.0, w * (r.f() - 0.5)))).collect());
+        }
+        let t = tris[100];
+        let p = Plane::from_point_normal(t[0], (t[1] - t[0]).cross(t[2] - t[0]).normalize());
+        tiles.push(vec![(p, t[0]), (p, (t[0] + t[1] + t[2]) / 3.0)]);
+        let (mut whole, mut mixed, mut marks, mut mmarks) = (0, 0, FaceMarks::default(), FaceMarks::default());
+        let edges_of = |t: &UnionTile| {
+            let mut m: std::collections::BTreeMap<([u64; 3], [u64; 3]), i32> = Default::default();
+            for (a, b, n) in &t.edges {
+                let (ka, kb) = (a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
+                let (k, n) = if ka < kb { ((ka, kb), *n) } else { ((kb, ka), -*n) };
+                *m.entry(k).or_default() += n;
+            }
+            m.retain(|_, n| *n != 0);
+            m
+        };
+        for (tile, cv) in tiles.iter().flat_map(|t| [(t, true), (t, false)]) {
+            let same = |_: u32| Some(cv);
+            let all: Vec<(u32, Vertices)> = tris.iter().enumerate().map(|(i, t)| (i as u32, Vertices::from_slice(t))).collect();
+            let one_by_one = prepare_union(&lp, tile, &all, &closed, same, |i, e| topo.neighbour(i, e), scale, &mut marks, None);
+            let tt = TileTests::new(&lp, tile, scale).expect("points under the light");
+            let (mut taken, mut rest, mut culled) = (Vec::new(), Vec::new(), 0);
+            for m in 0..ml.len() as u32 {
+                match meshlet_taken(&tt, tile, &lp, &ml, m, ml.component(m).map(|_| cv)) {
+                    Some((c, k)) => {
+                        whole += matches!(c, Multiple::Whole(_)) as usize;
+                        mixed += matches!(c, Multiple::Faces(_)) as usize;
+                        culled += k;
+                        taken.push((m, c));
+                    }
+                    None => rest.extend_from_slice(ml.faces(m)),
+                }
+            }
+            rest.sort_unstable();
+            let occ: Vec<(u32, Vertices)> = rest.iter().map(|&i| (i, Vertices::from_slice(&tris[i as usize]))).collect();
+            let cl: Vec<Option<u32>> = rest.iter().map(|&i| closed[i as usize]).collect();
+            let w = WholeMeshlets { meshlets: &ml, taken: &taken, culled, marks: &mut mmarks };
+            let by_meshlets = prepare_union(&lp, tile, &occ, &cl, same, |i, e| topo.neighbour(i, e), scale, &mut marks, Some(w));
+            assert_eq!((by_meshlets.fixed(), by_meshlets.culled), (one_by_one.fixed(), one_by_one.culled), "{} points, culling {cv}", tile.len());
+            assert_eq!(edges_of(&by_meshlets), edges_of(&one_by_one), "{} points, culling {cv}", tile.len());
+        }
+        assert!(whole > 200 && mixed > 50, "{whole} meshlets taken with one multiple, {mixed} with several");
     }
 
     #[test]

@@ -12,6 +12,7 @@ use crate::shaft::select_occluders;
 use crate::stats::{ShadeStats, TreeRow, TreeTrace, UnitRow};
 use crate::stochastic;
 use linespace_geom::bvh::SceneBvh;
+use linespace_geom::meshlet::Meshlets;
 use linespace_geom::plane::Plane;
 use linespace_geom::polygon::{Polygon, Vertices};
 use linespace_geom::rng::SplitMix64;
@@ -93,8 +94,10 @@ pub struct ShadeOptions {
     pub mesh_events: bool,
     /// Exact ambient occlusion by the union of what lies within δ: meshlets whole at every
     /// point of a tile are selected and summed as one piece (their boundaries;
-    /// [`linespace_geom::meshlet`]) instead of face by face. Off: face by face; the values
-    /// agree to rounding.
+    /// [`linespace_geom::meshlet`]) instead of face by face. Exact soft shadows: meshlets
+    /// inside a tile's shaft are selected as one piece, and the union's preparation of a
+    /// tile answered without a tree takes them whole where each of their faces would be taken
+    /// once (`direct::meshlet_taken`). Off: face by face; the values agree to rounding.
     pub meshlets: bool,
     /// Exact soft shadows: occluders are clipped to the shaft from the tree's light part to
     /// the region of its points ([`clip_to_shaft`]). Off (the default): clipped only by the
@@ -431,7 +434,9 @@ struct Tile {
     /// Whether this is the first of its points' light parts (the one the progress counts).
     first_part: bool,
     points: Vec<u32>,
-    cands: Vec<u32>,
+    /// Its candidates: for a tile answered without a tree, triangles and meshlets inside its
+    /// shaft ([`Selector::select_packed`]); for a tree's, triangles only.
+    cands: PackedCands,
     plane: Plane,
     degenerate: bool,
     scale: f64,
@@ -486,14 +491,36 @@ impl<'a> Selector<'a> {
 
     /// Candidates between `part` of the light and the receiver region `recv`, and the scale.
     pub(crate) fn select(&self, part: &Polygon, recv: &[DVec3]) -> (Vec<u32>, f64) {
+        let (c, scale) = self.select_packed(part, recv, None);
+        (c.tris, scale)
+    }
+
+    /// [`Selector::select`], where each meshlet (of `meshlets`) whose box lies inside the
+    /// shaft, none of whose faces is excluded, that may be taken whole at all and whose faces
+    /// are all of one closed surface (the only ones the union may take whole), is given as one
+    /// (its faces neither tested nor listed: the shaft's test would keep every one). Never
+    /// with back faces culled.
+    pub(crate) fn select_packed(&self, part: &Polygon, recv: &[DVec3], meshlets: Option<&Meshlets>) -> (PackedCands, f64) {
         let c = self.light.centroid();
         let scale = self.light.v.iter().chain(recv.iter()).map(|p| (*p - c).length()).fold(0.0, f64::max);
-        let mut cands = Vec::new();
+        let mut out = PackedCands::default();
         let planar = self.bvh.planar(has_plane);
-        select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut cands, |i, t| {
-            Some(i) != self.exclude && planar[i as usize] && !(self.backface_culling && backfacing(t, &part.v))
+        let meshlets = meshlets.filter(|_| !self.backface_culling);
+        let own = self.exclude.zip(meshlets).map(|(e, m)| m.of(e));
+        let (mut whole, mut at, mut faces) = (Vec::new(), Vec::new(), 0);
+        let keep = |i: u32, t: &[DVec3; 3]| Some(i) != self.exclude && planar[i as usize] && !(self.backface_culling && backfacing(t, &part.v));
+        select_occluders(self.bvh, &part.v, &self.light_plane, recv, &self.plane, scale, &mut out.tris, keep, meshlets, |k, inside, n| {
+            let m = meshlets.expect("offered only with meshlets");
+            if !inside || Some(k) == own || !m.usable(k) || m.component(k).is_none() {
+                return false;
+            }
+            whole.push((k, 0));
+            at.push(n as u32);
+            faces += m.faces(k).len();
+            true
         });
-        (cands, scale)
+        (out.whole, out.at, out.whole_faces) = (whole, at, faces);
+        (out, scale)
     }
 
     /// Light splitting (thesis Section 2.5.3) for a single point whose shaft (`cands`, `scale`
@@ -574,16 +601,33 @@ pub const DIRECT_UNION_MIN: usize = 1024;
 /// surfaces whose box `light` lies strictly outside of (with `cull_closed`): those a point
 /// answered without a tree may skip when it sees them from behind, and whose front faces
 /// form patches that [`crate::direct::irradiance_union`] takes by their silhouettes.
-fn mostly_closed(bvh: &SceneBvh, light: &Polygon, cands: &[u32], opts: &ShadeOptions) -> bool {
-    if !opts.cull_closed || cands.len() < DIRECT_UNION_MIN {
+fn mostly_closed(bvh: &SceneBvh, light: &Polygon, cands: &PackedCands, meshlets: Option<&Meshlets>, opts: &ShadeOptions) -> bool {
+    if !opts.cull_closed || cands.count() < DIRECT_UNION_MIN {
         return false;
     }
     let t = bvh.topology(has_plane);
     if t.closed_count() == 0 {
         return false;
     }
-    let n = cands.iter().filter(|&&i| t.closed_component(i).is_some_and(|c| light_outside(light, t.closed_box(c)))).count();
-    closed_majority(n, cands.len())
+    let counts = |i: &u32| t.closed_component(*i).is_some_and(|c| light_outside(light, t.closed_box(c)));
+    let mut n = cands.tris.iter().filter(|i| counts(i)).count();
+    if let Some(m) = meshlets {
+        for &(k, _) in &cands.whole {
+            n += match m.component(k) {
+                Some(c) => m.faces(k).len() * light_outside(light, t.closed_box(c)) as usize,
+                None => m.faces(k).iter().filter(|i| counts(i)).count(),
+            };
+        }
+    }
+    closed_majority(n, cands.count())
+}
+
+/// The scene's meshlets when soft shadows' tiles answered without a tree may take them whole
+/// (the exact method with closed surfaces culled, no back faces culled for the light,
+/// `ShadeOptions::meshlets`).
+fn shadow_meshlets<'a>(bvh: &'a SceneBvh, opts: &ShadeOptions) -> Option<&'a Meshlets> {
+    let closed = || bvh.topology(has_plane).closed_count() > 0;
+    (opts.meshlets && opts.cull_closed && !opts.backface_culling && opts.direct_points > 0 && closed()).then(|| bvh.meshlets(has_plane))
 }
 
 /// At least [`DIRECT_UNION_MIN`] candidates, at least half of them `closed`.
@@ -648,16 +692,22 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
     let recv: Vec<DVec3> = if degenerate { vec![q0.position] } else { tri.to_vec() };
     let mut out: Vec<Tile> = Vec::new();
     let compact = Some((sel.light.centroid(), crate::cluster::CLUSTER_REL_EXTENT));
-    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, compact, |r| sel.select(sel.light, r)) {
+    // Meshlets inside a tile's shaft are selected as one piece, for the tiles answered
+    // without a tree (the union takes those whole at the tile by their boundaries); a tree's
+    // tile gets their faces back, in the order the shaft's query meets them.
+    let meshlets = shadow_meshlets(bvh, opts).filter(|_| !degenerate);
+    for t in tile_points(queries, &tri, &plane, degenerate, group, recv, f64::INFINITY, None, compact, |r| sel.select_packed(sel.light, r, meshlets)) {
         // Single points, and compact tiles past the huge threshold, may have the light split
         // for them (trees of fewer occluders); other tiles, and those answered without a tree
         // (whose cost splitting would not cut: every part's candidates are subtracted for
         // every point, and each part is a shaft query more), see the whole light.
-        let direct = answers_directly(t.points.len(), t.cands.len(), || mostly_closed(bvh, sel.light, &t.cands, opts), opts);
-        let parts = if !direct && (t.points.len() == 1 || t.cands.len() > TILE_HUGE_FACTOR * tile_limits().0) {
-            sel.light_parts(t.cands, t.scale, &t.region)
+        let count = t.cands.count();
+        let direct = answers_directly(t.points.len(), count, || mostly_closed(bvh, sel.light, &t.cands, meshlets, opts), opts);
+        let unpacked = |c: PackedCands| if direct { c } else { PackedCands { tris: c.in_query_order(meshlets).into_owned(), ..Default::default() } };
+        let parts = if !direct && (t.points.len() == 1 || count > TILE_HUGE_FACTOR * tile_limits().0) {
+            sel.light_parts(t.cands.in_query_order(meshlets).into_owned(), t.scale, &t.region).into_iter().map(|(p, c, s)| (p, PackedCands { tris: c, ..Default::default() }, s)).collect()
         } else {
-            vec![(sel.light.clone(), t.cands, t.scale)]
+            vec![(sel.light.clone(), unpacked(t.cands), t.scale)]
         };
         for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
             let index = out.len() as u32;
@@ -682,7 +732,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
 /// in the shaft from (parts of) the light to the box of the points (in the frame of the
 /// separating plane), each with its slab pieces.
 pub(crate) fn tile_cluster_candidates(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: &Cluster, groups: &[Vec<u32>], opts: &ShadeOptions) -> usize {
-    tile_cluster(scene, bvh, queries, l, cl, groups, opts).iter().map(|t| t.cands.len()).max().unwrap_or(0)
+    tile_cluster(scene, bvh, queries, l, cl, groups, opts).iter().map(|t| t.cands.count()).max().unwrap_or(0)
 }
 
 fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: &Cluster, groups: &[Vec<u32>], opts: &ShadeOptions) -> Vec<Tile> {
@@ -714,7 +764,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
     let first = queries[points[0] as usize].triangle;
     let mut out = Vec::new();
     // A cluster answered without a tree sees the whole light (as a group's tile does).
-    let direct = answers_directly(points.len(), cands.len(), || mostly_closed(bvh, sel.light, &cands, opts), opts);
+    let direct = answers_directly(points.len(), cands.len(), || mostly_closed(bvh, sel.light, &PackedCands { tris: cands.clone(), ..Default::default() }, None, opts), opts);
     let parts = if direct { vec![(sel.light.clone(), cands, scale)] } else { sel.light_parts(cands, scale, &corners) };
     for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
         let slab = cands.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect();
@@ -725,7 +775,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             index: k as u32,
             first_part: k == 0,
             points: points.clone(),
-            cands,
+            cands: PackedCands { tris: cands, ..Default::default() },
             plane: cl.plane,
             degenerate: false,
             scale,
@@ -894,6 +944,59 @@ impl Candidates for Vec<u32> {
     }
 }
 
+/// A tile's candidates: triangles one by one, and meshlets ([`linespace_geom::meshlet`]) taken
+/// as a piece, each with a multiple (for ambient occlusion, the side every point of the tile
+/// sees its faces from; for soft shadows 0, decided per tile by [`run_direct`]). Counted as all
+/// their triangles, so that the tiling and the choices made from the counts are those of the
+/// triangles alone.
+#[derive(Default)]
+pub(crate) struct PackedCands {
+    pub tris: Vec<u32>,
+    pub whole: Vec<(u32, i8)>,
+    pub whole_faces: usize,
+    /// For soft shadows, where each meshlet was met: the length of `tris` then.
+    pub at: Vec<u32>,
+}
+
+impl Candidates for PackedCands {
+    fn count(&self) -> usize {
+        self.tris.len() + self.whole_faces
+    }
+}
+
+impl PackedCands {
+    /// Every candidate triangle, in increasing order (the meshlets' faces included): the list
+    /// selected without meshlets.
+    pub(crate) fn triangles(&self, meshlets: Option<&Meshlets>) -> std::borrow::Cow<'_, [u32]> {
+        match meshlets {
+            Some(m) if !self.whole.is_empty() => {
+                let mut all = self.tris.clone();
+                for &(k, _) in &self.whole {
+                    all.extend_from_slice(m.faces(k));
+                }
+                all.sort_unstable();
+                all.into()
+            }
+            _ => self.tris[..].into(),
+        }
+    }
+
+    /// Every candidate triangle in the order the shaft's query met them (the meshlets' faces in
+    /// their place, [`Selector::select_packed`]): the list selected without meshlets.
+    pub(crate) fn in_query_order(&self, meshlets: Option<&Meshlets>) -> std::borrow::Cow<'_, [u32]> {
+        let Some(m) = meshlets.filter(|_| !self.whole.is_empty()) else { return self.tris[..].into() };
+        let mut all = Vec::with_capacity(self.count());
+        let mut from = 0;
+        for (&(k, _), &at) in self.whole.iter().zip(&self.at) {
+            all.extend_from_slice(&self.tris[from..at as usize]);
+            all.extend_from_slice(m.faces_in_query_order(k));
+            from = at as usize;
+        }
+        all.extend_from_slice(&self.tris[from..]);
+        all.into()
+    }
+}
+
 /// `points` (plane coordinates `uv`, rectangle `lo`–`hi`) split at the median of the
 /// rectangle's longer side, keeping their order: the upper half first. Points equal to the
 /// median go to the upper half, or to the lower one when the upper would hold them all
@@ -995,6 +1098,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
+    let meshlets = shadow_meshlets(bvh, opts);
     let run_tile = |tile: &Tile| -> Vec<(u32, f32)> {
         let light = &scene.lights[tile.light];
         let tri = scene.triangle(tile.triangle as usize);
@@ -1005,6 +1109,9 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         if tile.direct && !kept_warm {
             return run_direct(scene, bvh, queries, tile, &tile.points, opts, &total, t1);
         }
+        // (A tree's candidates are triangles only, but for a tile answered without a tree and
+        // kept warm.)
+        let cands = tile.cands.in_query_order(meshlets);
         let side = if tile.slab.is_some() { 2 } else { (tile.plane.n.dot(tri_normal(&tri)) < 0.0) as u64 };
         let seed = SplitMix64::from_parts(&[opts.seed, tile.light as u64, tile.triangle as u64, side, tile.index as u64]).next_u64();
         let cached = warm.zip(tile.warm_key).and_then(|(w, k)| w.cache.take(k));
@@ -1022,8 +1129,8 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
             // another frame's points may lie elsewhere) and the region holds them all.
             let region = tile.region.as_deref().filter(|r| !kept_warm && region_holds(r, tile.points.iter().map(at), tile.scale));
             let viewpoints = region.unwrap_or(&[]);
-            let topology = tree_topology(scene, topology, opts, &tile.cands, &tile.light_part.v, viewpoints, tile.scale);
-            let mut occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
+            let topology = tree_topology(scene, topology, opts, &cands, &tile.light_part.v, viewpoints, tile.scale);
+            let mut occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar() && topology.is_none());
             // Not for a tree kept in a warm cache, nor for a silhouette tree (it tells faces
             // kept whole, whose edges need not be events, by their vertices as given: a clipped
             // triangle would pass for whole).
@@ -1059,7 +1166,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         let t2 = Instant::now();
         let mut res = Vec::with_capacity(tile.points.len());
         let mut resets = 0u64;
-        let key = (tile.points.len() * tile.cands.len().max(1), tile.light, tile.triangle, tile.index);
+        let key = (tile.points.len() * cands.len().max(1), tile.light, tile.triangle, tile.index);
         let mut row = (opts.trace_largest_tree && trace.lock().unwrap().as_ref().is_none_or(|(k, _)| key > *k)).then(|| TreeTrace {
             light: tile.light as u32,
             triangle: tile.triangle,
@@ -1067,7 +1174,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
         });
         // A tree that costs far more per point than the points would without one hands the
         // rest of its points to `run_direct` (not a warm tree, which later frames reuse).
-        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(tile.cands.len()));
+        let give_up = (opts.direct_points > 0 && !kept_warm).then(|| tree_give_up_work(cands.len()));
         let mut asked = tile.points.len();
         for (k, &qi) in tile.points.iter().enumerate() {
             let tq = row.as_ref().map(|_| Instant::now());
@@ -1159,7 +1266,7 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
                 }
                 tiles = keep;
             }
-            let cost = unit_cost(*n, tiles.iter().map(|t| t.cands.len()).max().unwrap_or(0));
+            let cost = unit_cost(*n, tiles.iter().map(|t| t.cands.count()).max().unwrap_or(0));
             // The unit's trees in parallel too (a large receiver has hundreds of tiles).
             let res: Vec<Vec<(u32, f32)>> = tiles.par_iter().with_max_len(1).map(|t| if opts.cancelled() { Vec::new() } else { run_tile(t) }).collect();
             (res.concat(), UnitRow { cost, seconds: t0.elapsed().as_secs_f64(), ..row })
@@ -1206,13 +1313,59 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let topo = opts.cull_closed.then(|| bvh.topology(has_plane)).filter(|t| t.closed_count() > 0);
     let outside = |b: [DVec3; 2], p: DVec3| (0..3).any(|i| p[i] <= b[0][i] || p[i] >= b[1][i]);
     let light_out = |c: u32, t: &MeshTopology| light_outside(&tile.light_part, t.closed_box(c));
+    let closed_of = |i: u32| topo.and_then(|t| t.closed_component(i).filter(|&c| light_out(c, t)));
+    // Meshlets selected as one piece stay so when all their faces are of one such closed
+    // surface and lie well above the band of the tile's plane (every point's, off a cluster or
+    // a degenerate receiver; then no face of theirs is in a point's band below); the others'
+    // faces go one by one, in the order the shaft's query met them.
+    let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && tile.slab.is_none() && !tile.degenerate);
+    let top = 4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale + linespace_geom::tolerance::PLANE_REL_EPS * tile.scale) * tile.plane.n.length();
+    let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tile.plane.eval(*v) > top);
+    let (mut order, mut packed): (Vec<u32>, Vec<u32>) = match meshlets {
+        Some(m) => {
+            let (mut order, mut packed, mut from) = (Vec::with_capacity(tile.cands.count()), Vec::new(), 0);
+            for (&(k, _), &at) in tile.cands.whole.iter().zip(&tile.cands.at) {
+                order.extend_from_slice(&tile.cands.tris[from..at as usize]);
+                if stays(k, m) {
+                    packed.push(k);
+                } else {
+                    order.extend_from_slice(m.faces_in_query_order(k));
+                }
+                from = at as usize;
+            }
+            order.extend_from_slice(&tile.cands.tris[from..]);
+            (order, packed)
+        }
+        None => (tile.cands.tris.clone(), Vec::new()),
+    };
+    let packed_faces: usize = packed.iter().map(|&k| meshlets.map_or(0, |m| m.faces(k).len())).sum();
+    // Mostly closed surfaces' triangles: by the silhouettes of their patches (the union of
+    // their projections), else cone by cone (see the `direct` module; measured there).
+    // `LINESPACE_DIRECT_UNION` = 1 or 0 forces one way (for comparisons).
+    let forced = std::env::var("LINESPACE_DIRECT_UNION").ok();
+    let union = match forced.as_deref() {
+        Some("1") => true,
+        Some("0") => false,
+        _ => closed_majority(order.iter().filter(|&&i| closed_of(i).is_some()).count() + packed_faces, tile.cands.count()),
+    };
+    // Once the union is chosen, faces treated alike at every point are taken once for the
+    // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
+    // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the
+    // point's, by projected edge.)
+    let prepares = std::env::var("LINESPACE_UNION_TILE").map_or(true, |v| v != "0");
+    let unions = union && prepares;
+    if !packed.is_empty() && !unions {
+        order = tile.cands.in_query_order(meshlets).into_owned();
+        packed.clear();
+    }
     let (mut whole, mut rest) = (Vec::new(), Vec::new());
-    for &i in &tile.cands {
-        match topo.and_then(|t| t.closed_component(i).filter(|&c| light_out(c, t))) {
+    for &i in &order {
+        match closed_of(i) {
             Some(c) => whole.push((i, c)),
             None => rest.push(i),
         }
     }
+    drop(order);
     let mut occluders = occluder_polygons(scene, bvh, &rest, opts.merges_coplanar());
     let rest_len = occluders.len();
     let mut closed: Vec<Option<u32>> = vec![None; occluders.len()];
@@ -1221,16 +1374,6 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let light_plane = Plane::from_point_normal(light.polygon.v[0], light.polygon.area_vector().normalize_or_zero());
     let mut culled = 0;
     let mut union_points = 0u64;
-    // Mostly closed surfaces' triangles: by the silhouettes of their patches (the union of
-    // their projections), else cone by cone (see the `direct` module; measured there).
-    // `LINESPACE_DIRECT_UNION` = 1 or 0 forces one way (for comparisons).
-    let forced = std::env::var("LINESPACE_DIRECT_UNION").ok();
-    let mut union = match forced.as_deref() {
-        Some("1") => true,
-        Some("0") => false,
-        _ => closed_majority(whole.len(), tile.cands.len()),
-    };
-    let forced = forced.is_some_and(|v| v == "1");
     // A cluster's point (its candidates are all that lies between the light and the
     // cluster's box, its slab's triangles included) on its own plane.
     let at: Vec<(Plane, DVec3)> = points.iter().map(|&qi| {
@@ -1248,7 +1391,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     // (Looked for only where a surface would be culled; the points of a triangle's tile share
     // one plane, and the triangles in its band are found once for it.)
     // Per point, the components culled there (decided once: `culls` runs per occluder).
-    let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).collect();
+    let mut comps: Vec<u32> = whole.iter().map(|&(_, c)| c).chain(packed.iter().filter_map(|&k| meshlets.and_then(|m| m.component(k)))).collect();
     comps.sort_unstable();
     comps.dedup();
     let whole_v = &occluders[rest_len..];
@@ -1271,49 +1414,71 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
         c
     }).collect();
     let culls = |c: u32, k: usize| culls_at[k].contains(&c);
-    // Once the union is chosen, faces treated alike at every point are taken once for the
-    // tile (see `direct::prepare_union`); `LINESPACE_UNION_TILE=0` takes every face at each.
-    // (Even a tile of one point gains: the tile's cancellation, by face, is cheaper than the
-    // point's, by projected edge.)
-    let prepares = std::env::var("LINESPACE_UNION_TILE").map_or(true, |v| v != "0");
     let mut prep: Option<crate::direct::UnionTile> = None;
-    let (mut fixed, mut dynamic, mut fixed_edges) = (0u64, 0u64, 0u64);
-    let res: Vec<(u32, f32)> = SCRATCH.with_borrow_mut(|s| {
+    let (mut fixed, mut dynamic, mut fixed_edges, mut whole_meshlets, mut whole_faces) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    // The meshlets taken whole by the tile's union (their faces are not among the occluders).
+    let mut taken: Vec<(u32, crate::direct::Multiple)> = Vec::new();
+    let tri = |i: u32| scene.triangle(i as usize);
+    let mut res: Vec<(u32, f32)> = Vec::with_capacity(points.len());
+    SCRATCH.with_borrow_mut(|s| {
         s.culled = 0;
-        let r = points
-            .iter()
-            .enumerate()
-            .map(|(k, &qi)| {
-                let (p, x) = at[k];
-                let cull = |c: u32| culls(c, k);
-                if let Some(t) = topo.filter(|_| union && prepares && prep.is_none()) {
-                    // Each closed component's culling when the same at every point, once.
-                    let alike: Vec<Option<bool>> = comps.iter().map(|&c| {
-                        let v = culls(c, 0);
-                        (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
-                    }).collect();
-                    let same = |c: u32| comps.binary_search(&c).ok().and_then(|j| alike[j]);
-                    let u = USCRATCH.with_borrow_mut(|us| crate::direct::prepare_union(&light_plane, &at, &occluders, &closed, same, |i, e| t.neighbour(i, e), tile.scale, &mut us.marks));
-                    fixed += u.fixed();
-                    dynamic += u.dynamic() as u64;
-                    fixed_edges += u.edges() as u64;
-                    prep = Some(u);
+        for (k, &qi) in points.iter().enumerate() {
+            let (p, x) = at[k];
+            let cull = |c: u32| culls(c, k);
+            if let Some(t) = topo.filter(|_| union && prepares && prep.is_none()) {
+                // Each closed component's culling when the same at every point, once.
+                let alike: Vec<Option<bool>> = comps.iter().map(|&c| {
+                    let v = culls(c, 0);
+                    (1..at.len()).all(|j| culls(c, j) == v).then_some(v)
+                }).collect();
+                let same = |c: u32| comps.binary_search(&c).ok().and_then(|j| alike[j]);
+                // The meshlets taken whole; the others' faces join the occluders.
+                let mut meshlet_culled = 0u64;
+                if let (Some(m), Some(tt)) = (meshlets.filter(|_| !packed.is_empty()), crate::direct::TileTests::new(&light_plane, &at, tile.scale)) {
+                    for &j in &packed {
+                        let c = m.component(j).expect("one closed component");
+                        match crate::direct::meshlet_taken(&tt, &at, &light_plane, m, j, same(c)) {
+                            Some((side, culled)) => {
+                                taken.push((j, side));
+                                meshlet_culled += culled;
+                            }
+                            None => {
+                                occluders.extend(m.faces_in_query_order(j).iter().map(|&i| (i, Vertices::from_slice(&tri(i)))));
+                                closed.extend(std::iter::repeat_n(Some(c), m.faces(j).len()));
+                            }
+                        }
+                    }
+                } else if let Some(m) = meshlets {
+                    for &j in &packed {
+                        occluders.extend(m.faces_in_query_order(j).iter().map(|&i| (i, Vertices::from_slice(&tri(i)))));
+                        closed.extend(std::iter::repeat_n(m.component(j), m.faces(j).len()));
+                    }
                 }
-                // The tile's first point on trial: the union for all, or cones for all.
-                let by_union = union.then(|| USCRATCH.with_borrow_mut(|us| {
-                    let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, !forced && k == 0, prep.as_ref(), us);
+                let u = USCRATCH.with_borrow_mut(|us| {
+                    let us = &mut *us;
+                    let whole = meshlets.map(|m| crate::direct::WholeMeshlets { meshlets: m, taken: &taken, culled: meshlet_culled, marks: &mut us.meshlet_marks });
+                    crate::direct::prepare_union(&light_plane, &at, &occluders, &closed, same, |i, e| t.neighbour(i, e), tile.scale, &mut us.marks, whole)
+                });
+                fixed += u.fixed();
+                dynamic += u.dynamic() as u64;
+                fixed_edges += u.edges() as u64;
+                whole_meshlets += u.meshlets() as u64;
+                whole_faces += taken.iter().filter(|w| w.1 != crate::direct::Multiple::Whole(0)).map(|w| meshlets.map_or(0, |m| m.faces(w.0).len()) as u64).sum::<u64>();
+                prep = Some(u);
+            }
+            let e = if union {
+                union_points += 1;
+                USCRATCH.with_borrow_mut(|us| {
+                    let e = crate::direct::irradiance_union(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, prep.as_ref(), us);
                     s.culled += std::mem::take(&mut us.culled);
                     e
-                }));
-                union_points += by_union.flatten().is_some() as u64;
-                union = by_union.flatten().is_some();
-                let e = by_union.flatten().unwrap_or_else(|| crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s));
-                let e = light.radiance * e;
-                (qi * nl + tile.light as u32, e as f32)
-            })
-            .collect();
+                })
+            } else {
+                crate::direct::irradiance(&tile.light_part, &light_plane, &p, x, &occluders, &closed, cull, tile.scale, s)
+            };
+            res.push((qi * nl + tile.light as u32, (light.radiance * e) as f32));
+        }
         culled = s.culled;
-        r
     });
     if let Some(p) = opts.progress.as_deref() {
         p.points.fetch_add(if tile.first_part { points.len() as u64 } else { 0 }, Ordering::Relaxed);
@@ -1330,6 +1495,8 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     t.union_fixed_faces += fixed;
     t.union_dynamic_faces += dynamic;
     t.union_fixed_edges += fixed_edges;
+    t.union_meshlets += whole_meshlets;
+    t.union_meshlet_faces += whole_faces;
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,
@@ -1404,12 +1571,14 @@ pub fn visible_light(
         let x = q.position;
         let queries = std::slice::from_ref(&q);
         let topology = (opts.occluders != Occluders::Triangles).then(|| bvh.topology(has_plane));
+        let meshlets = shadow_meshlets(bvh, opts);
         for tile in tile_group(scene, bvh, queries, l, &[0], opts) {
             let tri = scene.triangle(tile.triangle as usize);
             let (p, _) = if tile.degenerate { receiver_plane(&tri, &q) } else { (tile.plane, false) };
             let at = [plane_point(&p, x)];
-            let topology = tree_topology(scene, topology, opts, &tile.cands, &tile.light_part.v, &at, tile.scale);
-            let occluders = occluder_polygons(scene, bvh, &tile.cands, opts.merges_coplanar() && topology.is_none());
+            let cands = tile.cands.in_query_order(meshlets);
+            let topology = tree_topology(scene, topology, opts, &cands, &tile.light_part.v, &at, tile.scale);
+            let occluders = occluder_polygons(scene, bvh, &cands, opts.merges_coplanar() && topology.is_none());
             let mut tree = make_tree(&tile.light_part, tile.plane, tile.scale, occluders.iter().map(|(i, v)| (*i, v)), opts.seed, topology.map(|t| (t, &at[..], opts.narrow_parts)));
             out.extend(tree.visible_fragments(at[0]));
         }

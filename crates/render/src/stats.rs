@@ -87,8 +87,9 @@ pub struct ShadeStats {
     pub union_fixed_faces: u64,
     pub union_dynamic_faces: u64,
     pub union_fixed_edges: u64,
-    /// Ambient occlusion by the union: the meshlets taken whole, at every point of their tile,
-    /// and their faces (summed over points; `ShadeOptions::meshlets`).
+    /// The meshlets taken whole by the union and their faces (`ShadeOptions::meshlets`): for
+    /// ambient occlusion at every point of their tile (summed over points); for soft shadows
+    /// by a tile's preparation (summed over prepared tiles).
     pub union_meshlets: u64,
     pub union_meshlet_faces: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
