@@ -984,16 +984,28 @@ impl PackedCands {
     /// Every candidate triangle in the order the shaft's query met them (the meshlets' faces in
     /// their place, [`Selector::select_packed`]): the list selected without meshlets.
     pub(crate) fn in_query_order(&self, meshlets: Option<&Meshlets>) -> std::borrow::Cow<'_, [u32]> {
-        let Some(m) = meshlets.filter(|_| !self.whole.is_empty()) else { return self.tris[..].into() };
-        let mut all = Vec::with_capacity(self.count());
-        let mut from = 0;
+        if meshlets.is_none() || self.whole.is_empty() {
+            return self.tris[..].into();
+        }
+        self.split_in_query_order(meshlets, |_, _| false).0.into()
+    }
+
+    /// The meshlets for which `keep` holds, and every other candidate triangle in the order the
+    /// shaft's query met them (the other meshlets' faces in their place).
+    pub(crate) fn split_in_query_order(&self, meshlets: Option<&Meshlets>, mut keep: impl FnMut(u32, &Meshlets) -> bool) -> (Vec<u32>, Vec<u32>) {
+        let Some(m) = meshlets else { return (self.tris.clone(), Vec::new()) };
+        let (mut all, mut kept, mut from) = (Vec::with_capacity(self.count()), Vec::new(), 0);
         for (&(k, _), &at) in self.whole.iter().zip(&self.at) {
             all.extend_from_slice(&self.tris[from..at as usize]);
-            all.extend_from_slice(m.faces_in_query_order(k));
+            if keep(k, m) {
+                kept.push(k);
+            } else {
+                all.extend_from_slice(m.faces_in_query_order(k));
+            }
             from = at as usize;
         }
         all.extend_from_slice(&self.tris[from..]);
-        all.into()
+        (all, kept)
     }
 }
 
@@ -1321,23 +1333,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && tile.slab.is_none() && !tile.degenerate);
     let top = 4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale + linespace_geom::tolerance::PLANE_REL_EPS * tile.scale) * tile.plane.n.length();
     let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tile.plane.eval(*v) > top);
-    let (mut order, mut packed): (Vec<u32>, Vec<u32>) = match meshlets {
-        Some(m) => {
-            let (mut order, mut packed, mut from) = (Vec::with_capacity(tile.cands.count()), Vec::new(), 0);
-            for (&(k, _), &at) in tile.cands.whole.iter().zip(&tile.cands.at) {
-                order.extend_from_slice(&tile.cands.tris[from..at as usize]);
-                if stays(k, m) {
-                    packed.push(k);
-                } else {
-                    order.extend_from_slice(m.faces_in_query_order(k));
-                }
-                from = at as usize;
-            }
-            order.extend_from_slice(&tile.cands.tris[from..]);
-            (order, packed)
-        }
-        None => (tile.cands.tris.clone(), Vec::new()),
-    };
+    let (mut order, mut packed) = tile.cands.split_in_query_order(meshlets, |k, m| stays(k, m));
     let packed_faces: usize = packed.iter().map(|&k| meshlets.map_or(0, |m| m.faces(k).len())).sum();
     // Mostly closed surfaces' triangles: by the silhouettes of their patches (the union of
     // their projections), else cone by cone (see the `direct` module; measured there).
@@ -1418,7 +1414,6 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let (mut fixed, mut dynamic, mut fixed_edges, mut whole_meshlets, mut whole_faces) = (0u64, 0u64, 0u64, 0u64, 0u64);
     // The meshlets taken whole by the tile's union (their faces are not among the occluders).
     let mut taken: Vec<(u32, crate::direct::Multiple)> = Vec::new();
-    let tri = |i: u32| scene.triangle(i as usize);
     let mut res: Vec<(u32, f32)> = Vec::with_capacity(points.len());
     SCRATCH.with_borrow_mut(|s| {
         s.culled = 0;
@@ -1434,24 +1429,18 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
                 let same = |c: u32| comps.binary_search(&c).ok().and_then(|j| alike[j]);
                 // The meshlets taken whole; the others' faces join the occluders.
                 let mut meshlet_culled = 0u64;
-                if let (Some(m), Some(tt)) = (meshlets.filter(|_| !packed.is_empty()), crate::direct::TileTests::new(&light_plane, &at, tile.scale)) {
-                    for &j in &packed {
-                        let c = m.component(j).expect("one closed component");
-                        match crate::direct::meshlet_taken(&tt, &at, &light_plane, m, j, same(c)) {
-                            Some((side, culled)) => {
-                                taken.push((j, side));
-                                meshlet_culled += culled;
-                            }
-                            None => {
-                                occluders.extend(m.faces_in_query_order(j).iter().map(|&i| (i, Vertices::from_slice(&tri(i)))));
-                                closed.extend(std::iter::repeat_n(Some(c), m.faces(j).len()));
-                            }
+                let tt = crate::direct::TileTests::new(&light_plane, &at, tile.scale);
+                for (&j, m) in packed.iter().filter_map(|j| Some((j, meshlets?))) {
+                    let c = m.component(j).expect("one closed component");
+                    match tt.as_ref().and_then(|tt| crate::direct::meshlet_taken(tt, &at, &light_plane, m, j, same(c))) {
+                        Some((side, culled)) => {
+                            taken.push((j, side));
+                            meshlet_culled += culled;
                         }
-                    }
-                } else if let Some(m) = meshlets {
-                    for &j in &packed {
-                        occluders.extend(m.faces_in_query_order(j).iter().map(|&i| (i, Vertices::from_slice(&tri(i)))));
-                        closed.extend(std::iter::repeat_n(m.component(j), m.faces(j).len()));
+                        None => {
+                            occluders.extend(m.faces_in_query_order(j).iter().map(|&i| (i, Vertices::from_slice(&scene.triangle(i as usize)))));
+                            closed.extend(std::iter::repeat_n(Some(c), m.faces(j).len()));
+                        }
                     }
                 }
                 let u = USCRATCH.with_borrow_mut(|us| {
