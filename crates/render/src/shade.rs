@@ -760,14 +760,25 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
         .collect();
     let floor = Plane { n, d: -lo.z };
     let sel = Selector::new(scene, bvh, l, floor, None, opts);
-    let (cands, scale) = sel.select(sel.light, &corners);
+    // Meshlets inside the shaft as one piece, as for a group's tiles: kept so when the
+    // cluster is answered without a tree, their faces given back in the query's order for
+    // its trees.
+    let meshlets = shadow_meshlets(bvh, opts);
+    let (packed, scale) = sel.select_packed(sel.light, &corners, meshlets);
     let first = queries[points[0] as usize].triangle;
     let mut out = Vec::new();
     // A cluster answered without a tree sees the whole light (as a group's tile does).
-    let direct = answers_directly(points.len(), cands.len(), || mostly_closed(bvh, sel.light, &PackedCands { tris: cands.clone(), ..Default::default() }, None, opts), opts);
-    let parts = if direct { vec![(sel.light.clone(), cands, scale)] } else { sel.light_parts(cands, scale, &corners) };
+    let direct = answers_directly(points.len(), packed.count(), || mostly_closed(bvh, sel.light, &packed, meshlets, opts), opts);
+    let parts = if direct {
+        vec![(sel.light.clone(), packed, scale)]
+    } else {
+        let cands = packed.in_query_order(meshlets).into_owned();
+        sel.light_parts(cands, scale, &corners).into_iter().map(|(p, c, s)| (p, PackedCands { tris: c, ..Default::default() }, s)).collect()
+    };
     for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
-        let slab = cands.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect();
+        // (Read by the trees only: a cluster answered without a tree takes every candidate
+        // at each point, on the point's own plane.)
+        let slab = if direct { Vec::new() } else { cands.tris.iter().filter_map(|&i| crate::cluster::slab_piece(&cl.plane, &scene.triangle(i as usize), scale)).collect() };
         out.push(Tile {
             light: l,
             light_part: part,
@@ -775,7 +786,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
             index: k as u32,
             first_part: k == 0,
             points: points.clone(),
-            cands: PackedCands { tris: cands, ..Default::default() },
+            cands,
             plane: cl.plane,
             degenerate: false,
             scale,
@@ -1326,13 +1337,26 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let outside = |b: [DVec3; 2], p: DVec3| (0..3).any(|i| p[i] <= b[0][i] || p[i] >= b[1][i]);
     let light_out = |c: u32, t: &MeshTopology| light_outside(&tile.light_part, t.closed_box(c));
     let closed_of = |i: u32| topo.and_then(|t| t.closed_component(i).filter(|&c| light_out(c, t)));
+    // A cluster's point (its candidates are all that lies between the light and the
+    // cluster's box, its slab's triangles included) on its own plane.
+    let at: Vec<(Plane, DVec3)> = points.iter().map(|&qi| {
+        let q = &queries[qi as usize];
+        let p = tile.point_plane(scene, q);
+        (p, plane_point(&p, q.position))
+    }).collect();
     // Meshlets selected as one piece stay so when all their faces are of one such closed
-    // surface and lie well above the band of the tile's plane (every point's, off a cluster or
-    // a degenerate receiver; then no face of theirs is in a point's band below); the others'
-    // faces go one by one, in the order the shaft's query met them.
-    let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && tile.slab.is_none() && !tile.degenerate);
-    let top = 4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale + linespace_geom::tolerance::PLANE_REL_EPS * tile.scale) * tile.plane.n.length();
-    let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tile.plane.eval(*v) > top);
+    // surface and lie well above the band of every point's plane (the tile's, or a cluster's
+    // points' own; then no face of theirs is in a point's band below); the others' faces go
+    // one by one, in the order the shaft's query met them.
+    let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && !tile.degenerate);
+    let mut planes: Vec<Plane> = Vec::new();
+    for (p, _) in &at {
+        if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
+            planes.push(*p);
+        }
+    }
+    let tops: Vec<(Plane, f64)> = planes.iter().map(|p| (*p, 4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale + linespace_geom::tolerance::PLANE_REL_EPS * tile.scale) * p.n.length())).collect();
+    let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tops.iter().all(|(p, top)| p.eval(*v) > *top));
     let (mut order, mut packed) = tile.cands.split_in_query_order(meshlets, |k, m| stays(k, m));
     let packed_faces: usize = packed.iter().map(|&k| meshlets.map_or(0, |m| m.faces(k).len())).sum();
     // Mostly closed surfaces' triangles: by the silhouettes of their patches (the union of
@@ -1370,13 +1394,6 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     let light_plane = Plane::from_point_normal(light.polygon.v[0], light.polygon.area_vector().normalize_or_zero());
     let mut culled = 0;
     let mut union_points = 0u64;
-    // A cluster's point (its candidates are all that lies between the light and the
-    // cluster's box, its slab's triangles included) on its own plane.
-    let at: Vec<(Plane, DVec3)> = points.iter().map(|&qi| {
-        let q = &queries[qi as usize];
-        let p = tile.point_plane(scene, q);
-        (p, plane_point(&p, q.position))
-    }).collect();
     // Not the point's own surface (a point on it is not off it), and only where the point is
     // on or outside the surface's box (winding number 0 just off it).
     let own: Vec<Option<u32>> = points.iter().map(|&qi| topo.and_then(|t| t.closed_component(queries[qi as usize].triangle))).collect();
@@ -1486,6 +1503,9 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     t.union_fixed_edges += fixed_edges;
     t.union_meshlets += whole_meshlets;
     t.union_meshlet_faces += whole_faces;
+    if tile.slab.is_some() {
+        t.union_cluster_meshlets += whole_meshlets;
+    }
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,

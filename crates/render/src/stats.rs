@@ -92,6 +92,9 @@ pub struct ShadeStats {
     /// by a tile's preparation (summed over prepared tiles).
     pub union_meshlets: u64,
     pub union_meshlet_faces: u64,
+    /// Of [`ShadeStats::union_meshlets`], for soft shadows: those taken by receiver clusters'
+    /// tiles.
+    pub union_cluster_meshlets: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,

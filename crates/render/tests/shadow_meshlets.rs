@@ -67,3 +67,42 @@ fn meshlets_agree_with_faces_one_by_one_and_with_the_trees() {
     }
     assert!(shadowed > q.len() / 4, "{shadowed} of {} points in shadow", q.len());
 }
+
+/// Receiver clusters answered without a tree (points on a blob's small faces, a few per
+/// face, under a second blob's penumbra) select meshlets as one piece and their union takes
+/// them whole, on each point's own plane: the same values as with every face one by one, and
+/// as the trees.
+#[test]
+fn clusters_take_meshlets_as_their_faces() {
+    let mut tris = vec![[DVec3::new(-3.0, 0.0, -3.0), DVec3::new(-3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, 3.0)], [DVec3::new(-3.0, 0.0, -3.0), DVec3::new(3.0, 0.0, 3.0), DVec3::new(3.0, 0.0, -3.0)]];
+    let s0 = tris.len();
+    tris.extend(blob(DVec3::new(0.0, 0.45, 0.0), 0.35, 5, 0.02));
+    let s1 = tris.len();
+    tris.extend(blob(DVec3::new(0.12, 1.2, 0.05), 0.3, 5, 0.03));
+    let scene = soup_under(&tris, &[DVec3::new(-1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, -1.0), DVec3::new(1.0, 2.0, 1.0), DVec3::new(-1.0, 2.0, 1.0)]);
+    let bvh = SceneBvh::build(&scene.triangles());
+    // Points at a vertex, on an edge and inside each face of the lower blob's cap.
+    let top = DVec3::new(0.0, 0.8, 0.0);
+    let cap: Vec<usize> = (s0..s1).filter(|&t| (scene.triangle(t).iter().sum::<DVec3>() / 3.0 - top).length() < 0.14).collect();
+    let mut q = Vec::new();
+    for &t in &cap {
+        on_faces(&scene, t..t + 1, 1, &mut q);
+    }
+    let with = ShadeOptions { meshlets: true, ..Default::default() };
+    let (a, sa) = shade(&scene, &bvh, &q, &with);
+    let (b, sb) = shade(&scene, &bvh, &q, &ShadeOptions { meshlets: false, ..Default::default() });
+    let (t, _) = shade(&scene, &bvh, &q, &ShadeOptions { direct_points: 0, ..Default::default() });
+    eprintln!("{} points, {} in {} clusters; {} meshlets taken whole, {} by clusters; {} points by the union", q.len(), sa.cluster_points, sa.clusters, sa.union_meshlets, sa.union_cluster_meshlets, sa.direct_union_points);
+    assert!(sa.cluster_points > q.len() / 4, "{} of {} points in clusters", sa.cluster_points, q.len());
+    assert!(sa.union_cluster_meshlets > 20 && sb.union_meshlets == 0, "{} meshlets taken whole by clusters", sa.union_cluster_meshlets);
+    assert_eq!((sa.union_fixed_faces, sa.direct_culled, sa.direct_union_points), (sb.union_fixed_faces, sb.direct_culled, sb.direct_union_points));
+    let unoccluded = t.iter().fold(1e-3f32, |m, v| m.max(*v)) as f64;
+    let mut shadowed = 0;
+    for k in 0..q.len() {
+        let (a, b, t) = (a[k] as f64, b[k] as f64, t[k] as f64);
+        assert!(a.is_finite() && (a - b).abs() <= 1e-6 * unoccluded, "point {k} at {}: meshlets {a} against faces {b}", q[k].position);
+        assert!((a - t).abs() <= 2e-6 * unoccluded, "point {k} at {}: {a} against the tree {t}", q[k].position);
+        shadowed += (a < 0.9 * unoccluded) as usize;
+    }
+    assert!(shadowed > q.len() / 4, "{shadowed} of {} points in shadow", q.len());
+}
