@@ -56,16 +56,7 @@ fn meshlets_agree_with_faces_one_by_one_and_with_the_trees() {
     eprintln!("{} meshlets taken whole ({} faces), {} points by the union", sa.union_meshlets, sa.union_meshlet_faces, sa.direct_union_points);
     assert!(sa.union_meshlets > 20 && sb.union_meshlets == 0, "{} meshlets taken whole", sa.union_meshlets);
     assert_eq!((sa.union_fixed_faces, sa.direct_culled), (sb.union_fixed_faces, sb.direct_culled));
-    // The largest value (a blob's top, nearly unoccluded) as the scale of the errors.
-    let unoccluded = t.iter().fold(1e-3f32, |m, v| m.max(*v)) as f64;
-    let mut shadowed = 0;
-    for k in 0..q.len() {
-        let (a, b, t) = (a[k] as f64, b[k] as f64, t[k] as f64);
-        assert!(a.is_finite() && (a - b).abs() <= 1e-6 * unoccluded, "point {k} at {}: meshlets {a} against faces {b}", q[k].position);
-        assert!((a - t).abs() <= 2e-6 * unoccluded, "point {k} at {}: {a} against the tree {t}", q[k].position);
-        shadowed += (a < 0.9 * unoccluded) as usize;
-    }
-    assert!(shadowed > q.len() / 4, "{shadowed} of {} points in shadow", q.len());
+    agree(&q, &a, &b, &t);
 }
 
 /// Receiver clusters answered without a tree (points on a blob's small faces, a few per
@@ -96,6 +87,13 @@ fn clusters_take_meshlets_as_their_faces() {
     assert!(sa.cluster_points > q.len() / 4, "{} of {} points in clusters", sa.cluster_points, q.len());
     assert!(sa.union_cluster_meshlets > 20 && sb.union_meshlets == 0, "{} meshlets taken whole by clusters", sa.union_cluster_meshlets);
     assert_eq!((sa.union_fixed_faces, sa.direct_culled, sa.direct_union_points), (sb.union_fixed_faces, sb.direct_culled, sb.direct_union_points));
+    agree(&q, &a, &b, &t);
+}
+
+/// The values with meshlets `a` against faces one by one `b` (1e-6) and the trees `t` (2e-6),
+/// the largest value (a blob's top, nearly unoccluded) as the scale of the errors; and a
+/// quarter of the points at least in shadow.
+fn agree(q: &[linespace_render::Query], a: &[f32], b: &[f32], t: &[f32]) {
     let unoccluded = t.iter().fold(1e-3f32, |m, v| m.max(*v)) as f64;
     let mut shadowed = 0;
     for k in 0..q.len() {
