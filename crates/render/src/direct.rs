@@ -534,6 +534,18 @@ pub struct TileTests {
     scale: f64,
 }
 
+/// The distinct receiver planes of points `at` (a tile's one, or a cluster's points' own), in
+/// their first points' order.
+pub(crate) fn distinct_planes(at: &[(Plane, DVec3)]) -> SmallVec<[Plane; 4]> {
+    let mut planes: SmallVec<[Plane; 4]> = SmallVec::new();
+    for (p, _) in at {
+        if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
+            planes.push(*p);
+        }
+    }
+    planes
+}
+
 impl TileTests {
     /// The tests for points `at` (receiver planes and positions, world) and the light's plane;
     /// `None` without points or with one not strictly on the light's emitting side (nothing
@@ -549,12 +561,7 @@ impl TileTests {
         if at.is_empty() || !(near > 0.0) {
             return None;
         }
-        let mut planes: SmallVec<[Plane; 4]> = SmallVec::new();
-        for (p, _) in at {
-            if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
-                planes.push(*p);
-            }
-        }
+        let planes = distinct_planes(at);
         let band = COPLANAR_REL_EPS * scale;
         Some(TileTests {
             ln,

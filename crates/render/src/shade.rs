@@ -442,7 +442,8 @@ struct Tile {
     scale: f64,
     select_seconds: f64,
     /// A cluster's tile (see [`crate::cluster`]): `plane` is its separating plane, and these
-    /// are its slab pieces (world coordinates), subtracted for each point.
+    /// are its slab pieces (world coordinates), subtracted for each point by its trees (none
+    /// for a cluster answered without a tree, which takes every candidate at each point).
     slab: Option<Vec<Polygon>>,
     /// The key of the tree in a warm cache: only the one tile of a whole receiver that sees the
     /// whole light (its tree does not depend on the points; see [`crate::warm`]).
@@ -521,6 +522,13 @@ impl<'a> Selector<'a> {
         });
         (out.whole, out.at, out.whole_faces) = (whole, at, faces);
         (out, scale)
+    }
+
+    /// [`Selector::light_parts`] for a tile's packed candidates (`meshlets` those of the
+    /// selection): their faces in the query's order, each part's as triangles.
+    fn packed_light_parts(&self, cands: &PackedCands, meshlets: Option<&Meshlets>, scale: f64, recv: &[DVec3]) -> Vec<(Polygon, PackedCands, f64)> {
+        let parts = self.light_parts(cands.in_query_order(meshlets).into_owned(), scale, recv);
+        parts.into_iter().map(|(p, c, s)| (p, PackedCands { tris: c, ..Default::default() }, s)).collect()
     }
 
     /// Light splitting (thesis Section 2.5.3) for a single point whose shaft (`cands`, `scale`
@@ -646,9 +654,7 @@ const BAND_NEAR_FACTOR: f64 = 3e4;
 /// band condition of the culling of closed surfaces (see `run_direct`; public for the fuzz
 /// harness, which models the rule).
 pub fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scale: f64) -> Vec<(u32, DVec3, f64)> {
-    let band = linespace_geom::tolerance::COPLANAR_REL_EPS * scale;
-    // Heights in the plane's units: twice the band and its margins (as `prepare_union`).
-    let top = 4.0 * (band + linespace_geom::tolerance::PLANE_REL_EPS * scale) * p.n.length();
+    let top = band_top(p, scale);
     let mut out = Vec::new();
     for ((_, v), &(_, c)) in whole_v.iter().zip(whole) {
         let (mut lo, mut hi) = (f64::MAX, f64::MIN);
@@ -663,6 +669,13 @@ pub fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, 
         }
     }
     out
+}
+
+/// The height above plane `p` (its units) below which a face may have a part in its
+/// coplanar band at tolerance scale `scale`: twice the band and its margins (as
+/// `prepare_union`).
+fn band_top(p: &Plane, scale: f64) -> f64 {
+    4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * scale + linespace_geom::tolerance::PLANE_REL_EPS * scale) * p.n.length()
 }
 
 /// The components of `faces` ([`band_faces`] of x's plane) with a triangle within
@@ -705,7 +718,7 @@ fn tile_group(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, group:
         let direct = answers_directly(t.points.len(), count, || mostly_closed(bvh, sel.light, &t.cands, meshlets, opts), opts);
         let unpacked = |c: PackedCands| if direct { c } else { PackedCands { tris: c.in_query_order(meshlets).into_owned(), ..Default::default() } };
         let parts = if !direct && (t.points.len() == 1 || count > TILE_HUGE_FACTOR * tile_limits().0) {
-            sel.light_parts(t.cands.in_query_order(meshlets).into_owned(), t.scale, &t.region).into_iter().map(|(p, c, s)| (p, PackedCands { tris: c, ..Default::default() }, s)).collect()
+            sel.packed_light_parts(&t.cands, meshlets, t.scale, &t.region)
         } else {
             vec![(sel.light.clone(), unpacked(t.cands), t.scale)]
         };
@@ -769,12 +782,7 @@ fn tile_cluster(scene: &Scene, bvh: &SceneBvh, queries: &[Query], l: usize, cl: 
     let mut out = Vec::new();
     // A cluster answered without a tree sees the whole light (as a group's tile does).
     let direct = answers_directly(points.len(), packed.count(), || mostly_closed(bvh, sel.light, &packed, meshlets, opts), opts);
-    let parts = if direct {
-        vec![(sel.light.clone(), packed, scale)]
-    } else {
-        let cands = packed.in_query_order(meshlets).into_owned();
-        sel.light_parts(cands, scale, &corners).into_iter().map(|(p, c, s)| (p, PackedCands { tris: c, ..Default::default() }, s)).collect()
-    };
+    let parts = if direct { vec![(sel.light.clone(), packed, scale)] } else { sel.packed_light_parts(&packed, meshlets, scale, &corners) };
     for (k, (part, cands, scale)) in parts.into_iter().enumerate() {
         // (Read by the trees only: a cluster answered without a tree takes every candidate
         // at each point, on the point's own plane.)
@@ -1349,13 +1357,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     // points' own; then no face of theirs is in a point's band below); the others' faces go
     // one by one, in the order the shaft's query met them.
     let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && !tile.degenerate);
-    let mut planes: Vec<Plane> = Vec::new();
-    for (p, _) in &at {
-        if !planes.iter().any(|q| q.n == p.n && q.d == p.d) {
-            planes.push(*p);
-        }
-    }
-    let tops: Vec<(Plane, f64)> = planes.iter().map(|p| (*p, 4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * tile.scale + linespace_geom::tolerance::PLANE_REL_EPS * tile.scale) * p.n.length())).collect();
+    let tops: Vec<(Plane, f64)> = crate::direct::distinct_planes(&at).into_iter().map(|p| (p, band_top(&p, tile.scale))).collect();
     let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tops.iter().all(|(p, top)| p.eval(*v) > *top));
     let (mut order, mut packed) = tile.cands.split_in_query_order(meshlets, |k, m| stays(k, m));
     let packed_faces: usize = packed.iter().map(|&k| meshlets.map_or(0, |m| m.faces(k).len())).sum();
