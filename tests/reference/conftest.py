@@ -30,8 +30,11 @@ def runner():
     if not b.exists():
         subprocess.run(["cargo", "build", "--release", "-p", "linespace-cli"], cwd=ROOT, check=True)
 
-    def run(*args, check=True):
-        p = subprocess.run([str(b), *map(str, args)], capture_output=True, text=True)
+    def run(*args, check=True, env=None):
+        """`env`: variables added to the CLI's environment (the test process's own is left as
+        it is)."""
+        full = None if env is None else {**os.environ, **env}
+        p = subprocess.run([str(b), *map(str, args)], capture_output=True, text=True, env=full)
         if check and p.returncode != 0:
             raise AssertionError(f"linespace {' '.join(map(str, args))} failed ({p.returncode}):\n{p.stderr}")
         return p

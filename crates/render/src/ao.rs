@@ -347,7 +347,7 @@ fn union_tile(tile: &AoTile, opts: &ShadeOptions) -> bool {
 /// Tiles with at least this many candidates, and [`AO_UNION_PER_POINT`] per point, go by the
 /// union of what lies within δ, point by point, instead of a tree. The union's cost is its
 /// candidates at every point; a tree's is shared by the tile's points, so many points favour
-/// it. With the union's integer grid at [`crate::direct::UNION_GRID_BITS`] the union wins well
+/// it. With the union's integer grid at [`crate::boolean::UNION_GRID_BITS`] the union wins well
 /// below the thousands of candidates it needed before. Chosen from the thread time of every
 /// tile answered both ways (the same binary forced each way, 640×360, 2 threads, δ of the
 /// scene; tiles matched by triangle and points), as the share of the trees' time: at 128
@@ -429,6 +429,7 @@ fn analytic(scene: &Scene, bvh: &SceneBvh, queries: &[Query], moved: &[u32], ao:
             t.direct_points += tile.points.len() as u64;
             t.direct_union_points += tile.points.len() as u64;
             t.direct_tiles += 1;
+            SCRATCH.with(|s| s.borrow_mut().boolean.take_counts(&mut t));
             if mesh.is_some() {
                 t.union_meshlets += (tile.points.len() * tile.cands.whole.len()) as u64;
                 t.union_meshlet_faces += (tile.points.len() * tile.cands.whole_faces) as u64;

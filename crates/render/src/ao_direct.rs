@@ -11,7 +11,7 @@
 //! ([`crate::direct::irradiance_union`]), the projections' boundaries are summed as directed
 //! edges first: an edge shared by two faces of a mesh seen from the same side appears once
 //! each way and cancels (the same vertices, the same arithmetic), so the 2D union
-//! (`i_overlay`, non-zero winding) sees the silhouettes within δ, the mesh's boundaries, the
+//! ([`crate::boolean`], non-zero winding) sees the silhouettes within δ, the mesh's boundaries, the
 //! arcs where the ball cuts the faces and the clipping's edges. Lambert's formula (or the solid
 //! angle for uniform weighting) then integrates the union's contours on each face.
 //!
@@ -147,11 +147,6 @@ fn across(c: i32, cg: i8, same: bool) -> i32 {
 /// whole face and a clipped neighbour cancels as well (the same vertices, the same arithmetic).
 #[allow(clippy::too_many_arguments)]
 pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32, V)], mesh: Option<Mesh>, delta: f64, weighting: Weighting, scale: f64, s: &mut UnionScratch) -> f64 {
-    use i_overlay::core::fill_rule::FillRule;
-    use i_overlay::core::overlay::ShapeType;
-    use i_overlay::core::overlay_rule::OverlayRule;
-    use i_overlay::i_float::float::rect::FloatRect;
-
     let up = Plane { n, d: 0.0 };
     let t = n.any_orthonormal_vector();
     let b = n.cross(t);
@@ -305,13 +300,9 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
             continue;
         }
         let m = 0.01;
-        let rect = FloatRect { min_x: f.lo[0] - 4.0 * m, max_x: f.hi[0] + 4.0 * m, min_y: f.lo[1] - 4.0 * m, max_y: f.hi[1] + 4.0 * m };
-        let mut ov = crate::direct::union_overlay(rect, total as usize);
-        for l in &s.loops {
-            ov = ov.unsafe_add_contour(l, ShapeType::Subject);
-        }
-        let shapes = ov.overlay(OverlayRule::Subject, FillRule::NonZero);
-        let contours = shapes.iter().flatten().filter(|c| c.len() >= 3);
+        let rect = [f.lo[0] - 4.0 * m, f.lo[1] - 4.0 * m, f.hi[0] + 4.0 * m, f.hi[1] + 4.0 * m];
+        s.boolean.nonzero(rect, None, &s.loops);
+        let contours = s.boolean.contours.iter();
         sum += match weighting {
             Weighting::Cosine => {
                 let mut e = DVec3::ZERO;

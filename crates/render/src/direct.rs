@@ -398,6 +398,8 @@ pub struct UnionScratch {
     pub(crate) meshlet_marks: FaceMarks,
     pub(crate) edges3: crate::ao_direct::Edges3,
     pub(crate) loops3: Vec<Vec<[f64; 3]>>,
+    /// The 2D boolean's buffers.
+    pub boolean: crate::boolean::Boolean,
 }
 
 /// The light's plane's frame at a point (at the origin): origin at the light's centroid, axes
@@ -928,8 +930,8 @@ pub(crate) fn add_edge(edges: &mut KeyMap<EdgeKey, i32>, a: [f64; 2], b: [f64; 2
 /// an edge shared by two projections (two faces of a mesh seen from the same side, whatever
 /// the file's winding) appears once each way and cancels, so what remains is the silhouette
 /// from x, the boundary edges and the clipping's edges. The 2D difference is
-/// `i_overlay`'s, on an integer grid of [`UNION_GRID_BITS`] over the rectangle (a few ulps of
-/// the coordinates, far below the tolerances).
+/// [`crate::boolean`]'s, on an integer grid over the rectangle (a few ulps of the
+/// coordinates, far below the tolerances).
 ///
 /// With `prep` ([`prepare_union`] for the tile x belongs to), the faces it takes once add
 /// their edges left, and only the others are taken one by one (same sum of boundaries).
@@ -946,11 +948,6 @@ pub fn irradiance_union(
     prep: Option<&UnionTile>,
     s: &mut UnionScratch,
 ) -> f64 {
-    use i_overlay::core::fill_rule::FillRule;
-    use i_overlay::core::overlay::ShapeType;
-    use i_overlay::core::overlay_rule::OverlayRule;
-    use i_overlay::i_float::float::rect::FloatRect;
-
     let Some((lp, xp, part)) = at_point(light, light_plane, xplane, x, scale) else { return 0.0 };
     let f = Frame::new(&light.translated(-x), &lp);
     let (lo, hi, m) = (f.lo, f.hi, f.m);
@@ -1060,37 +1057,9 @@ pub fn irradiance_union(
         return lambert_of(&mut std::iter::once(&lv[..]));
     }
     chain_loops(s, lo, hi);
-    let rect = FloatRect { min_x: lo[0] - 4.0 * m, max_x: hi[0] + 4.0 * m, min_y: lo[1] - 4.0 * m, max_y: hi[1] + 4.0 * m };
-    let mut ov = union_overlay(rect, total as usize + lv.len());
-    ov = ov.unsafe_add_contour(&lv, ShapeType::Subject);
-    for l in &s.loops {
-        ov = ov.unsafe_add_contour(l, ShapeType::Clip);
-    }
-    let shapes = ov.overlay(OverlayRule::Difference, FillRule::NonZero);
-    lambert_of(&mut shapes.iter().flatten().map(|c| &c[..]))
-}
-
-/// The bits of `i_overlay`'s integer grid over a union's window (i64 coordinates): a step of
-/// 2^-50 of the window, a few ulps of its f64 coordinates. The crate's conservative default (61
-/// bits) is finer than the coordinates themselves: vertices that differ by rounding alone (the
-/// same point projected through different clips, points a clip puts on the window's side)
-/// are then distinct, their near-crossings round onto new ones, and the solver repeats its
-/// snapping rounds. Measured on one 926-edge overlay of Conference's AO: 122 ms at 61 bits,
-/// 94 ms at 55, 1.4 ms at 50, the same area to 1e-15; on whole runs, see ARCHITECTURE.md.
-pub(crate) const UNION_GRID_BITS: u32 = 50;
-
-/// The overlay of a union over `rect`, on the grid of [`UNION_GRID_BITS`] (`i_overlay`'s
-/// default solver: its strategies and snapping precisions made no measurable difference on
-/// Conference's AO).
-pub(crate) fn union_overlay(rect: i_overlay::i_float::float::rect::FloatRect<f64>, capacity: usize) -> i_overlay::float::overlay::FloatOverlay<[f64; 2], i64> {
-    let adapter = i_overlay::i_float::adapter::FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, union_grid_bits());
-    i_overlay::float::overlay::FloatOverlay::with_adapter(adapter, capacity)
-}
-
-/// [`UNION_GRID_BITS`], or `LINESPACE_UNION_GRID_BITS` (read once; for comparisons).
-pub(crate) fn union_grid_bits() -> u32 {
-    static BITS: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *BITS.get_or_init(|| std::env::var("LINESPACE_UNION_GRID_BITS").ok().and_then(|v| v.parse().ok()).filter(|b| (8..=61).contains(b)).unwrap_or(UNION_GRID_BITS))
+    let rect = [lo[0] - 4.0 * m, lo[1] - 4.0 * m, hi[0] + 4.0 * m, hi[1] + 4.0 * m];
+    s.boolean.nonzero(rect, Some(&lv), &s.loops);
+    lambert_of(&mut s.boolean.contours.iter().map(|c| &c[..]))
 }
 
 /// Vertices in homogeneous coordinates of a projection, each tagged with the sides of the

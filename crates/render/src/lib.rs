@@ -8,6 +8,7 @@
 pub mod ao;
 pub mod ao_direct;
 pub mod bake;
+pub mod boolean;
 pub use linespace_visibility::ao::DepthLimit;
 pub mod camera;
 mod cluster;

@@ -1508,6 +1508,9 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     if tile.slab.is_some() {
         t.union_cluster_meshlets += whole_meshlets;
     }
+    if union_points > 0 {
+        USCRATCH.with_borrow_mut(|us| us.boolean.take_counts(&mut t));
+    }
     t.per_tree.push(TreeRow {
         light: tile.light as u32,
         triangle: tile.triangle,

@@ -95,6 +95,13 @@ pub struct ShadeStats {
     /// Of [`ShadeStats::union_meshlets`], for soft shadows: those taken by receiver clusters'
     /// tiles.
     pub union_cluster_meshlets: u64,
+    /// The unions' 2D booleans ([`crate::boolean`]) answered by Clipper2 and by `i_overlay`
+    /// (more than [`crate::boolean::CLIPPER2_MAX_LOOPS`] loops, a fallback, or
+    /// `LINESPACE_UNION_BOOLEAN=i_overlay`), and of the latter the fallbacks after Clipper2
+    /// reported a failure.
+    pub union_booleans_clipper2: u64,
+    pub union_booleans_i_overlay: u64,
+    pub union_boolean_fallbacks: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,
