@@ -40,6 +40,15 @@ fn use_i_overlay() -> bool {
     *ON.get_or_init(|| std::env::var("LINESPACE_UNION_BOOLEAN").is_ok_and(|v| v == "i_overlay"))
 }
 
+/// `v` rounded to the nearest integer (ties to even) for |v| < 2^51, as [`f64::round_ties_even`]
+/// but without its library call (2% of the dragon's shadow run): adding and subtracting
+/// 1.5 · 2^52 leaves no fraction bits (IEEE arithmetic, which Rust does not reassociate).
+#[inline]
+fn to_grid(v: f64) -> i64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    ((v + SHIFT) - SHIFT) as i64
+}
+
 /// A union's window, with the margin the contours may reach: `[min_x, min_y, max_x, max_y]`.
 pub(crate) type Rect = [f64; 4];
 
@@ -92,7 +101,7 @@ impl Boolean {
         // A power of two, so that scaling back is exact.
         let scale = (union_grid_bits() as f64 - radius.log2().ceil()).exp2();
         let inv = 1.0 / scale;
-        let path = |l: &[[f64; 2]]| -> Path64 { l.iter().map(|p| Point64::new(((p[0] - cx) * scale).round() as i64, ((p[1] - cy) * scale).round() as i64)).collect() };
+        let path = |l: &[[f64; 2]]| -> Path64 { l.iter().map(|p| Point64::new(to_grid((p[0] - cx) * scale), to_grid((p[1] - cy) * scale))).collect() };
         self.subject.clear();
         self.clip.clear();
         self.clipper.clear();
@@ -162,6 +171,13 @@ mod tests {
         b.contours.clear();
         b.i_overlay(rect, subject, loops);
         (a, area(&b.contours))
+    }
+
+    #[test]
+    fn grid_rounding_is_round_ties_even() {
+        for v in [0.0, 0.49999999999999994, 0.5, 1.5, 2.5, -0.5, -1.5, -2.5, 1e15 + 0.5, -3.7, 2.0f64.powi(50) - 0.25, -(2.0f64.powi(50)) + 0.75, 123456.789] {
+            assert_eq!(to_grid(v), v.round_ties_even() as i64, "{v}");
+        }
     }
 
     #[test]
