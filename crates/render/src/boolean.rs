@@ -49,8 +49,15 @@ fn to_grid(v: f64) -> i64 {
     ((v + SHIFT) - SHIFT) as i64
 }
 
+/// The two 2D boolean libraries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Engine {
+    Clipper2,
+    IOverlay,
+}
+
 /// A union's window, with the margin the contours may reach: `[min_x, min_y, max_x, max_y]`.
-pub(crate) type Rect = [f64; 4];
+pub type Rect = [f64; 4];
 
 /// Scratch buffers of [`Boolean::nonzero`], kept across a thread's points.
 #[derive(Default)]
@@ -61,7 +68,7 @@ pub struct Boolean {
     out: Paths64,
     /// The result's contours in window coordinates (outer ones counter-clockwise, holes
     /// clockwise).
-    pub(crate) contours: Vec<Vec<[f64; 2]>>,
+    pub contours: Vec<Vec<[f64; 2]>>,
     /// Counts since the last [`Boolean::take_counts`]: booleans answered by Clipper2, by
     /// `i_overlay`, and of those the fallbacks after Clipper2 reported a failure.
     counts: [u64; 3],
@@ -71,7 +78,7 @@ impl Boolean {
     /// The region where the loops' winding number is not zero, or with `subject` (a convex
     /// polygon, counter-clockwise) the subject minus that region, into `self.contours`: every
     /// vertex within `rect`.
-    pub(crate) fn nonzero(&mut self, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) {
+    pub fn nonzero(&mut self, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) {
         self.contours.clear();
         let clipper2 = !use_i_overlay() && loops.len() <= CLIPPER2_MAX_LOOPS;
         if clipper2 && self.clipper2(rect, subject, loops) {
@@ -80,6 +87,19 @@ impl Boolean {
             self.counts[1] += 1;
             self.counts[2] += clipper2 as u64;
             self.i_overlay(rect, subject, loops);
+        }
+    }
+
+    /// [`Boolean::nonzero`] by one engine (for benchmarks and comparisons): `false` when
+    /// Clipper2 was asked and reported a failure (`self.contours` then empty).
+    pub fn nonzero_by(&mut self, engine: Engine, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) -> bool {
+        self.contours.clear();
+        match engine {
+            Engine::Clipper2 => self.clipper2(rect, subject, loops),
+            Engine::IOverlay => {
+                self.i_overlay(rect, subject, loops);
+                true
+            }
         }
     }
 
@@ -166,10 +186,9 @@ mod tests {
     /// Both engines on one case: Clipper2's area and `i_overlay`'s.
     fn both(rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) -> (f64, f64) {
         let mut b = Boolean::default();
-        assert!(b.clipper2(rect, subject, loops));
+        assert!(b.nonzero_by(Engine::Clipper2, rect, subject, loops));
         let a = area(&b.contours);
-        b.contours.clear();
-        b.i_overlay(rect, subject, loops);
+        assert!(b.nonzero_by(Engine::IOverlay, rect, subject, loops));
         (a, area(&b.contours))
     }
 
