@@ -40,13 +40,18 @@ fn use_i_overlay() -> bool {
     *ON.get_or_init(|| std::env::var("LINESPACE_UNION_BOOLEAN").is_ok_and(|v| v == "i_overlay"))
 }
 
-/// `v` rounded to the nearest integer (ties to even) for |v| < 2^51, as [`f64::round_ties_even`]
-/// but without its library call (2% of the dragon's shadow run): adding and subtracting
-/// 1.5 · 2^52 leaves no fraction bits (IEEE arithmetic, which Rust does not reassociate).
+/// `v` rounded to the nearest integer (ties to even), as [`f64::round_ties_even`] but without
+/// its library call for |v| < 2^51 (the 50-bit grid; the call was 2% of the dragon's shadow
+/// run): adding and subtracting 1.5 · 2^52 leaves no fraction bits (IEEE arithmetic, which
+/// Rust does not reassociate). Finer grids (`LINESPACE_UNION_GRID_BITS` above 50) take the call.
 #[inline]
 fn to_grid(v: f64) -> i64 {
     const SHIFT: f64 = 6_755_399_441_055_744.0;
-    ((v + SHIFT) - SHIFT) as i64
+    if v.abs() < 2_251_799_813_685_248.0 {
+        ((v + SHIFT) - SHIFT) as i64
+    } else {
+        v.round_ties_even() as i64
+    }
 }
 
 /// The two 2D boolean libraries.
@@ -194,7 +199,8 @@ mod tests {
 
     #[test]
     fn grid_rounding_is_round_ties_even() {
-        for v in [0.0, 0.49999999999999994, 0.5, 1.5, 2.5, -0.5, -1.5, -2.5, 1e15 + 0.5, -3.7, 2.0f64.powi(50) - 0.25, -(2.0f64.powi(50)) + 0.75, 123456.789] {
+        let big = [2.0f64.powi(51) - 0.5, 2.0f64.powi(51), -(2.0f64.powi(52)) - 1.0, 2.0f64.powi(59) + 2048.0, -(2.0f64.powi(60))];
+        for v in [0.0, 0.49999999999999994, 0.5, 1.5, 2.5, -0.5, -1.5, -2.5, 1e15 + 0.5, -3.7, 2.0f64.powi(50) - 0.25, -(2.0f64.powi(50)) + 0.75, 123456.789].into_iter().chain(big) {
             assert_eq!(to_grid(v), v.round_ties_even() as i64, "{v}");
         }
     }
