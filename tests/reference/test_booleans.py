@@ -20,9 +20,9 @@ from conftest import ROOT
 SHARED = ROOT.parent / "shared" / "scenes"
 
 
-def render(linespace, tmp_path, scene, name, extra, env=None):
+def render(linespace, tmp_path, scene, name, extra, env=None, threads=2):
     raw, stats = tmp_path / f"{name}.npy", tmp_path / f"{name}.json"
-    linespace("render", scene, *extra, "--threads", 2, "--out", tmp_path / f"{name}.exr", "--raw", raw, "--stats", stats, "--quiet", env=env)
+    linespace("render", scene, *extra, "--threads", threads, "--out", tmp_path / f"{name}.exr", "--raw", raw, "--stats", stats, "--quiet", env=env)
     return np.load(raw), json.loads(stats.read_text())
 
 
@@ -45,6 +45,10 @@ def test_clipper2_and_i_overlay_agree_on_whole_renders(linespace, tmp_path, case
     assert sd["union_boolean_fallbacks"] == 0
     assert so["union_booleans_clipper2"] == 0 and so["union_booleans_i_overlay"] >= sd["union_booleans_clipper2"]
     assert sd["direct_union_points"] == so["direct_union_points"] > 0
+    # Bit for bit on any number of threads: the loops reach the boolean in an order that
+    # does not depend on a thread's history (Clipper2's output follows its input's order).
+    one, _ = render(linespace, tmp_path, ROOT / scene, "one-thread", extra, threads=1)
+    assert np.array_equal(one, default)
     top = float(np.abs(default).max())
     assert top > 0
     assert np.abs(default - other).max() <= 1e-7 * top, np.abs(default - other).max() / top

@@ -392,7 +392,14 @@ fn chain_loops3(s: &mut UnionScratch) {
         }
     }
     let pop = crate::direct::pop_edge::<Key3, Key3, _>;
-    let starts: Vec<Key3> = out.keys().copied().collect();
+    // In sorted order (starts and ends), so that the loops do not depend on the history of
+    // the thread's edge map (see `direct::chain_loops`).
+    let mut starts: Vec<Key3> = out.keys().copied().collect();
+    starts.sort_unstable();
+    for ends in out.values_mut() {
+        // Popped from the back: the smallest end first.
+        ends.sort_unstable_by(|a, b| b.cmp(a));
+    }
     for st in starts {
         while let Some(first) = pop(&mut out, st) {
             let mut l = vec![of(st)];

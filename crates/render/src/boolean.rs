@@ -84,14 +84,13 @@ impl Boolean {
     /// polygon, counter-clockwise) the subject minus that region, into `self.contours`: every
     /// vertex within `rect`.
     pub fn nonzero(&mut self, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) {
-        self.contours.clear();
         let clipper2 = !use_i_overlay() && loops.len() <= CLIPPER2_MAX_LOOPS;
-        if clipper2 && self.clipper2(rect, subject, loops) {
+        if clipper2 && self.nonzero_by(Engine::Clipper2, rect, subject, loops) {
             self.counts[0] += 1;
         } else {
             self.counts[1] += 1;
             self.counts[2] += clipper2 as u64;
-            self.i_overlay(rect, subject, loops);
+            self.nonzero_by(Engine::IOverlay, rect, subject, loops);
         }
     }
 
@@ -157,7 +156,6 @@ impl Boolean {
         use i_overlay::core::overlay_rule::OverlayRule;
         use i_overlay::i_float::float::rect::FloatRect;
 
-        self.contours.clear();
         let rect = FloatRect { min_x: rect[0], min_y: rect[1], max_x: rect[2], max_y: rect[3] };
         let adapter = i_overlay::i_float::adapter::FloatPointAdapter::<[f64; 2], i64>::with_coordinate_bits(rect, union_grid_bits());
         let n = loops.iter().map(Vec::len).sum::<usize>() + subject.map_or(0, <[_]>::len);

@@ -369,9 +369,6 @@ impl std::hash::Hasher for KeyHasher {
 
 pub(crate) type KeyMap<K, V> = std::collections::HashMap<K, V, std::hash::BuildHasherDefault<KeyHasher>>;
 
-/// Edges by their start: each end with its multiplicity.
-type Outgoing = KeyMap<Key, SmallVec<[([f64; 2], u32); 2]>>;
-
 /// Scratch buffers of [`irradiance_union`], kept across the points of a run's thread.
 #[derive(Default)]
 pub struct UnionScratch {
@@ -380,10 +377,11 @@ pub struct UnionScratch {
     /// Directed edges of the occluders' projections with their multiplicity (an edge and its
     /// reverse cancel).
     pub(crate) edges: KeyMap<EdgeKey, i32>,
-    /// The edges left, by their start.
-    out: Outgoing,
-    /// The points edges start from, the loops chained from them, the loop being chained.
-    starts: Vec<Key>,
+    /// The edges left, directed, each as many times as its multiplicity, sorted by their start,
+    /// and which of them a loop has taken.
+    out: Vec<(Key, Key)>,
+    taken: Vec<bool>,
+    /// The loops chained from them, the loop being chained.
     pub(crate) loops: Vec<Vec<[f64; 2]>>,
     ring: Vec<[f64; 2]>,
     clip: Vec<[f64; 2]>,
@@ -548,6 +546,14 @@ pub(crate) fn distinct_planes(at: &[(Plane, DVec3)]) -> SmallVec<[Plane; 4]> {
     planes
 }
 
+/// The height above plane `p` (its units) below which a face may have a part in its
+/// coplanar band at tolerance scale `scale`: twice the band and its margins. A face taken
+/// once keeps its vertices above it on the light's plane ([`TileTests`]); `band_faces` and
+/// `run_direct`'s packed meshlets use it on the receivers' planes.
+pub(crate) fn band_top(p: &Plane, scale: f64) -> f64 {
+    4.0 * (COPLANAR_REL_EPS * scale + PLANE_REL_EPS * scale) * p.n.length()
+}
+
 impl TileTests {
     /// The tests for points `at` (receiver planes and positions, world) and the light's plane;
     /// `None` without points or with one not strictly on the light's emitting side (nothing
@@ -572,7 +578,7 @@ impl TileTests {
             near,
             planes,
             band,
-            ml: 4.0 * (band + PLANE_REL_EPS * scale) * ln,
+            ml: band_top(light_plane, scale),
             face_tol: 4.0 * PLANE_REL_EPS.max(ON_LINE_REL_EPS) * scale,
             scale,
         })
@@ -1025,17 +1031,7 @@ pub fn irradiance_union(
         }
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
-    s.out.clear();
-    let mut total = 0u32;
-    for (&EdgeKey(ka, kb), &n) in &s.edges {
-        let (a, b) = (point_of(ka), point_of(kb));
-        if n > 0 {
-            s.out.entry(ka).or_default().push((b, n as u32));
-        } else if n < 0 {
-            s.out.entry(kb).or_default().push((a, n.unsigned_abs()));
-        }
-        total += n.unsigned_abs();
-    }
+    let total = outgoing(s);
     let lambert_of = |rings: &mut dyn Iterator<Item = &[[f64; 2]]>| {
         let mut sum = DVec3::ZERO;
         for r in rings {
@@ -1130,47 +1126,59 @@ pub(crate) fn orient_positively(ring: &mut [[f64; 2]]) -> bool {
 }
 
 /// The edges of `s.out` chained into closed loops (every point has as many edges in as out),
-/// each clipped to the rectangle `lo..hi`, into `s.loops` (`s.out` is left empty). The faces a
-/// tile takes once are not clipped before: Sutherland–Hodgman keeps the winding number inside
-/// a convex window, whatever the loop.
+/// each clipped to the rectangle `lo..hi`, into `s.loops`. The faces a tile takes once are not
+/// clipped before: Sutherland–Hodgman keeps the winding number inside a convex window,
+/// whatever the loop. Where a point has several edges out, which loops they form does not
+/// change their sum, but it changes the boolean's input: taken in the sorted order of
+/// [`outgoing`], the loops are the same whatever the history of the thread's edge map (its
+/// capacity sets its iteration order), so a point's value is the same bit for bit on any
+/// number of threads (Clipper2's output follows its input's order; `i_overlay` sorts).
 pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
     s.loops.clear();
-    s.starts.clear();
-    s.starts.extend(s.out.keys().copied());
-    for &st in &s.starts {
-        // Pop one edge from `st`, then follow until back at `st`.
-        while let Some(first) = pop_edge(&mut s.out, st) {
-            s.ring.clear();
-            s.ring.push(point_of(st));
-            let mut cur = first;
-            while key(cur) != st {
-                s.ring.push(cur);
-                match pop_edge(&mut s.out, key(cur)) {
-                    Some(next) => cur = next,
-                    None => break,
-                }
+    s.taken.clear();
+    s.taken.resize(s.out.len(), false);
+    // An edge out of `k` not yet taken, taken: its end.
+    let take = |out: &[(Key, Key)], taken: &mut [bool], k: Key| -> Option<Key> {
+        let first = out.partition_point(|e| e.0 < k);
+        let j = (first..out.len()).take_while(|&j| out[j].0 == k).find(|&j| !taken[j])?;
+        taken[j] = true;
+        Some(out[j].1)
+    };
+    for i in 0..s.out.len() {
+        if s.taken[i] {
+            continue;
+        }
+        s.taken[i] = true;
+        let (st, first) = s.out[i];
+        s.ring.clear();
+        s.ring.push(point_of(st));
+        let mut cur = first;
+        while cur != st {
+            s.ring.push(point_of(cur));
+            match take(&s.out, &mut s.taken, cur) {
+                Some(next) => cur = next,
+                None => break,
             }
-            clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
-            if s.ring.len() >= 3 {
-                s.loops.push(std::mem::take(&mut s.ring));
-            }
+        }
+        clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
+        if s.ring.len() >= 3 {
+            s.loops.push(std::mem::take(&mut s.ring));
         }
     }
 }
 
-/// The edges of `s.edges` with a non-zero multiplicity into `s.out` by their start (an edge
-/// of multiplicity −n as its reverse n times); returns the sum of the multiplicities.
+/// The edges of `s.edges` with a non-zero multiplicity into `s.out`, directed (an edge of
+/// multiplicity −n as its reverse), each as many times as its multiplicity, sorted; returns
+/// the sum of the multiplicities.
 pub(crate) fn outgoing(s: &mut UnionScratch) -> u32 {
     s.out.clear();
     let mut total = 0u32;
     for (&EdgeKey(ka, kb), &n) in &s.edges {
-        if n > 0 {
-            s.out.entry(ka).or_default().push((point_of(kb), n as u32));
-        } else if n < 0 {
-            s.out.entry(kb).or_default().push((point_of(ka), n.unsigned_abs()));
-        }
+        let e = if n > 0 { (ka, kb) } else { (kb, ka) };
+        s.out.extend(std::iter::repeat_n(e, n.unsigned_abs() as usize));
         total += n.unsigned_abs();
     }
+    s.out.sort_unstable();
     total
 }
 

@@ -654,7 +654,7 @@ const BAND_NEAR_FACTOR: f64 = 3e4;
 /// band condition of the culling of closed surfaces (see `run_direct`; public for the fuzz
 /// harness, which models the rule).
 pub fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, scale: f64) -> Vec<(u32, DVec3, f64)> {
-    let top = band_top(p, scale);
+    let top = crate::direct::band_top(p, scale);
     let mut out = Vec::new();
     for ((_, v), &(_, c)) in whole_v.iter().zip(whole) {
         let (mut lo, mut hi) = (f64::MAX, f64::MIN);
@@ -669,13 +669,6 @@ pub fn band_faces(whole_v: &[(u32, Vertices)], whole: &[(u32, u32)], p: &Plane, 
         }
     }
     out
-}
-
-/// The height above plane `p` (its units) below which a face may have a part in its
-/// coplanar band at tolerance scale `scale`: twice the band and its margins (as
-/// `prepare_union`).
-fn band_top(p: &Plane, scale: f64) -> f64 {
-    4.0 * (linespace_geom::tolerance::COPLANAR_REL_EPS * scale + linespace_geom::tolerance::PLANE_REL_EPS * scale) * p.n.length()
 }
 
 /// The components of `faces` ([`band_faces`] of x's plane) with a triangle within
@@ -1357,7 +1350,7 @@ fn run_direct(scene: &Scene, bvh: &SceneBvh, queries: &[Query], tile: &Tile, poi
     // points' own; then no face of theirs is in a point's band below); the others' faces go
     // one by one, in the order the shaft's query met them.
     let meshlets = shadow_meshlets(bvh, opts).filter(|_| !tile.cands.whole.is_empty() && !tile.degenerate);
-    let tops: Vec<(Plane, f64)> = crate::direct::distinct_planes(&at).into_iter().map(|p| (p, band_top(&p, tile.scale))).collect();
+    let tops: Vec<(Plane, f64)> = crate::direct::distinct_planes(&at).into_iter().map(|p| (p, crate::direct::band_top(&p, tile.scale))).collect();
     let stays = |k: u32, m: &Meshlets| topo.is_some_and(|t| m.component(k).is_some_and(|c| light_out(c, t))) && m.vertices(k).iter().all(|v| tops.iter().all(|(p, top)| p.eval(*v) > *top));
     let (mut order, mut packed) = tile.cands.split_in_query_order(meshlets, |k, m| stays(k, m));
     let packed_faces: usize = packed.iter().map(|&k| meshlets.map_or(0, |m| m.faces(k).len())).sum();
