@@ -381,6 +381,8 @@ pub struct UnionScratch {
     /// and which of them a loop has taken.
     out: Vec<(Key, Key)>,
     taken: Vec<bool>,
+    /// Of each start in `out`, the first of its edges not known to be taken.
+    starts: KeyMap<Key, u32>,
     /// The loops chained from them, the loop being chained.
     pub(crate) loops: Vec<Vec<[f64; 2]>>,
     ring: Vec<[f64; 2]>,
@@ -1137,12 +1139,28 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
     s.loops.clear();
     s.taken.clear();
     s.taken.resize(s.out.len(), false);
+    // Each start's first edge by a hash (a binary search per step was a tenth of the dragon's
+    // run); the map only looks up, so the order stays the sorted one.
+    s.starts.clear();
+    for (i, e) in s.out.iter().enumerate() {
+        if i == 0 || s.out[i - 1].0 != e.0 {
+            s.starts.insert(e.0, i as u32);
+        }
+    }
     // An edge out of `k` not yet taken, taken: its end.
-    let take = |out: &[(Key, Key)], taken: &mut [bool], k: Key| -> Option<Key> {
-        let first = out.partition_point(|e| e.0 < k);
-        let j = (first..out.len()).take_while(|&j| out[j].0 == k).find(|&j| !taken[j])?;
-        taken[j] = true;
-        Some(out[j].1)
+    let take = |out: &[(Key, Key)], taken: &mut [bool], starts: &mut KeyMap<Key, u32>, k: Key| -> Option<Key> {
+        let c = starts.get_mut(&k)?;
+        let mut j = *c as usize;
+        while j < out.len() && out[j].0 == k && taken[j] {
+            j += 1;
+        }
+        *c = j as u32;
+        if j < out.len() && out[j].0 == k {
+            taken[j] = true;
+            Some(out[j].1)
+        } else {
+            None
+        }
     };
     for i in 0..s.out.len() {
         if s.taken[i] {
@@ -1155,7 +1173,7 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
         let mut cur = first;
         while cur != st {
             s.ring.push(point_of(cur));
-            match take(&s.out, &mut s.taken, cur) {
+            match take(&s.out, &mut s.taken, &mut s.starts, cur) {
                 Some(next) => cur = next,
                 None => break,
             }
