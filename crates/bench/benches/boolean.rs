@@ -1,7 +1,8 @@
 //! Criterion micro-benchmarks of the unions' 2D booleans (`render::boolean`): the light part
-//! minus the non-zero region of jagged overlapping loops, by Clipper2 and by `i_overlay`, at
-//! 8 to 512 loops (the crossover `CLIPPER2_MAX_LOOPS` was chosen at; the numbers that chose it
-//! were replayed overlays of real runs, ARCHITECTURE.md "Two 2D booleans").
+//! minus the non-zero region of jagged overlapping loops, by Clipper2 in strips (the
+//! default), Clipper2 in one sweep and `i_overlay`, at 8 to 512 loops of 24 vertices (the
+//! numbers that chose the engines were replayed overlays and whole runs, ARCHITECTURE.md "Two
+//! 2D booleans").
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use linespace_geom::rng::SplitMix64;
@@ -32,7 +33,7 @@ fn bench(c: &mut Criterion) {
     let mut b = Boolean::default();
     for n in [8usize, 32, 128, 512] {
         let l = loops(n, 7 + n as u64);
-        for (name, engine) in [("clipper2", Engine::Clipper2), ("i_overlay", Engine::IOverlay)] {
+        for (name, engine) in [("clipper2", Engine::Clipper2), ("clipper2_one_sweep", Engine::Clipper2OneSweep), ("i_overlay", Engine::IOverlay)] {
             c.bench_function(&format!("light_minus_{n}_loops_{name}"), |bch| {
                 bch.iter(|| {
                     assert!(b.nonzero_by(engine, rect, Some(&light), black_box(&l)));

@@ -5,10 +5,11 @@
 //! Both sides of the boolean are snap-rounded onto an integer grid of [`UNION_GRID_BITS`]
 //! over the union's window (a few ulps of its f64 coordinates, far below the tolerances), by a
 //! power-of-two scale, so a vertex shared by two loops lands on the same grid point. The
-//! boolean is Clipper2's (`clipper2-rust`, Vatti's sweep on i64 coordinates) for up to
-//! [`CLIPPER2_MAX_LOOPS`] loops, and `i_overlay`'s (snap rounding with a segment tree) above
-//! that, when Clipper2 reports a failure, and everywhere with
-//! `LINESPACE_UNION_BOOLEAN=i_overlay` (for comparisons: the two libraries share no code).
+//! boolean is Clipper2's (`clipper2-rust`, Vatti's sweep on i64 coordinates; in vertical
+//! strips beyond [`STRIP_VERTICES`] vertices) for up to [`CLIPPER2_MAX_LOOPS`] loops, and
+//! `i_overlay`'s (snap rounding with a segment tree) above that, when Clipper2 reports a
+//! failure, and everywhere with `LINESPACE_UNION_BOOLEAN=i_overlay` (for comparisons: the two
+//! libraries share no code).
 
 use clipper2_rust::{ClipType, Clipper64, FillRule, Path64, Paths64, Point64};
 
@@ -27,11 +28,23 @@ pub(crate) fn union_grid_bits() -> u32 {
 }
 
 /// The most loops Clipper2 is given; more go to `i_overlay`. Vatti's sweep keeps every edge the
-/// scan line crosses active, so its cost grows with the loops side by side: on overlays sampled
-/// from the dragon's shadows, Sibenik's AO (δ 2) and Conference's (δ 100), Clipper2 took 1.5–2×
-/// less time than `i_overlay` up to 128 loops, 1.6× more from 128 to 512, and 5× more beyond
-/// (Conference's points that see 2,500 chair loops within δ: 0.3–0.7 s against 0.06–0.08 s).
-pub(crate) const CLIPPER2_MAX_LOOPS: usize = 128;
+/// scan line crosses active, so its cost grows with the loops side by side. In one sweep, on
+/// overlays sampled from the dragon's shadows, Sibenik's AO (δ 2) and Conference's (δ 100),
+/// Clipper2 took 1.5–2× less time than `i_overlay` up to 128 loops, 1.6× more from 128 to 512,
+/// and 5× more beyond (Conference's points that see 2,500 chair loops within δ). Cut into
+/// strips ([`STRIP_VERTICES`]) it beat `i_overlay` on all of Conference's AO (every point
+/// by Clipper2: ×1.05 on the whole run), so only more loops than 512 per strip of the most
+/// strips go to `i_overlay` (an extrapolation: no harness scene has that many).
+pub(crate) const CLIPPER2_MAX_LOOPS: usize = 512 * MAX_STRIPS;
+
+/// Vertices per vertical strip for Clipper2: a boolean of more vertices than this (in all its
+/// loops) is cut into strips of about this many at its vertices' x quantiles, and each strip is
+/// swept apart (Vatti's sweep walks its whole active edge list at every scanbeam, so its cost
+/// is the scanbeams times the edges side by side; a strip has a fraction of both).
+pub(crate) const STRIP_VERTICES: usize = 256;
+
+/// The most strips of one boolean.
+const MAX_STRIPS: usize = 16;
 
 /// Whether the unions use `i_overlay` instead of Clipper2 (`LINESPACE_UNION_BOOLEAN=i_overlay`;
 /// read once).
@@ -54,10 +67,58 @@ fn to_grid(v: f64) -> i64 {
     }
 }
 
+/// The closed loop `src` (its x range `r`) cut to the strip `l ≤ x ≤ h` into `dst`: the
+/// points where its edges cross the strip's sides inserted, every x clamped to the strip, and
+/// the points between two others on the same side dropped (see [`Boolean::clipper2_strips`]).
+fn cut_to_strip(src: &[[f64; 2]], r: [f64; 2], l: f64, h: f64, dst: &mut Vec<[f64; 2]>) {
+    dst.clear();
+    if r[0] >= l && r[1] <= h {
+        dst.extend_from_slice(src);
+        return;
+    }
+    let mut push = |p: [f64; 2]| {
+        let q = [p[0].clamp(l, h), p[1]];
+        let k = dst.len();
+        if k >= 2 && (q[0] == l || q[0] == h) && dst[k - 1][0] == q[0] && dst[k - 2][0] == q[0] {
+            dst[k - 1] = q;
+        } else {
+            dst.push(q);
+        }
+    };
+    // Where the edge a–b crosses x = c, from its end of smaller x (the same bits whichever
+    // way a loop runs along it).
+    let cross = |a: [f64; 2], b: [f64; 2], c: f64| -> [f64; 2] {
+        let (p, q) = if a[0] < b[0] { (a, b) } else { (b, a) };
+        [c, p[1] + (c - p[0]) / (q[0] - p[0]) * (q[1] - p[1])]
+    };
+    let m = src.len();
+    for i in 0..m {
+        let (a, b) = (src[i], src[(i + 1) % m]);
+        push(a);
+        let crosses = |c: f64| (a[0] < c && c < b[0]) || (b[0] < c && c < a[0]);
+        match (crosses(l), crosses(h)) {
+            (true, true) if a[0] < b[0] => {
+                push(cross(a, b, l));
+                push(cross(a, b, h));
+            }
+            (true, true) => {
+                push(cross(a, b, h));
+                push(cross(a, b, l));
+            }
+            (true, false) => push(cross(a, b, l)),
+            (false, true) => push(cross(a, b, h)),
+            (false, false) => {}
+        }
+    }
+}
+
 /// The two 2D boolean libraries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Engine {
+    /// Clipper2 strip by strip beyond [`STRIP_VERTICES`] vertices (the default's).
     Clipper2,
+    /// Clipper2 in one sweep (for comparisons).
+    Clipper2OneSweep,
     IOverlay,
 }
 
@@ -75,8 +136,15 @@ pub struct Boolean {
     /// clockwise).
     pub contours: Vec<Vec<[f64; 2]>>,
     /// Counts since the last [`Boolean::take_counts`]: booleans answered by Clipper2, by
-    /// `i_overlay`, and of those the fallbacks after Clipper2 reported a failure.
-    counts: [u64; 3],
+    /// `i_overlay`, of those the fallbacks after Clipper2 reported a failure, and the strips
+    /// Clipper2 swept.
+    counts: [u64; 4],
+    /// The strips' buffers: the vertices' x, the loops' x ranges, the loops and the subject
+    /// cut to a strip.
+    xs: Vec<f64>,
+    ranges: Vec<[f64; 2]>,
+    strip_loops: Vec<Vec<[f64; 2]>>,
+    strip_subject: Vec<[f64; 2]>,
 }
 
 impl Boolean {
@@ -99,7 +167,8 @@ impl Boolean {
     pub fn nonzero_by(&mut self, engine: Engine, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) -> bool {
         self.contours.clear();
         match engine {
-            Engine::Clipper2 => self.clipper2(rect, subject, loops),
+            Engine::Clipper2 => self.clipper2_strips(rect, subject, loops),
+            Engine::Clipper2OneSweep => self.clipper2(rect, subject, loops),
             Engine::IOverlay => {
                 self.i_overlay(rect, subject, loops);
                 true
@@ -109,10 +178,84 @@ impl Boolean {
 
     /// The counts since the last call, into `stats` (then reset).
     pub(crate) fn take_counts(&mut self, stats: &mut crate::stats::ShadeStats) {
-        let [c, i, f] = std::mem::take(&mut self.counts);
+        let [c, i, f, k] = std::mem::take(&mut self.counts);
         stats.union_booleans_clipper2 += c;
         stats.union_booleans_i_overlay += i;
         stats.union_boolean_fallbacks += f;
+        stats.union_boolean_strips += k;
+    }
+
+    /// Clipper2's answer, strip by strip when the loops have more than [`STRIP_VERTICES`]
+    /// vertices; `false` when it reports a failure.
+    ///
+    /// A loop cut to the strip `l ≤ x ≤ h` keeps its winding number at every point inside:
+    /// the points where its edges cross `x = l` and `x = h` are inserted, then every vertex's x
+    /// is clamped to the strip, which moves the parts outside onto the strip's sides without
+    /// crossing a point inside. A crossing is computed from its edge alone, so the two strips
+    /// beside a cut put it on the same point, and every strip has the same grid (`rect`): the
+    /// contours of neighbouring strips meet along the cut, where their edges go both ways and
+    /// cancel in the boundary integrals that use them.
+    fn clipper2_strips(&mut self, rect: Rect, subject: Option<&[[f64; 2]]>, loops: &[Vec<[f64; 2]>]) -> bool {
+        let n: usize = loops.iter().map(Vec::len).sum();
+        let k = (n / STRIP_VERTICES).clamp(1, MAX_STRIPS);
+        if k == 1 {
+            return self.clipper2(rect, subject, loops);
+        }
+        let mut xs = std::mem::take(&mut self.xs);
+        xs.clear();
+        xs.extend(loops.iter().flatten().map(|p| p[0]));
+        let mut cuts: smallvec::SmallVec<[f64; MAX_STRIPS]> = smallvec::SmallVec::new();
+        for j in 1..k {
+            let (_, v, _) = xs.select_nth_unstable_by(j * n / k, f64::total_cmp);
+            cuts.push(*v);
+        }
+        self.xs = xs;
+        cuts.sort_unstable_by(f64::total_cmp);
+        cuts.dedup();
+        let mut ranges = std::mem::take(&mut self.ranges);
+        ranges.clear();
+        ranges.extend(loops.iter().map(|l| l.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, p| [r[0].min(p[0]), r[1].max(p[0])])));
+        let sub_range = subject.map(|sj| sj.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, p| [r[0].min(p[0]), r[1].max(p[0])]));
+        let mut strip = std::mem::take(&mut self.strip_loops);
+        let mut sub = std::mem::take(&mut self.strip_subject);
+        let mut ok = true;
+        for j in 0..=cuts.len() {
+            let l = if j == 0 { f64::NEG_INFINITY } else { cuts[j - 1] };
+            let h = cuts.get(j).copied().unwrap_or(f64::INFINITY);
+            let subj = match (subject, sub_range) {
+                (Some(sj), Some(r)) => {
+                    if r[1] <= l || r[0] >= h {
+                        continue;
+                    }
+                    cut_to_strip(sj, r, l, h, &mut sub);
+                    Some(&sub[..])
+                }
+                _ => None,
+            };
+            let mut used = 0;
+            for (lp, r) in loops.iter().zip(&ranges) {
+                if r[1] <= l || r[0] >= h {
+                    continue;
+                }
+                if used == strip.len() {
+                    strip.push(Vec::new());
+                }
+                cut_to_strip(lp, *r, l, h, &mut strip[used]);
+                used += 1;
+            }
+            if used == 0 && subj.is_none() {
+                continue;
+            }
+            self.counts[3] += 1;
+            if !self.clipper2(rect, subj, &strip[..used]) {
+                ok = false;
+                break;
+            }
+        }
+        self.ranges = ranges;
+        self.strip_loops = strip;
+        self.strip_subject = sub;
+        ok
     }
 
     /// Clipper2's answer; `false` when it reports a failure.
@@ -193,6 +336,72 @@ mod tests {
         let a = area(&b.contours);
         assert!(b.nonzero_by(Engine::IOverlay, rect, subject, loops));
         (a, area(&b.contours))
+    }
+
+    /// The area and first moments of contours.
+    fn moments(contours: &[Vec<[f64; 2]>]) -> [f64; 3] {
+        let mut m = [0.0; 3];
+        for c in contours {
+            for j in 0..c.len() {
+                let (a, b) = (c[j], c[(j + 1) % c.len()]);
+                let cr = a[0] * b[1] - a[1] * b[0];
+                m[0] += cr / 2.0;
+                m[1] += cr * (a[0] + b[0]) / 6.0;
+                m[2] += cr * (a[1] + b[1]) / 6.0;
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn strips_agree_with_one_sweep_and_i_overlay() {
+        // Jagged loops of many vertices, both orientations, some crossing the whole window
+        // (every strip), vertices exactly on the cuts (they are vertices' x), edges along the
+        // cuts' lines and the window's sides, with and without a subject.
+        let mut rng = linespace_geom::rng::SplitMix64::new(11);
+        let mut b = Boolean::default();
+        for case in 0..24 {
+            let n = 4 + case % 9;
+            let mut loops: Vec<Vec<[f64; 2]>> = (0..n)
+                .map(|i| {
+                    let c = [rng.next_f64() * 2.0 - 1.0, rng.next_f64() * 2.0 - 1.0];
+                    let r = if i == 0 { 1.3 } else { 0.1 + 0.5 * rng.next_f64() };
+                    let m = 40 + (rng.next_f64() * 200.0) as usize;
+                    let mut l: Vec<[f64; 2]> = (0..m)
+                        .map(|k| {
+                            let a = k as f64 / m as f64 * std::f64::consts::TAU;
+                            let rr = r * (0.5 + rng.next_f64());
+                            [(c[0] + rr * a.cos()).clamp(-1.2, 1.2), (c[1] + 0.3 * rr * a.sin()).clamp(-1.2, 1.2)]
+                        })
+                        .collect();
+                    if i % 3 == 2 {
+                        l.reverse();
+                    }
+                    l
+                })
+                .collect();
+            // A comb along a vertical line through a vertex of another loop.
+            let x0 = loops[1][0][0];
+            loops.push(vec![[x0, -0.5], [x0, 0.5], [x0 + 0.2, 0.1], [x0, 0.05], [x0, -0.2], [x0 + 0.1, -0.3]]);
+            let nv: usize = loops.iter().map(Vec::len).sum();
+            assert!(nv >= 2 * STRIP_VERTICES, "{nv} vertices");
+            let rect = [-1.3, -1.3, 1.3, 1.3];
+            let light = [[-1.0, -0.8], [1.1, -1.0], [0.9, 0.9], [-1.0, 1.0]];
+            for subject in [None, Some(&light[..])] {
+                let mut m = Vec::new();
+                for e in [Engine::Clipper2, Engine::Clipper2OneSweep, Engine::IOverlay] {
+                    assert!(b.nonzero_by(e, rect, subject, &loops));
+                    m.push(moments(&b.contours));
+                }
+                assert!(b.counts[3] > 0);
+                for e in 1..3 {
+                    for k in 0..3 {
+                        assert!((m[0][k] - m[e][k]).abs() < 1e-12, "case {case}, subject {}: {:?} against {:?}", subject.is_some(), m[0], m[e]);
+                    }
+                }
+                assert!(m[0][0] > 0.1, "{:?}", m[0]);
+            }
+        }
     }
 
     #[test]

@@ -102,6 +102,9 @@ pub struct ShadeStats {
     pub union_booleans_clipper2: u64,
     pub union_booleans_i_overlay: u64,
     pub union_boolean_fallbacks: u64,
+    /// The vertical strips Clipper2 swept in the booleans it cut into strips (those of at least
+    /// twice [`crate::boolean::STRIP_VERTICES`] vertices).
+    pub union_boolean_strips: u64,
     /// Exact soft shadows: fragments found to miss every occluder of their undefined leaf,
     /// answered free without growing the tree.
     pub missed_all: u64,
