@@ -354,12 +354,23 @@ fn clip_project(f: &CubeFace, pts: &[[f64; 3]], hv: &mut Tagged, tmp: &mut Tagge
     true
 }
 
-/// A 3D point (tangent frame) as the key of exact equality.
-type Key3 = [u64; 3];
+/// A 3D point (tangent frame) as the key of exact equality (its coordinates' bits), hashed
+/// as one word (the standard `[u64; 3]` hash feeds its length and each word to the hasher
+/// apart: 7% of the dragon's AO run).
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) struct Key3([u64; 3]);
+
+impl std::hash::Hash for Key3 {
+    #[inline]
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        let [a, b, c] = self.0;
+        h.write_u64((a.wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29) ^ b).wrapping_mul(0xc2b2_ae3d_27d4_eb4f).rotate_left(31) ^ c);
+    }
+}
 
 #[inline]
 fn key3(p: [f64; 3]) -> Key3 {
-    p.map(|c| (c + 0.0).to_bits())
+    Key3(p.map(|c| (c + 0.0).to_bits()))
 }
 
 /// Add the directed edge a → b with multiplicity `m` (stored from the smaller key).
@@ -382,7 +393,7 @@ pub(crate) type Edges3 = std::collections::HashMap<(Key3, Key3), i32, std::hash:
 /// The edges of `s.edges3` chained into closed loops in `s.loops3` (each edge as many times
 /// as its multiplicity, in its direction).
 fn chain_loops3(s: &mut UnionScratch) {
-    let of = |k: Key3| k.map(f64::from_bits);
+    let of = |k: Key3| k.0.map(f64::from_bits);
     let mut out: std::collections::HashMap<Key3, SmallVec<[(Key3, u32); 2]>, std::hash::BuildHasherDefault<crate::direct::KeyHasher>> = Default::default();
     for (&(ka, kb), &m) in &s.edges3 {
         if m > 0 {
