@@ -558,7 +558,7 @@ fn load(scene: &Path) -> Result<(Scene, SceneBvh, f64), String> {
         eprintln!("linespace: warning: {w}");
     }
     let t = Instant::now();
-    let bvh = SceneBvh::build(&scene.triangles());
+    let bvh = SceneBvh::build_with_topology(&scene.triangles(), linespace_render::shade::has_plane);
     Ok((scene, bvh, t.elapsed().as_secs_f64()))
 }
 

@@ -93,6 +93,19 @@ impl SceneBvh {
         self.tri_pos.iter().map(|&k| self.tris[k as usize]).collect()
     }
 
+    /// [`SceneBvh::build`] with the triangles' connectivity ([`SceneBvh::topology`] for
+    /// `has_plane`) made beside it on the thread pool: it needs only the triangles, and the
+    /// build leaves a thread idle much of the time (the dragon on two threads: the build alone
+    /// took as long as both now do, and the connectivity's 0.3 s came after it).
+    pub fn build_with_topology(tris: &[[DVec3; 3]], has_plane: impl Fn(&[DVec3; 3]) -> bool + Sync) -> SceneBvh {
+        let (bvh, topology) = rayon::join(|| SceneBvh::build(tris), || crate::topology::MeshTopology::build(tris, &has_plane));
+        // The triangles in id order are `tris`, as [`SceneBvh::topology`] would pass them.
+        if bvh.tri_pos.len() == tris.len() {
+            let _ = bvh.topology.set(topology);
+        }
+        bvh
+    }
+
     pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
         let f32_tris: Vec<Triangle> = tris
             .iter()

@@ -115,7 +115,7 @@ impl Meshlets {
     /// `primitive_indices[first_index..first_index + prim_count]`), of the triangles `tris` (by
     /// id: `tris(id)`) with their topology and the flags of those with a plane; at most `max`
     /// triangles each (a leaf holding more is one).
-    pub(crate) fn build(nodes: &[(u32, u32, bool)], primitive_indices: &[u32], tris: impl Fn(u32) -> [DVec3; 3], topology: &MeshTopology, planar: &[bool], max: usize) -> Meshlets {
+    pub(crate) fn build(nodes: &[(u32, u32, bool)], primitive_indices: &[u32], tris: impl Fn(u32) -> [DVec3; 3] + Sync, topology: &MeshTopology, planar: &[bool], max: usize) -> Meshlets {
         let mut m = Meshlets { of: vec![NONE; planar.len()], at_node: vec![NONE; nodes.len()], roots: vec![0; nodes.len().div_ceil(64)], ..Default::default() };
         if nodes.is_empty() {
             return m;
@@ -171,31 +171,34 @@ impl Meshlets {
             }
             m.face_start.push(m.faces.len() as u32);
         }
-        // Bounds and boundaries (every triangle's meshlet known), in arrays of about the right
-        // size (a doubling vector's peak on the dragon's 871 k faces was a third above).
-        let n = m.faces.len();
-        m.planes.reserve_exact(n);
-        m.verts.reserve_exact(n);
-        m.edges.reserve_exact(n);
-        m.inner.reserve_exact(3 * n / 2);
-        m.vert_start.push(0);
-        for id in 0..m.face_start.len() - 1 {
+        // Bounds and boundaries (every triangle's meshlet known), meshlet by meshlet on the
+        // thread pool (in order: the same arrays whatever the threads; the dragon's 0.37 s
+        // was sequential), then laid end to end in arrays of the right size.
+        struct Piece {
+            component: u32,
+            verts: Vec<DVec3>,
+            planes: Vec<Plane>,
+            edges: Vec<BoundaryEdge>,
+            inner: Vec<InnerEdge>,
+            bounds: Bounds,
+        }
+        let of = &m.of;
+        let piece = |id: usize| -> Piece {
             let faces = &m.faces[m.face_start[id] as usize..m.face_start[id + 1] as usize];
             let mut usable = !faces.is_empty();
             let mut min_area = f64::INFINITY;
             let c0 = faces.first().and_then(|&f| topology.closed_component(f));
             let one = c0.is_some() && faces.iter().all(|&f| topology.closed_component(f) == c0);
-            m.component.push(if one { c0.unwrap_or(NONE) } else { NONE });
+            let component = if one { c0.unwrap_or(NONE) } else { NONE };
             // Its distinct vertices (by their bits), then its faces.
-            let v0 = m.verts.len();
             let bits = |v: &DVec3| v.to_array().map(f64::to_bits);
             let mut vs: Vec<[u64; 3]> = faces.iter().flat_map(|&f| tris(f).map(|v| bits(&v))).collect();
             vs.sort_unstable();
             vs.dedup();
             usable &= vs.len() <= u16::MAX as usize;
-            m.verts.extend(vs.iter().map(|b| DVec3::from_array(b.map(f64::from_bits))));
+            let verts: Vec<DVec3> = vs.iter().map(|b| DVec3::from_array(b.map(f64::from_bits))).collect();
             let index = |v: &DVec3| vs.binary_search(&bits(v)).map_or(0, |k| k as u16);
-            let i0 = m.inner.len();
+            let (mut planes, mut edges, mut inner) = (Vec::with_capacity(faces.len()), Vec::with_capacity(faces.len()), Vec::with_capacity(3 * faces.len() / 2));
             usable &= faces.len() <= u16::MAX as usize;
             for (fi, &f) in faces.iter().enumerate() {
                 let t = &tris(f);
@@ -203,33 +206,48 @@ impl Meshlets {
                 let av = Polygon::from_slice(t).area_vector();
                 min_area = min_area.min(av.length());
                 let n = av.normalize_or_zero();
-                m.planes.push(Plane { n, d: -n.dot(t[0]) });
+                planes.push(Plane { n, d: -n.dot(t[0]) });
                 for k in 0..3 {
                     let (a, b) = (index(&t[k]), index(&t[(k + 1) % 3]));
                     match topology.neighbour(f, k) {
-                        Some((g, same)) if m.of[g as usize] == id as u32 => {
+                        Some((g, same)) if of[g as usize] == id as u32 => {
                             usable &= !same;
                             if f < g {
                                 let gi = faces.binary_search(&g).map_or(0, |j| j as u16);
-                                m.inner.push(InnerEdge { a, b, f: fi as u16, g: gi });
+                                inner.push(InnerEdge { a, b, f: fi as u16, g: gi });
                             }
                         }
-                        across => m.edges.push(BoundaryEdge { a, b, face: fi as u16, across: across.map_or(NONE, |(g, _)| g), same: across.is_some_and(|(_, s)| s) }),
+                        across => edges.push(BoundaryEdge { a, b, face: fi as u16, across: across.map_or(NONE, |(g, _)| g), same: across.is_some_and(|(_, s)| s) }),
                     }
                 }
             }
             if !usable {
-                m.inner.truncate(i0);
+                inner.clear();
             }
+            let (lo, hi) = verts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+            let centre = 0.5 * (lo + hi);
+            let radius = verts.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);
+            usable &= radius.is_finite() && centre.is_finite() && min_area.is_finite();
+            Piece { component, verts, planes, edges, inner, bounds: Bounds { centre, radius: radius * (1.0 + 1e-9), min_area, usable } }
+        };
+        use rayon::prelude::*;
+        let pieces: Vec<Piece> = (0..m.face_start.len() - 1).into_par_iter().map(piece).collect();
+        let total = |f: fn(&Piece) -> usize| pieces.iter().map(f).sum::<usize>();
+        m.planes.reserve_exact(total(|p| p.planes.len()));
+        m.verts.reserve_exact(total(|p| p.verts.len()));
+        m.edges.reserve_exact(total(|p| p.edges.len()));
+        m.inner.reserve_exact(total(|p| p.inner.len()));
+        m.vert_start.push(0);
+        for p in pieces {
+            m.component.push(p.component);
+            m.verts.extend_from_slice(&p.verts);
+            m.planes.extend_from_slice(&p.planes);
+            m.edges.extend_from_slice(&p.edges);
+            m.inner.extend_from_slice(&p.inner);
             m.edge_start.push(m.edges.len() as u32);
             m.inner_start.push(m.inner.len() as u32);
             m.vert_start.push(m.verts.len() as u32);
-            let vs = &m.verts[v0..];
-            let (lo, hi) = vs.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
-            let centre = 0.5 * (lo + hi);
-            let radius = vs.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);
-            usable &= radius.is_finite() && centre.is_finite() && min_area.is_finite();
-            m.bounds.push(Bounds { centre, radius: radius * (1.0 + 1e-9), min_area, usable });
+            m.bounds.push(p.bounds);
         }
         m.verts.shrink_to_fit();
         m.edges.shrink_to_fit();
@@ -377,6 +395,29 @@ mod tests {
             }
         }
         v
+    }
+
+    /// The meshlets (made meshlet by meshlet on the thread pool) and the connectivity (made
+    /// beside the BVH by `build_with_topology`, else on first use) are the same on one thread
+    /// and on two, with flipped and degenerate faces.
+    #[test]
+    fn the_build_does_not_depend_on_the_threads() {
+        let mut tris = field(60);
+        tris[100] = [tris[100][0], tris[100][2], tris[100][1]];
+        tris[300] = [tris[300][0], tris[300][0], tris[300][1]];
+        let has_plane = |t: &[DVec3; 3]| (t[1] - t[0]).cross(t[2] - t[0]).length() > 0.0;
+        let build = |n: usize, with: bool| {
+            rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| {
+                let bvh = if with { SceneBvh::build_with_topology(&tris, has_plane) } else { SceneBvh::build(&tris) };
+                (format!("{:?}", bvh.topology(has_plane)), format!("{:?}", bvh.meshlets_of(has_plane, 16)))
+            })
+        };
+        let (t1, m1) = build(1, false);
+        assert!(m1.len() > 1000);
+        for (n, with) in [(2, false), (1, true), (2, true)] {
+            let (t, m) = build(n, with);
+            assert!(t == t1 && m == m1, "{n} threads, with the topology beside the BVH: {with}");
+        }
     }
 
     /// Every triangle is in one meshlet; a meshlet's boundary is exactly its faces' edges

@@ -345,7 +345,7 @@ impl PyScene {
         }
         let scene = Arc::new(scene);
         let s2 = scene.clone();
-        let bvh = guarded(py, move || SceneBvh::build(&s2.triangles()))?;
+        let bvh = guarded(py, move || SceneBvh::build_with_topology(&s2.triangles(), linespace_render::shade::has_plane))?;
         Ok(PyScene { scene, bvh: Arc::new(bvh), stats: Mutex::new(None), warm: Mutex::new((None, 0)), prepared: Mutex::new(None) })
     }
 

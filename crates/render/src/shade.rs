@@ -1122,7 +1122,17 @@ fn shade_exact(scene: &Scene, bvh: &SceneBvh, queries: &[Query], eu: &ExactUnits
     // The tree traced for Fig. 2.22: the most work by points × candidates (a large tile with no
     // occluder would show nothing), ties to the last by (light, triangle, index).
     let trace: Mutex<Option<((usize, usize, u32, u32), TreeTrace)>> = Mutex::new(None);
-    let meshlets = shadow_meshlets(bvh, opts);
+    // The meshlets and the coplanar groups side by side before the tiles (the groups' build is
+    // sequential, 0.14 s on the dragon; made by the first tile that merges, the other threads
+    // would wait on it).
+    let (meshlets, _) = rayon::join(
+        || shadow_meshlets(bvh, opts),
+        || {
+            if opts.merges_coplanar() {
+                bvh.coplanar(has_plane);
+            }
+        },
+    );
     let run_tile = |tile: &Tile| -> Vec<(u32, f32)> {
         let light = &scene.lights[tile.light];
         let tri = scene.triangle(tile.triangle as usize);
