@@ -100,9 +100,7 @@ impl SceneBvh {
     pub fn build_with_topology(tris: &[[DVec3; 3]], has_plane: impl Fn(&[DVec3; 3]) -> bool + Sync) -> SceneBvh {
         let (bvh, topology) = rayon::join(|| SceneBvh::build(tris), || crate::topology::MeshTopology::build(tris, &has_plane));
         // The triangles in id order are `tris`, as [`SceneBvh::topology`] would pass them.
-        if bvh.tri_pos.len() == tris.len() {
-            let _ = bvh.topology.set(topology);
-        }
+        let _ = bvh.topology.set(topology);
         bvh
     }
 
