@@ -6,7 +6,7 @@
 //! over the union's window (a few ulps of its f64 coordinates, far below the tolerances), by a
 //! power-of-two scale, so a vertex shared by two loops lands on the same grid point. The
 //! boolean is Clipper2's (`clipper2-rust`, Vatti's sweep on i64 coordinates; in vertical
-//! strips beyond [`STRIP_VERTICES`] vertices) for up to [`CLIPPER2_MAX_LOOPS`] loops, and
+//! strips from twice [`STRIP_VERTICES`] vertices) for up to [`CLIPPER2_MAX_LOOPS`] loops, and
 //! `i_overlay`'s (snap rounding with a segment tree) above that, when Clipper2 reports a
 //! failure, and everywhere with `LINESPACE_UNION_BOOLEAN=i_overlay` (for comparisons: the two
 //! libraries share no code).
@@ -37,10 +37,11 @@ pub(crate) fn union_grid_bits() -> u32 {
 /// strips go to `i_overlay` (an extrapolation: no harness scene has that many).
 pub(crate) const CLIPPER2_MAX_LOOPS: usize = 512 * MAX_STRIPS;
 
-/// Vertices per vertical strip for Clipper2: a boolean of more vertices than this (in all its
-/// loops) is cut into strips of about this many at its vertices' x quantiles, and each strip is
-/// swept apart (Vatti's sweep walks its whole active edge list at every scanbeam, so its cost
-/// is the scanbeams times the edges side by side; a strip has a fraction of both).
+/// Vertices per vertical strip for Clipper2: a boolean of at least twice this many vertices (in
+/// all its loops) is cut into strips of about this many at its vertices' x quantiles (at most
+/// [`MAX_STRIPS`]), and each strip is swept apart (Vatti's sweep walks its whole active edge
+/// list at every scanbeam, so its cost is the scanbeams times the edges side by side; a strip
+/// has a fraction of both).
 pub(crate) const STRIP_VERTICES: usize = 256;
 
 /// The most strips of one boolean.
@@ -115,7 +116,7 @@ fn cut_to_strip(src: &[[f64; 2]], r: [f64; 2], l: f64, h: f64, dst: &mut Vec<[f6
 /// The two 2D boolean libraries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Engine {
-    /// Clipper2 strip by strip beyond [`STRIP_VERTICES`] vertices (the default's).
+    /// Clipper2, strip by strip from twice [`STRIP_VERTICES`] vertices (the default's).
     Clipper2,
     /// Clipper2 in one sweep (for comparisons).
     Clipper2OneSweep,
@@ -185,8 +186,8 @@ impl Boolean {
         stats.union_boolean_strips += k;
     }
 
-    /// Clipper2's answer, strip by strip when the loops have more than [`STRIP_VERTICES`]
-    /// vertices; `false` when it reports a failure.
+    /// Clipper2's answer, strip by strip when the loops have at least twice
+    /// [`STRIP_VERTICES`] vertices; `false` when it reports a failure.
     ///
     /// A loop cut to the strip `l ≤ x ≤ h` keeps its winding number at every point inside:
     /// the points where its edges cross `x = l` and `x = h` are inserted, then every vertex's x
