@@ -249,9 +249,6 @@ impl Meshlets {
             m.vert_start.push(m.verts.len() as u32);
             m.bounds.push(p.bounds);
         }
-        m.verts.shrink_to_fit();
-        m.edges.shrink_to_fit();
-        m.inner.shrink_to_fit();
         m
     }
 

@@ -215,8 +215,9 @@ impl Boolean {
         cuts.dedup();
         let mut ranges = std::mem::take(&mut self.ranges);
         ranges.clear();
-        ranges.extend(loops.iter().map(|l| l.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, p| [r[0].min(p[0]), r[1].max(p[0])])));
-        let sub_range = subject.map(|sj| sj.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, p| [r[0].min(p[0]), r[1].max(p[0])]));
+        let x_range = |l: &[[f64; 2]]| l.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |r, p| [r[0].min(p[0]), r[1].max(p[0])]);
+        ranges.extend(loops.iter().map(|l| x_range(l)));
+        let sub_range = subject.map(x_range);
         let mut strip = std::mem::take(&mut self.strip_loops);
         let mut sub = std::mem::take(&mut self.strip_subject);
         let mut ok = true;
