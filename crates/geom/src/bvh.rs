@@ -1,7 +1,8 @@
 //! The scene BVH: `obvhs` builds a PLOC BVH2 (kept for shaft culling, traversed here against
-//! planes) and converts it to a compressed wide BVH8 for ray queries (primary rays, shadow rays
-//! of the stochastic baseline). Rays are single precision (`obvhs` works in `f32`); the exact
-//! engine only uses the BVH for conservative selection, with its own `f64` geometry.
+//! planes, and for closest hits: the camera's primary rays) and, on first use by a shadow ray
+//! (the stochastic baseline without Embree), a compressed wide BVH8. Rays are single precision
+//! (`obvhs` works in `f32`); the exact engine only uses the BVH for conservative selection,
+//! with its own `f64` geometry.
 
 use crate::plane::Plane;
 use glam::{DVec3, Vec3A};
@@ -18,11 +19,8 @@ use obvhs::BvhBuildParams;
 /// A triangle soup with both BVHs. Triangle ids are the caller's indices.
 pub struct SceneBvh {
     bvh2: Bvh2,
-    cw: CwBvh,
-    /// Triangles in `cw.primitive_indices` order, single precision, for ray tests.
-    cw_tris: Vec<Triangle>,
-    /// The caller's id of each `cw_tris` entry.
-    cw_ids: Vec<u32>,
+    /// The wide BVH for shadow rays, made on first use ([`SceneBvh::prepare_rays`]).
+    wide: std::sync::OnceLock<Wide>,
     /// The caller's triangles in double precision, in `bvh2.primitive_indices` order (for exact
     /// tests on BVH2 leaves, read in sequence), and the position of each id among them.
     tris: Vec<[DVec3; 3]>,
@@ -35,6 +33,45 @@ pub struct SceneBvh {
     topology: std::sync::OnceLock<crate::topology::MeshTopology>,
     /// The BVH2's meshlets, made on first use.
     meshlets: std::sync::OnceLock<crate::meshlet::Meshlets>,
+}
+
+/// The compressed wide BVH8 and its triangles.
+struct Wide {
+    cw: CwBvh,
+    /// Triangles in `cw.primitive_indices` order, single precision, for ray tests.
+    tris: Vec<Triangle>,
+    /// The caller's id of each `tris` entry.
+    ids: Vec<u32>,
+}
+
+/// The triangles in single precision (`obvhs`'s).
+fn f32_tris(tris: &[[DVec3; 3]]) -> Vec<Triangle> {
+    tris.iter().map(|t| Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() }).collect()
+}
+
+/// The PLOC BVH2 of `tris` (one primitive per leaf) with its first reinsertion pass, as
+/// `obvhs`'s `build_bvh2_from_tris` and `build_cwbvh_from_tris` both start.
+fn ploc(tris: &[Triangle], params: &BvhBuildParams) -> Bvh2 {
+    let mut bvh2 = PlocBuilder::with_capacity(tris.len()).build(params.ploc_search_distance, tris, (0..tris.len() as u32).collect::<Vec<_>>(), params.sort_precision, params.search_depth_threshold);
+    bvh2.uses_spatial_splits = false;
+    ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
+    bvh2
+}
+
+/// The depth of the deepest leaf of a non-empty BVH2 (the root at 1).
+fn depth(bvh2: &Bvh2) -> usize {
+    let mut deepest = 0;
+    let mut stack = vec![(0usize, 1usize)];
+    while let Some((i, d)) = stack.pop() {
+        let n = &bvh2.nodes[i];
+        if n.is_leaf() {
+            deepest = deepest.max(d);
+        } else {
+            stack.push((n.first_index as usize, d + 1));
+            stack.push((n.first_index as usize + 1, d + 1));
+        }
+    }
+    deepest
 }
 
 /// A closest hit: the caller's triangle id and the distance along the (unit or not) direction.
@@ -105,43 +142,30 @@ impl SceneBvh {
     }
 
     pub fn build(tris: &[[DVec3; 3]]) -> SceneBvh {
-        let f32_tris: Vec<Triangle> = tris
-            .iter()
-            .map(|t| Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() })
-            .collect();
-        if f32_tris.is_empty() {
-            return SceneBvh {
-                coplanar: Default::default(),
-                topology: Default::default(),
-                bvh2: Bvh2::default(),
-                cw: CwBvh::default(),
-                cw_tris: Vec::new(),
-                cw_ids: Vec::new(),
-                tris: Vec::new(),
-                tri_pos: Vec::new(),
-                planar: Default::default(),
-                meshlets: Default::default(),
-            };
+        let empty = || SceneBvh {
+            coplanar: Default::default(),
+            topology: Default::default(),
+            bvh2: Bvh2::default(),
+            wide: Default::default(),
+            tris: Vec::new(),
+            tri_pos: Vec::new(),
+            planar: Default::default(),
+            meshlets: Default::default(),
+        };
+        if tris.is_empty() {
+            return empty();
         }
-        // One PLOC build and reinsertion pass for both BVHs (`obvhs`'s `build_bvh2_from_tris`
-        // and `build_cwbvh_from_tris` each run the same two steps, the same way): the wide BVH
-        // is converted from it, then the BVH2's leaves are collapsed and reinserted again, as
-        // `build_bvh2_from_tris` does.
+        // The PLOC build and its reinsertion pass, then the leaves collapsed and reinserted
+        // again, as `build_bvh2_from_tris` does. The wide BVH is converted from the BVH2 before
+        // its collapse, so it is made again from the triangles when a shadow ray first needs it
+        // (`SceneBvh::prepare_rays`): converting it took the dragon's build from 0.42 s to
+        // 0.9 s, for rays the exact engine never casts.
         let params = BvhBuildParams::medium_build();
-        let mut bvh2 = PlocBuilder::with_capacity(f32_tris.len()).build(
-            params.ploc_search_distance,
-            &f32_tris,
-            (0..f32_tris.len() as u32).collect::<Vec<_>>(),
-            params.sort_precision,
-            params.search_depth_threshold,
-        );
-        bvh2.uses_spatial_splits = false;
-        ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
-        let cw = bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false);
+        let mut bvh2 = ploc(&f32_tris(tris), &params);
         collapse(&mut bvh2, params.max_prims_per_leaf.clamp(1, 255), params.collapse_traversal_cost);
         ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio * params.post_collapse_reinsertion_batch_ratio_multiplier, None);
-        let cw_ids = cw.primitive_indices.clone();
-        let cw_tris = cw_ids.iter().map(|&i| f32_tris[i as usize]).collect();
+        // The traversal's stack size: reinsertion does not keep it.
+        bvh2.max_depth = bvh2.max_depth.max(depth(&bvh2) + 1);
         // Every id is a primitive of the BVH2 (once: no pre-splits). Should the builder leave
         // one out, it goes after the leaves' range (no leaf reads it, as no query finds it),
         // so that the id-ordered views stay whole.
@@ -156,7 +180,23 @@ impl SceneBvh {
                 leaf_tris.push(tris[id]);
             }
         }
-        SceneBvh { bvh2, cw, cw_tris, cw_ids, tris: leaf_tris, tri_pos, planar: Default::default(), coplanar: Default::default(), topology: Default::default(), meshlets: Default::default() }
+        SceneBvh { bvh2, tris: leaf_tris, tri_pos, ..empty() }
+    }
+
+    /// Make the wide BVH for shadow rays now, if not made yet (a caller about to cast them
+    /// from a thread pool's workers makes it first: it is built on the pool).
+    pub fn prepare_rays(&self) {
+        self.wide();
+    }
+
+    fn wide(&self) -> &Wide {
+        self.wide.get_or_init(|| {
+            let tris = f32_tris(&self.by_id());
+            let params = BvhBuildParams::medium_build();
+            let cw = bvh2_to_cwbvh(&ploc(&tris, &params), params.max_prims_per_leaf.clamp(1, 3), true, false);
+            let ids = cw.primitive_indices.clone();
+            Wide { tris: ids.iter().map(|&i| tris[i as usize]).collect(), ids, cw }
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -267,32 +307,49 @@ impl SceneBvh {
     }
 
     /// Whether any triangle other than `skip` meets the open segment `origin + t·dir`,
-    /// `t ∈ (tmin, tmax)`.
+    /// `t ∈ (tmin, tmax)` (through the wide BVH, made on first use).
     #[inline]
     pub fn occluded(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32, skip: u32) -> bool {
-        if self.cw_tris.is_empty() {
+        if self.tris.is_empty() {
             return false;
         }
+        let w = self.wide();
         let ray = Ray::new(origin, dir, tmin, tmax);
-        !self.cw.ray_traverse_miss(ray, |r, k| {
-            if self.cw_ids[k] == skip {
-                f32::INFINITY
-            } else {
-                self.cw_tris[k].intersect(r)
-            }
-        })
+        !w.cw.ray_traverse_miss(ray, |r, k| if w.ids[k] == skip { f32::INFINITY } else { w.tris[k].intersect(r) })
     }
 
-    /// The closest triangle hit by the ray in `(tmin, tmax)`.
+    /// The closest triangle hit by the ray in `(tmin, tmax)`, through the BVH2 (its
+    /// triangles rounded to single precision as they are tested).
     #[inline]
     pub fn closest_hit(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32) -> Option<Hit> {
-        if self.cw_tris.is_empty() {
+        if self.bvh2.nodes.is_empty() {
             return None;
         }
         let ray = Ray::new(origin, dir, tmin, tmax);
         let mut hit = RayHit::none();
-        if self.cw.ray_traverse(ray, &mut hit, |r, k| self.cw_tris[k].intersect(r)) {
-            Some(Hit { triangle: self.cw_ids[hit.primitive_id as usize], t: hit.t })
+        let tri = |k: usize| {
+            let t = &self.tris[k];
+            Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() }
+        };
+        if self.bvh2.ray_traverse(ray, &mut hit, |r, k| tri(k).intersect(r)) {
+            Some(Hit { triangle: self.bvh2.primitive_indices[hit.primitive_id as usize], t: hit.t })
+        } else {
+            None
+        }
+    }
+
+    /// [`SceneBvh::closest_hit`] through the wide BVH (made on first use): the same distance,
+    /// faster for many rays.
+    #[inline]
+    pub fn closest_hit_wide(&self, origin: Vec3A, dir: Vec3A, tmin: f32, tmax: f32) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let w = self.wide();
+        let ray = Ray::new(origin, dir, tmin, tmax);
+        let mut hit = RayHit::none();
+        if w.cw.ray_traverse(ray, &mut hit, |r, k| w.tris[k].intersect(r)) {
+            Some(Hit { triangle: w.ids[hit.primitive_id as usize], t: hit.t })
         } else {
             None
         }
@@ -328,9 +385,57 @@ mod tests {
         assert_eq!(a.bvh2.primitive_indices, b.bvh2.primitive_indices);
         assert_eq!(a.bvh2.nodes.len(), b.bvh2.nodes.len());
         assert!(a.bvh2.nodes.iter().zip(&b.bvh2.nodes).all(|(p, q)| p.aabb().min == q.aabb().min && p.aabb().max == q.aabb().max && p.first_index == q.first_index && p.prim_count == q.prim_count));
-        assert_eq!(a.cw_ids, b.cw_ids);
-        assert_eq!(a.cw.nodes.len(), b.cw.nodes.len());
+        let wide = |n: usize, b: &SceneBvh| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| b.prepare_rays());
+        wide(1, &a);
+        wide(2, &b);
+        assert_eq!(a.wide().ids, b.wide().ids);
+        assert_eq!(a.wide().cw.nodes.len(), b.wide().cw.nodes.len());
         assert_eq!(a.tri_pos, b.tri_pos);
+    }
+
+    /// The closest hit through the BVH2 (the camera's) and through the wide BVH (made on
+    /// first use) give the brute force's distance bit for bit, on a triangle hit at that
+    /// distance (ties on shared edges may pick either), and shadow rays agree with it; a soup
+    /// of many sizes, rays from inside and outside, some aimed at vertices.
+    #[test]
+    fn rays_through_both_bvhs_match_brute_force() {
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let mut tris = grid(40);
+        tris.extend((0..3000).map(|_| {
+            let c = DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 40.0;
+            let s = if rng.next_f64() < 0.1 { 8.0 } else { 0.5 };
+            let mut v = || c + DVec3::new(rng.next_f64() - 0.5, rng.next_f64() - 0.5, rng.next_f64() - 0.5) * s;
+            [v(), v(), v()]
+        }));
+        let bvh = SceneBvh::build(&tris);
+        let f32t: Vec<Triangle> = f32_tris(&tris);
+        let (mut hits, mut n) = (0, 0);
+        for i in 0..4000 {
+            let o = DVec3::new(rng.next_f64() * 60.0 - 10.0, rng.next_f64() * 30.0 - 5.0, rng.next_f64() * 60.0 - 10.0);
+            let target = if i % 4 == 0 { tris[(rng.next_f64() * tris.len() as f64) as usize][0] } else { DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 40.0 };
+            let (of, df) = (o.as_vec3a(), (target - o).as_vec3a() * 1.5);
+            let ray = Ray::new(of, df, 1e-4, f32::INFINITY);
+            let best = f32t.iter().map(|t| t.intersect(&ray)).fold(f32::INFINITY, f32::min);
+            for (w, h) in [bvh.closest_hit(of, df, 1e-4, f32::INFINITY), bvh.closest_hit_wide(of, df, 1e-4, f32::INFINITY)].into_iter().enumerate() {
+                match h {
+                    // A ray through a triangle's vertex grazes its box's corner, which the f32
+                    // slab test (or the wide BVH's quantized box) may round out of: it may
+                    // find a farther hit, or none.
+                    Some(h) => {
+                        assert_eq!(f32t[h.triangle as usize].intersect(&ray).to_bits(), h.t.to_bits(), "ray {i} ({w}): the triangle given is hit there");
+                        assert!(h.t.to_bits() == best.to_bits() || (i % 4 == 0 && h.t > best), "ray {i} ({w}): {} against {best}", h.t);
+                    }
+                    None => assert!(best.is_infinite() || i % 4 == 0, "ray {i}: a hit at {best} missed ({w})"),
+                }
+            }
+            let blocked = best < 1.0;
+            if i % 4 != 0 {
+                assert_eq!(bvh.occluded(of, df, 1e-4, 1.0, u32::MAX), blocked, "ray {i}");
+            }
+            hits += best.is_finite() as usize;
+            n += 1;
+        }
+        assert!(hits > n / 4 && hits < n, "{hits} of {n} rays hit: both cases are tested");
     }
 
     #[test]

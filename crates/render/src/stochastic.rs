@@ -165,6 +165,7 @@ impl<'a> Tracer<'a> {
             return Tracer::Embree(e);
         }
         let _ = scene;
+        bvh.prepare_rays();
         Tracer::Bvh(bvh)
     }
 
@@ -180,7 +181,7 @@ impl<'a> Tracer<'a> {
     #[inline]
     pub(crate) fn closest(&self, x: Vec3A, d: Vec3A) -> Option<f32> {
         match self {
-            Tracer::Bvh(b) => b.closest_hit(x, d, RAY_END_EPS, 1.0).map(|h| h.t),
+            Tracer::Bvh(b) => b.closest_hit_wide(x, d, RAY_END_EPS, 1.0).map(|h| h.t),
             #[cfg(linespace_embree)]
             Tracer::Embree(e) => e.closest(x.to_array(), d.to_array(), RAY_END_EPS, 1.0),
         }

@@ -37,6 +37,7 @@ fn main() {
     let tris = scene.triangles();
     let t = Instant::now();
     let bvh = SceneBvh::build(&tris);
+    bvh.prepare_rays();
     let build = t.elapsed().as_secs_f64();
     let cam = scene.camera.clone().expect("scene has a camera");
     let frame = CameraFrame::new(&cam, cam.width, cam.height);
