@@ -295,7 +295,7 @@ pub fn occlusion_union<V: AsRef<[DVec3]>>(x: DVec3, n: DVec3, occluders: &[(u32,
         if total == 0 {
             continue;
         }
-        chain_loops(s, f.lo, f.hi);
+        chain_loops(s, f.lo, f.hi, &[]);
         if s.loops.is_empty() {
             continue;
         }
@@ -358,7 +358,7 @@ fn clip_project(f: &CubeFace, pts: &[[f64; 3]], hv: &mut Tagged, tmp: &mut Tagge
 /// as one word (the standard `[u64; 3]` hash feeds its length and each word to the hasher
 /// apart: 7% of the dragon's AO run).
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub(crate) struct Key3([u64; 3]);
+pub(crate) struct Key3(pub(crate) [u64; 3]);
 
 impl std::hash::Hash for Key3 {
     #[inline]

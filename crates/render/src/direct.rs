@@ -379,8 +379,14 @@ pub struct UnionScratch {
     pub(crate) edges: KeyMap<EdgeKey, i32>,
     /// The edges left, directed, each as many times as its multiplicity, sorted by their start,
     /// and which of them a loop has taken.
-    out: Vec<(Key, Key)>,
+    out: Vec<(Key, Key, u32)>,
     taken: Vec<bool>,
+    /// A tile's paths ([`UnionTile`]) projected at the point, those chained as one edge each
+    /// (its ends and the path's number + 1, as `out`'s third member; 0 for an edge), and the
+    /// closed ones.
+    path_pts: Vec<[f64; 2]>,
+    path_out: Vec<(Key, Key, u32)>,
+    path_closed: Vec<u32>,
     /// Of each start in `out`, the first of its edges not known to be taken.
     starts: KeyMap<Key, u32>,
     /// The loops chained from them, the loop being chained.
@@ -489,8 +495,14 @@ impl Frame {
 pub struct UnionTile {
     /// Occluders (indices into the tile's list) taken at each point.
     dynamic: Vec<u32>,
-    /// Edges with the same multiplicity at every point: their ends (world) and multiplicity.
+    /// Edges with the same multiplicity at every point: their ends (world) and multiplicity;
+    /// those not chained into `paths`.
     edges: Vec<(DVec3, DVec3, i32)>,
+    /// The other edges of multiplicity one, chained into paths (see [`chain_fixed`]): path
+    /// `k`'s vertices (world) are `path_vertices[path_start[k]..path_start[k + 1]]`, in the
+    /// edges' direction; a closed path repeats its first vertex last.
+    path_vertices: Vec<DVec3>,
+    path_start: Vec<u32>,
     /// The back faces culled among the faces taken once.
     culled: u64,
     /// The meshlets taken whole that count (not all culled or skipped).
@@ -512,7 +524,18 @@ impl UnionTile {
 
     /// Edges each point projects for the faces taken once.
     pub fn edges(&self) -> usize {
-        self.edges.len()
+        self.edges.len() + self.path_vertices.len() - self.paths()
+    }
+
+    /// Paths the edges of the faces taken once are chained into.
+    fn paths(&self) -> usize {
+        self.path_start.len().saturating_sub(1)
+    }
+
+    /// Path `k`'s vertices.
+    #[cfg(test)]
+    fn path(&self, k: usize) -> &[DVec3] {
+        &self.path_vertices[self.path_start[k] as usize..self.path_start[k + 1] as usize]
     }
 
     /// Meshlets taken whole for the tile (those that count).
@@ -891,7 +914,98 @@ pub fn prepare_union(
             t.meshlets.push(m);
         }
     }
+    chain_fixed(&mut t, occluders);
     t
+}
+
+/// A 3D point as a key of exact equality (its coordinates' bits, +0 and −0 one).
+fn key3(p: DVec3) -> [u64; 3] {
+    [(p.x + 0.0).to_bits(), (p.y + 0.0).to_bits(), (p.z + 0.0).to_bits()]
+}
+
+/// Chain the edges of multiplicity one among `t.edges` into paths through the vertices where
+/// nothing else meets (beyond the thesis): each point projects a path's vertices once and
+/// chains it as one edge, where it projected, hashed, sorted and chained each edge (two
+/// ends each). A path ends at a *junction*, a vertex of a face taken at each point (its edges
+/// may cancel one of the path's there), of an edge of another multiplicity, or where the
+/// edges in and out are not one each; a cycle with no junction is a closed path. Edges from
+/// a junction to a junction stay edges. Deterministic: the paths start in the edges' order.
+fn chain_fixed(t: &mut UnionTile, occluders: &[(u32, Vertices)]) {
+    use crate::ao_direct::Key3;
+    type Map<V> = KeyMap<Key3, V>;
+    let n = t.edges.len();
+    if n == 0 {
+        return;
+    }
+    // The directed edges of multiplicity one, their ends' keys, and at each vertex the edges
+    // in and out (and the one out), the other edges' vertices marked as junctions.
+    let mut deg: Map<(u32, u32, u32)> = Map::default();
+    deg.reserve(n);
+    let dir = |&(a, b, m): &(DVec3, DVec3, i32)| if m > 0 { (a, b) } else { (b, a) };
+    for (j, e) in t.edges.iter().enumerate() {
+        let (a, b) = dir(e);
+        let big = e.2.abs() != 1;
+        let da = deg.entry(Key3(key3(a))).or_insert((0, 0, u32::MAX));
+        da.1 += if big { 2 } else { 1 };
+        da.2 = j as u32;
+        let db = deg.entry(Key3(key3(b))).or_insert((0, 0, u32::MAX));
+        db.0 += if big { 2 } else { 1 };
+    }
+    for &i in &t.dynamic {
+        for p in occluders[i as usize].1.iter() {
+            if let Some(d) = deg.get_mut(&Key3(key3(*p))) {
+                d.0 += 2;
+            }
+        }
+    }
+    let junction = |d: &(u32, u32, u32)| d.0 != 1 || d.1 != 1;
+    let mut taken = vec![false; n];
+    let mut plain = vec![false; n];
+    let (mut verts, mut start) = (Vec::new(), vec![0u32]);
+    // From each junction, then around what is left (cycles).
+    for pass in 0..2 {
+        for j in 0..n {
+            if taken[j] || t.edges[j].2.abs() != 1 {
+                continue;
+            }
+            let (a, b) = dir(&t.edges[j]);
+            if pass == 0 && !junction(&deg[&Key3(key3(a))]) {
+                continue;
+            }
+            taken[j] = true;
+            let first = verts.len();
+            verts.push(a);
+            let mut cur = b;
+            loop {
+                verts.push(cur);
+                if cur == a && pass == 1 {
+                    break;
+                }
+                let d = deg[&Key3(key3(cur))];
+                if junction(&d) || taken[d.2 as usize] {
+                    break;
+                }
+                taken[d.2 as usize] = true;
+                cur = dir(&t.edges[d.2 as usize]).1;
+            }
+            if verts.len() - first == 2 {
+                // One edge: it stays an edge (it may cancel one of a face's).
+                verts.truncate(first);
+                plain[j] = true;
+            } else {
+                start.push(verts.len() as u32);
+            }
+        }
+    }
+    let mut j = 0;
+    t.edges.retain(|e| {
+        j += 1;
+        e.2.abs() != 1 || plain[j - 1]
+    });
+    if start.len() > 1 {
+        t.path_vertices = verts;
+        t.path_start = start;
+    }
 }
 
 /// The meshlets a tile takes whole for [`prepare_union`]: their multiples ([`meshlet_taken`]),
@@ -968,10 +1082,23 @@ pub fn irradiance_union(
 
     let ml = 2.0 * (band + PLANE_REL_EPS * scale) * lp.n.length();
     s.edges.clear();
-    // The faces taken once for the tile: their edges left.
+    s.path_pts.clear();
+    s.path_out.clear();
+    s.path_closed.clear();
+    // The faces taken once for the tile: their edges left, and their paths, each projected
+    // vertex by vertex and chained as one edge (a path that ends where it starts is a loop).
     if let Some(t) = prep {
         for &(a, b, n) in &t.edges {
             add_edge(&mut s.edges, f.point(&f.hom(a - x)), f.point(&f.hom(b - x)), n);
+        }
+        s.path_pts.extend(t.path_vertices.iter().map(|v| f.point(&f.hom(*v - x))));
+        for k in 0..t.paths() {
+            let (a, b) = (key(s.path_pts[t.path_start[k] as usize]), key(s.path_pts[t.path_start[k + 1] as usize - 1]));
+            if a == b {
+                s.path_closed.push(k as u32);
+            } else {
+                s.path_out.push((a, b, k as u32 + 1));
+            }
         }
         s.culled += t.culled;
     }
@@ -1033,7 +1160,7 @@ pub fn irradiance_union(
         }
     }
     // The edges left, chained into closed loops (every point has as many edges in as out).
-    let total = outgoing(s);
+    let total = outgoing(s) + s.path_closed.len() as u32;
     let lambert_of = |rings: &mut dyn Iterator<Item = &[[f64; 2]]>| {
         let mut sum = DVec3::ZERO;
         for r in rings {
@@ -1054,7 +1181,16 @@ pub fn irradiance_union(
     if total == 0 {
         return lambert_of(&mut std::iter::once(&lv[..]));
     }
-    chain_loops(s, lo, hi);
+    let starts = prep.map_or(&[][..], |t| &t.path_start[..]);
+    chain_loops(s, lo, hi, starts);
+    for &k in &s.path_closed {
+        s.ring.clear();
+        s.ring.extend_from_slice(&s.path_pts[starts[k as usize] as usize..starts[k as usize + 1] as usize - 1]);
+        clip_to_rect(&mut s.ring, &mut s.clip, lo, hi);
+        if s.ring.len() >= 3 {
+            s.loops.push(std::mem::take(&mut s.ring));
+        }
+    }
     let rect = [lo[0] - 4.0 * m, lo[1] - 4.0 * m, hi[0] + 4.0 * m, hi[1] + 4.0 * m];
     s.boolean.nonzero(rect, Some(&lv), &s.loops);
     lambert_of(&mut s.boolean.contours.iter().map(|c| &c[..]))
@@ -1135,7 +1271,7 @@ pub(crate) fn orient_positively(ring: &mut [[f64; 2]]) -> bool {
 /// [`outgoing`], the loops are the same whatever the history of the thread's edge map (its
 /// capacity sets its iteration order), so a point's value is the same bit for bit on any
 /// number of threads (Clipper2's output follows its input's order; `i_overlay` sorts).
-pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
+pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2], paths: &[u32]) {
     s.loops.clear();
     s.taken.clear();
     s.taken.resize(s.out.len(), false);
@@ -1147,8 +1283,8 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
             s.starts.insert(e.0, i as u32);
         }
     }
-    // An edge out of `k` not yet taken, taken: its end.
-    let take = |out: &[(Key, Key)], taken: &mut [bool], starts: &mut KeyMap<Key, u32>, k: Key| -> Option<Key> {
+    // An edge out of `k` not yet taken, taken: its end and path.
+    let take = |out: &[(Key, Key, u32)], taken: &mut [bool], starts: &mut KeyMap<Key, u32>, k: Key| -> Option<(Key, u32)> {
         let c = starts.get_mut(&k)?;
         let mut j = *c as usize;
         while j < out.len() && out[j].0 == k && taken[j] {
@@ -1157,9 +1293,16 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
         *c = j as u32;
         if j < out.len() && out[j].0 == k {
             taken[j] = true;
-            Some(out[j].1)
+            Some((out[j].1, out[j].2))
         } else {
             None
+        }
+    };
+    // A path's vertices between its ends.
+    let inner = |p: u32| -> std::ops::Range<usize> {
+        match p {
+            0 => 0..0,
+            p => paths[p as usize - 1] as usize + 1..paths[p as usize] as usize - 1,
         }
     };
     for i in 0..s.out.len() {
@@ -1167,14 +1310,18 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
             continue;
         }
         s.taken[i] = true;
-        let (st, first) = s.out[i];
+        let (st, first, p) = s.out[i];
         s.ring.clear();
         s.ring.push(point_of(st));
+        s.ring.extend_from_slice(&s.path_pts[inner(p)]);
         let mut cur = first;
         while cur != st {
             s.ring.push(point_of(cur));
             match take(&s.out, &mut s.taken, &mut s.starts, cur) {
-                Some(next) => cur = next,
+                Some((next, p)) => {
+                    s.ring.extend_from_slice(&s.path_pts[inner(p)]);
+                    cur = next
+                }
                 None => break,
             }
         }
@@ -1190,9 +1337,10 @@ pub(crate) fn chain_loops(s: &mut UnionScratch, lo: [f64; 2], hi: [f64; 2]) {
 /// the sum of the multiplicities.
 pub(crate) fn outgoing(s: &mut UnionScratch) -> u32 {
     s.out.clear();
-    let mut total = 0u32;
+    let mut total = s.path_out.len() as u32;
+    s.out.extend_from_slice(&s.path_out);
     for (&EdgeKey(ka, kb), &n) in &s.edges {
-        let e = if n > 0 { (ka, kb) } else { (kb, ka) };
+        let e = if n > 0 { (ka, kb, 0) } else { (kb, ka, 0) };
         s.out.extend(std::iter::repeat_n(e, n.unsigned_abs() as usize));
         total += n.unsigned_abs();
     }
@@ -1456,9 +1604,10 @@ mod tests {
         let (mut whole, mut mixed, mut marks, mut mmarks) = (0, 0, FaceMarks::default(), FaceMarks::default());
         let edges_of = |t: &UnionTile| {
             let mut m: std::collections::BTreeMap<([u64; 3], [u64; 3]), i32> = Default::default();
-            for (a, b, n) in &t.edges {
+            let paths = (0..t.paths()).flat_map(|k| t.path(k).windows(2).map(|w| (w[0], w[1], 1)));
+            for (a, b, n) in t.edges.iter().copied().chain(paths) {
                 let (ka, kb) = (a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
-                let (k, n) = if ka < kb { ((ka, kb), *n) } else { ((kb, ka), -*n) };
+                let (k, n) = if ka < kb { ((ka, kb), n) } else { ((kb, ka), -n) };
                 *m.entry(k).or_default() += n;
             }
             m.retain(|_, n| *n != 0);
