@@ -496,7 +496,7 @@ pub struct UnionTile {
     /// Occluders (indices into the tile's list) taken at each point.
     dynamic: Vec<u32>,
     /// Edges with the same multiplicity at every point: their ends (world) and multiplicity;
-    /// those not chained into `paths`.
+    /// those not chained into the paths below.
     edges: Vec<(DVec3, DVec3, i32)>,
     /// The other edges of multiplicity one, chained into paths (see [`chain_fixed`]): path
     /// `k`'s vertices (world) are `path_vertices[path_start[k]..path_start[k + 1]]`, in the
