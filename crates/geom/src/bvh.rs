@@ -44,9 +44,10 @@ struct Wide {
     ids: Vec<u32>,
 }
 
-/// The triangles in single precision (`obvhs`'s).
-fn f32_tris(tris: &[[DVec3; 3]]) -> Vec<Triangle> {
-    tris.iter().map(|t| Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() }).collect()
+/// A triangle in single precision (`obvhs`'s).
+#[inline]
+fn f32_tri(t: &[DVec3; 3]) -> Triangle {
+    Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() }
 }
 
 /// The PLOC BVH2 of `tris` (one primitive per leaf) with its first reinsertion pass, as
@@ -161,7 +162,7 @@ impl SceneBvh {
         // (`SceneBvh::prepare_rays`): converting it took the dragon's build from 0.42 s to
         // 0.9 s, for rays the exact engine never casts.
         let params = BvhBuildParams::medium_build();
-        let mut bvh2 = ploc(&f32_tris(tris), &params);
+        let mut bvh2 = ploc(&tris.iter().map(f32_tri).collect::<Vec<_>>(), &params);
         collapse(&mut bvh2, params.max_prims_per_leaf.clamp(1, 255), params.collapse_traversal_cost);
         ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio * params.post_collapse_reinsertion_batch_ratio_multiplier, None);
         // The traversal's stack size: reinsertion does not keep it.
@@ -191,7 +192,8 @@ impl SceneBvh {
 
     fn wide(&self) -> &Wide {
         self.wide.get_or_init(|| {
-            let tris = f32_tris(&self.by_id());
+            // In id order, as the BVH2 was built from them.
+            let tris: Vec<Triangle> = self.tri_pos.iter().map(|&k| f32_tri(&self.tris[k as usize])).collect();
             let params = BvhBuildParams::medium_build();
             let cw = bvh2_to_cwbvh(&ploc(&tris, &params), params.max_prims_per_leaf.clamp(1, 3), true, false);
             let ids = cw.primitive_indices.clone();
@@ -327,11 +329,7 @@ impl SceneBvh {
         }
         let ray = Ray::new(origin, dir, tmin, tmax);
         let mut hit = RayHit::none();
-        let tri = |k: usize| {
-            let t = &self.tris[k];
-            Triangle { v0: t[0].as_vec3a(), v1: t[1].as_vec3a(), v2: t[2].as_vec3a() }
-        };
-        if self.bvh2.ray_traverse(ray, &mut hit, |r, k| tri(k).intersect(r)) {
+        if self.bvh2.ray_traverse(ray, &mut hit, |r, k| f32_tri(&self.tris[k]).intersect(r)) {
             Some(Hit { triangle: self.bvh2.primitive_indices[hit.primitive_id as usize], t: hit.t })
         } else {
             None
@@ -408,7 +406,7 @@ mod tests {
             [v(), v(), v()]
         }));
         let bvh = SceneBvh::build(&tris);
-        let f32t: Vec<Triangle> = f32_tris(&tris);
+        let f32t: Vec<Triangle> = tris.iter().map(f32_tri).collect();
         let (mut hits, mut n) = (0, 0);
         for i in 0..4000 {
             let o = DVec3::new(rng.next_f64() * 60.0 - 10.0, rng.next_f64() * 30.0 - 5.0, rng.next_f64() * 60.0 - 10.0);

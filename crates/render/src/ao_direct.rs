@@ -358,7 +358,7 @@ fn clip_project(f: &CubeFace, pts: &[[f64; 3]], hv: &mut Tagged, tmp: &mut Tagge
 /// as one word (the standard `[u64; 3]` hash feeds its length and each word to the hasher
 /// apart: 7% of the dragon's AO run).
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub(crate) struct Key3(pub(crate) [u64; 3]);
+pub(crate) struct Key3([u64; 3]);
 
 impl std::hash::Hash for Key3 {
     #[inline]
@@ -369,7 +369,7 @@ impl std::hash::Hash for Key3 {
 }
 
 #[inline]
-fn key3(p: [f64; 3]) -> Key3 {
+pub(crate) fn key3(p: [f64; 3]) -> Key3 {
     Key3(p.map(|c| (c + 0.0).to_bits()))
 }
 

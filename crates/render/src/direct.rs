@@ -918,11 +918,6 @@ pub fn prepare_union(
     t
 }
 
-/// A 3D point as a key of exact equality (its coordinates' bits, +0 and −0 one).
-fn key3(p: DVec3) -> [u64; 3] {
-    [(p.x + 0.0).to_bits(), (p.y + 0.0).to_bits(), (p.z + 0.0).to_bits()]
-}
-
 /// Chain the edges of multiplicity one among `t.edges` into paths through the vertices where
 /// nothing else meets (beyond the thesis): each point projects a path's vertices once and
 /// chains it as one edge, where it projected, hashed, sorted and chained each edge (two
@@ -933,6 +928,7 @@ fn key3(p: DVec3) -> [u64; 3] {
 fn chain_fixed(t: &mut UnionTile, occluders: &[(u32, Vertices)]) {
     use crate::ao_direct::Key3;
     type Map<V> = KeyMap<Key3, V>;
+    let key3 = |p: DVec3| crate::ao_direct::key3(p.to_array());
     let n = t.edges.len();
     if n == 0 {
         return;
@@ -945,15 +941,15 @@ fn chain_fixed(t: &mut UnionTile, occluders: &[(u32, Vertices)]) {
     for (j, e) in t.edges.iter().enumerate() {
         let (a, b) = dir(e);
         let big = e.2.abs() != 1;
-        let da = deg.entry(Key3(key3(a))).or_insert((0, 0, u32::MAX));
+        let da = deg.entry(key3(a)).or_insert((0, 0, u32::MAX));
         da.1 += if big { 2 } else { 1 };
         da.2 = j as u32;
-        let db = deg.entry(Key3(key3(b))).or_insert((0, 0, u32::MAX));
+        let db = deg.entry(key3(b)).or_insert((0, 0, u32::MAX));
         db.0 += if big { 2 } else { 1 };
     }
     for &i in &t.dynamic {
         for p in occluders[i as usize].1.iter() {
-            if let Some(d) = deg.get_mut(&Key3(key3(*p))) {
+            if let Some(d) = deg.get_mut(&key3(*p)) {
                 d.0 += 2;
             }
         }
@@ -969,7 +965,7 @@ fn chain_fixed(t: &mut UnionTile, occluders: &[(u32, Vertices)]) {
                 continue;
             }
             let (a, b) = dir(&t.edges[j]);
-            if pass == 0 && !junction(&deg[&Key3(key3(a))]) {
+            if pass == 0 && !junction(&deg[&key3(a)]) {
                 continue;
             }
             taken[j] = true;
@@ -981,7 +977,7 @@ fn chain_fixed(t: &mut UnionTile, occluders: &[(u32, Vertices)]) {
                 if cur == a && pass == 1 {
                     break;
                 }
-                let d = deg[&Key3(key3(cur))];
+                let d = deg[&key3(cur)];
                 if junction(&d) || taken[d.2 as usize] {
                     break;
                 }
